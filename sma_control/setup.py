@@ -1,0 +1,36 @@
+from setuptools import find_packages
+from setuptools import setup
+
+package_name = 'sma_control'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages',
+            ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    author='SMA suite maintainers',
+    author_email='maintainers@sma-suite.org',
+    maintainer='SMA suite maintainers',
+    maintainer_email='maintainers@sma-suite.org',
+    keywords=['ROS'],
+    classifiers=[
+        'Intended Audience :: Developers',
+        'License :: OSI Approved :: Apache Software License',
+        'Programming Language :: Python',
+        'Topic :: Software Development',
+    ],
+    description='Controller node of the SMA actuator.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            # 'executable = sma_control.module:main',  (installed to lib/sma_control/, run with ./sma run)
+        ],
+    },
+)

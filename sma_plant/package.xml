@@ -1,0 +1,27 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>sma_plant</name>
+  <version>0.1.0</version>
+  <description>
+    Drivers of the SMA actuator: the simulated plant node, the DAQ driver node with its back-ends, and the replay driver. Each publishes sma_msgs/Sample and takes sma_msgs/DriveCommand.
+  </description>
+  <maintainer email="maintainers@sma-suite.org">SMA suite maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>sma_msgs</exec_depend>
+  <exec_depend>sma_core</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,27 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>sma_core</name>
+  <version>0.1.0</version>
+  <description>
+    ROS-free core of the antagonistic shape-memory-alloy rotary actuator suite:
+    rig constants, the phase law, the model and its effects, the simulator,
+    the control laws, experiments, records and identification.
+    It imports no ROS; the node packages wrap it.
+  </description>
+  <maintainer email="maintainers@sma-suite.org">SMA suite maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
