@@ -1,0 +1,879 @@
+"""The measurement record: the one in-memory form every source becomes.
+
+A bag of the suite's recorder, a stock ``ros2 bag record`` of the same topics,
+the suite's CSV and any CSV another program writes to
+``shared/spec/data-format.md`` all load into a :class:`Record`; every analysis
+(fit, compare, where it fails, diagnosis) takes one. Wire material tests
+(isobaric / isothermal cycles of one wire) load into :class:`WireTest`, several
+files into one :class:`WireExperiment`.
+
+A :class:`Record` holds
+
+* ``t``: time, s (float64). Strictly increasing inside each segment.
+* channels by the spec's names (:data:`CHANNELS`): ``u`` (-), ``i_a``, ``i_b``
+  (A), ``theta`` (rad), ``torque`` (N*m), ``T_a``, ``T_b`` (degC). A channel the
+  source does not have is absent, never NaN-filled. Channels are finite.
+* ``extra``: any other column, kept as it came (numeric columns as float64, NaN
+  allowed there; others as strings) and ignored by the analyses.
+* ``segments``: the contiguous pieces (:class:`Segment`) the record is made of.
+  A piece has no gap longer than :data:`GAP_PERIODS` sample periods and its
+  time strictly increases. One file without gaps is one segment; a file split
+  at its gaps (``on_gap="split"``) or several files of one experiment are
+  several. Times of different segments may overlap (files that each start at
+  t = 0), so an analysis that integrates in time must run per segment
+  (:meth:`Record.pieces`) from each segment's own initial state.
+* ``sources`` (files or bag directories), ``rig`` (a :class:`sma_core.rig.Rig`
+  or None) and ``role`` (None, ``"fit"`` or ``"held-out"``) with
+  :meth:`Record.describe` stating which data it is.
+
+Bad input raises :class:`RecordError` (a ValueError) with ``file``, ``line`` and
+``column`` attributes; nothing is silently dropped or repaired.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import os
+import re
+import tempfile
+import warnings
+from pathlib import Path
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+
+#: The spec's channel names, in the order the writer puts them after ``t``.
+CHANNELS: tuple[str, ...] = ("u", "i_a", "i_b", "theta", "torque", "T_a", "T_b")
+
+#: Unit of ``t`` and of each channel.
+UNITS: dict[str, str] = {
+    "t": "s", "u": "-", "i_a": "A", "i_b": "A", "theta": "rad",
+    "torque": "N*m", "T_a": "degC", "T_b": "degC",
+}
+
+#: A step in time longer than this many sample periods is a gap.
+GAP_PERIODS: float = 10.0
+
+#: ``on_gap`` choices of the loaders.
+ON_GAP = ("refuse", "split")
+
+# A number as the spec's CSV writes it: decimal, optional exponent, or the
+# tokens nan / inf. Stricter than float() on purpose: "1_0" or "0x1" are refused.
+_NUMBER = re.compile(r"\s*[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)\s*",
+                     re.IGNORECASE)
+
+_CHUNK_ROWS = 65536
+
+
+class RecordError(ValueError):
+    """A record is wrong. ``file``, ``line`` (1-based, the header is line 1) and
+    ``column`` (name) locate it when known; ``index`` is the sample or message
+    number (0-based) for sources without lines, such as bags."""
+
+    def __init__(self, reason: str, *, file: str | os.PathLike | None = None,
+                 line: int | None = None, column: str | None = None,
+                 index: int | None = None):
+        self.reason = reason
+        self.file = None if file is None else str(file)
+        self.line = line
+        self.column = column
+        self.index = index
+        where = []
+        if self.file is not None:
+            where.append(self.file)
+        if line is not None:
+            where.append(f"line {line}")
+        if index is not None:
+            where.append(f"sample {index}")
+        if column is not None:
+            where.append(f"column {column!r}")
+        super().__init__(f"{', '.join(where)}: {reason}" if where else reason)
+
+
+class RecordWarning(UserWarning):
+    """Something in a record a person should look at that is not an error."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Segment:
+    """One contiguous piece of a record: samples ``start:stop`` of its arrays.
+
+    ``source`` is the file or bag it came from, ``t0``/``t1`` its first and last
+    time (s), ``first_line`` the file line of its first sample (None for bags),
+    ``note`` why it starts where it does (e.g. the gap it was split at)."""
+
+    start: int
+    stop: int
+    source: str
+    t0: float
+    t1: float
+    first_line: int | None = None
+    note: str = ""
+
+    def __len__(self) -> int:
+        return self.stop - self.start
+
+    @property
+    def duration(self) -> float:
+        """t1 - t0, s."""
+        return self.t1 - self.t0
+
+    def describe(self) -> str:
+        """One line: source and time span."""
+        text = f"{self.source} t in [{self.t0:.6g}, {self.t1:.6g}] s ({len(self)} samples)"
+        return f"{text}; {self.note}" if self.note else text
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, copy=True)
+    a.setflags(write=False)
+    return a
+
+
+class Record:
+    """Time, channels, extra columns and metadata of one experiment.
+
+    Parameters
+    ----------
+    t : array, s
+    channels : mapping of spec channel name -> array (same length as ``t``).
+        Required: ``theta`` and either ``u`` or both ``i_a`` and ``i_b``.
+    extra : mapping of other column name -> array, kept and ignored.
+    segments : the contiguous pieces; default: one segment of all samples.
+    sources : files or directories the record came from.
+    rig : :class:`sma_core.rig.Rig` of the bench, when known.
+    role : None, "fit" or "held-out".
+    meta : free metadata (e.g. lost samples of a bag, command stream).
+
+    Raises :class:`RecordError` for an unknown channel name, a missing required
+    channel, arrays of different lengths, non-finite channel values or time not
+    strictly increasing inside a segment.
+    """
+
+    def __init__(self, t, channels: Mapping[str, Sequence[float]], extra: Mapping | None = None, *,
+                 segments: Sequence[Segment] | None = None, sources: Sequence[str] = (),
+                 rig=None, role: str | None = None, meta: Mapping | None = None):
+        t = np.asarray(t, dtype=np.float64)
+        if t.ndim != 1:
+            raise RecordError("t must be one-dimensional", column="t")
+        n = t.size
+        source = sources[0] if sources else None
+        chans: dict[str, np.ndarray] = {}
+        for name in CHANNELS:
+            if name not in channels:
+                continue
+            a = np.asarray(channels[name], dtype=np.float64)
+            if a.shape != (n,):
+                raise RecordError(f"has {a.size} values, t has {n}", file=source, column=name)
+            bad = np.flatnonzero(~np.isfinite(a))
+            if bad.size:
+                raise RecordError(f"non-finite value {float(a[bad[0]])!r}", file=source, column=name,
+                                  index=int(bad[0]))
+            chans[name] = _readonly(a)
+        unknown = sorted(set(channels) - set(CHANNELS))
+        if unknown:
+            raise RecordError(f"unknown channel(s) {unknown}; channels are {list(CHANNELS)} "
+                              "(pass other columns as extra)", file=source)
+        _check_required(set(chans), file=source)
+        if not np.all(np.isfinite(t)):
+            k = int(np.flatnonzero(~np.isfinite(t))[0])
+            raise RecordError(f"non-finite time {float(t[k])!r}", file=source, column="t", index=k)
+        ext: dict[str, np.ndarray] = {}
+        for name, values in (extra or {}).items():
+            if name in CHANNELS or name == "t":
+                raise RecordError("is a channel, not an extra column", file=source, column=name)
+            a = np.asarray(values)
+            if a.shape != (n,):
+                raise RecordError(f"has {a.size} values, t has {n}", file=source, column=name)
+            ext[str(name)] = _readonly(a)
+        if segments is None:
+            segments = (Segment(0, n, source or "<arrays>", float(t[0]) if n else math.nan,
+                                float(t[-1]) if n else math.nan),)
+        segments = tuple(segments)
+        pos = 0
+        for seg in segments:
+            if seg.start != pos or seg.stop <= seg.start:
+                raise RecordError(f"segments must tile the samples in order; got {segments}",
+                                  file=source)
+            d = np.diff(t[seg.start:seg.stop])
+            if d.size and not np.all(d > 0):
+                k = seg.start + int(np.flatnonzero(~(d > 0))[0]) + 1
+                raise RecordError(f"time not strictly increasing: t = {t[k]!r} s after "
+                                  f"{t[k - 1]!r} s", file=seg.source, column="t", index=k)
+            pos = seg.stop
+        if pos != n:
+            raise RecordError(f"segments cover {pos} of {n} samples", file=source)
+        if role not in (None, "fit", "held-out"):
+            raise ValueError(f"role must be None, 'fit' or 'held-out', got {role!r}")
+        self._t = _readonly(t)
+        self._channels = chans
+        self._extra = ext
+        self.segments: tuple[Segment, ...] = segments
+        self.sources: tuple[str, ...] = tuple(str(s) for s in sources) or tuple(
+            dict.fromkeys(s.source for s in segments))
+        self.rig = rig
+        self.role = role
+        self.meta: dict = dict(meta or {})
+
+    # --- access ---------------------------------------------------------------
+    @property
+    def t(self) -> np.ndarray:
+        """Time, s (read-only)."""
+        return self._t
+
+    @property
+    def channels(self) -> dict[str, np.ndarray]:
+        """Spec channels present, name -> read-only array, in :data:`CHANNELS` order."""
+        return dict(self._channels)
+
+    @property
+    def extra(self) -> dict[str, np.ndarray]:
+        """Extra columns, name -> read-only array."""
+        return dict(self._extra)
+
+    @property
+    def channel_names(self) -> tuple[str, ...]:
+        return tuple(self._channels)
+
+    def has(self, name: str) -> bool:
+        """True when spec channel (or extra column) ``name`` is present."""
+        return name in self._channels or name in self._extra or name == "t"
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name == "t":
+            return self._t
+        if name in self._channels:
+            return self._channels[name]
+        if name in self._extra:
+            return self._extra[name]
+        raise KeyError(f"{name!r} is not in this record; it has t, {', '.join(self._channels)}"
+                       + (f" and extra {', '.join(self._extra)}" if self._extra else ""))
+
+    def __contains__(self, name: str) -> bool:
+        return self.has(name)
+
+    def __len__(self) -> int:
+        return self._t.size
+
+    def __repr__(self) -> str:
+        return (f"Record({len(self)} samples, {len(self.segments)} segment(s), "
+                f"channels={list(self._channels)}, extra={list(self._extra)}, "
+                f"sources={list(self.sources)}, role={self.role!r})")
+
+    @property
+    def duration(self) -> float:
+        """Sum of the segments' durations, s."""
+        return float(sum(s.duration for s in self.segments))
+
+    @property
+    def sample_period(self) -> float:
+        """Median time step inside the segments, s (NaN with no step)."""
+        steps = [np.diff(self._t[s.start:s.stop]) for s in self.segments]
+        steps = np.concatenate(steps) if steps else np.empty(0)
+        return float(np.median(steps)) if steps.size else math.nan
+
+    @property
+    def is_contiguous(self) -> bool:
+        return len(self.segments) == 1
+
+    def inputs(self, prefer: str = "currents") -> dict:
+        """The drive input as keyword arguments of :func:`sma_core.simulate.simulate`.
+
+        ``{"currents": (i_a, i_b)}`` when both currents are recorded and
+        ``prefer == "currents"`` (they are what heats the wires, after the
+        driver's clipping and safety cut), else ``{"u": u}``."""
+        if prefer not in ("currents", "u"):
+            raise ValueError(f"prefer must be 'currents' or 'u', got {prefer!r}")
+        has_i = "i_a" in self._channels and "i_b" in self._channels
+        if has_i and (prefer == "currents" or "u" not in self._channels):
+            return {"currents": (self._channels["i_a"], self._channels["i_b"])}
+        return {"u": self._channels["u"]}
+
+    def initial(self) -> dict[str, float]:
+        """First value of every channel (and t), e.g. theta0 and T0 of a simulation."""
+        out = {"t": float(self._t[0])}
+        out.update({k: float(v[0]) for k, v in self._channels.items()})
+        return out
+
+    def describe(self) -> str:
+        """Which data this is: role and every segment, one line each."""
+        head = {None: "record", "fit": "fit segment", "held-out": "held-out segment"}[self.role]
+        lines = [f"{head}: {len(self)} samples, {self.duration:.6g} s, "
+                 f"sample period {self.sample_period:.6g} s"]
+        lines += ["  " + s.describe() for s in self.segments]
+        return "\n".join(lines)
+
+    # --- selection ------------------------------------------------------------
+    def _take(self, index: np.ndarray, segments: Sequence[Segment], role=None) -> "Record":
+        return Record(self._t[index], {k: v[index] for k, v in self._channels.items()},
+                      {k: v[index] for k, v in self._extra.items()}, segments=segments,
+                      sources=self.sources, rig=self.rig, role=role if role else self.role,
+                      meta=self.meta)
+
+    def _select(self, ranges: Sequence[tuple[Segment, int, int, str]], role=None) -> "Record":
+        """Keep samples ``a:b`` of each listed segment (absolute indices)."""
+        index, segs, pos = [], [], 0
+        for seg, a, b, note in ranges:
+            if b <= a:
+                continue
+            index.append(np.arange(a, b))
+            first_line = None if seg.first_line is None else seg.first_line + (a - seg.start)
+            segs.append(Segment(pos, pos + b - a, seg.source, float(self._t[a]),
+                                float(self._t[b - 1]), first_line, note or seg.note))
+            pos += b - a
+        if not segs:
+            raise RecordError("selection holds no sample", file=self.sources[0] if self.sources else None)
+        return self._take(np.concatenate(index), segs, role)
+
+    def piece(self, k: int) -> "Record":
+        """Segment ``k`` as a contiguous record."""
+        seg = self.segments[k]
+        return self._select([(seg, seg.start, seg.stop, "")])
+
+    def pieces(self) -> list["Record"]:
+        """Every segment as its own contiguous record."""
+        return [self.piece(k) for k in range(len(self.segments))]
+
+    def segment(self, t0: float, t1: float, piece: int | None = None) -> "Record":
+        """Samples with ``t0 <= t < t1`` (s), in every segment or in segment ``piece``.
+
+        Refuses (ValueError) when ``piece`` is None and segments overlap in time
+        (several files each starting at 0): a time window would then mean
+        different instants."""
+        segs = list(enumerate(self.segments)) if piece is None else [(piece, self.segments[piece])]
+        if piece is None and self._segments_overlap():
+            raise ValueError("the segments of this record overlap in time (several files); "
+                             "pass piece=k to window one of them")
+        ranges = []
+        for _, seg in segs:
+            tt = self._t[seg.start:seg.stop]
+            a = seg.start + int(np.searchsorted(tt, t0, side="left"))
+            b = seg.start + int(np.searchsorted(tt, t1, side="left"))
+            ranges.append((seg, a, b, f"window t in [{t0:.6g}, {t1:.6g}) s"))
+        return self._select(ranges)
+
+    def _segments_overlap(self) -> bool:
+        spans = sorted((s.t0, s.t1) for s in self.segments)
+        return any(b[0] <= a[1] for a, b in zip(spans, spans[1:]))
+
+    def split(self, fraction: float = 0.7, *, at: float | None = None) -> tuple["Record", "Record"]:
+        """Fit and held-out segments: ``(fit, held_out)``.
+
+        Each segment is cut in time: its first ``fraction`` of duration goes to
+        the fit record, the rest to the held-out record (or, with ``at``, the
+        samples before / from ``at`` s). The held-out record's segments start
+        where the fit ends: simulate the whole segment and score on the held-out
+        part, or start a simulation from the held-out segment's first sample.
+        Both records say which data they hold (:meth:`describe`)."""
+        if at is None and not 0.0 < fraction < 1.0:
+            raise ValueError(f"fraction must be in (0, 1), got {fraction!r}")
+        fit, held = [], []
+        for seg in self.segments:
+            cut_t = at if at is not None else seg.t0 + fraction * (seg.t1 - seg.t0)
+            tt = self._t[seg.start:seg.stop]
+            c = seg.start + int(np.searchsorted(tt, cut_t, side="left"))
+            how = f"t < {cut_t:.6g} s" if at is not None else f"first {fraction:.0%} of duration"
+            fit.append((seg, seg.start, c, f"fit: {how}"))
+            held.append((seg, c, seg.stop, f"held-out: after the fit ({how} is fit)"))
+        if not any(b > a for _, a, b, _ in fit) or not any(b > a for _, a, b, _ in held):
+            raise ValueError(f"split at fraction={fraction}, at={at} leaves the fit or the held-out "
+                             "segment empty")
+        return self._select(fit, "fit"), self._select(held, "held-out")
+
+    # --- building -------------------------------------------------------------
+    def with_rig(self, rig) -> "Record":
+        out = self._take(np.arange(len(self)), self.segments)
+        out.rig = rig
+        return out
+
+    def to_columns(self) -> dict[str, np.ndarray]:
+        """``t``, channels, then extras, as one mapping (the CSV's columns)."""
+        out = {"t": self._t}
+        out.update(self._channels)
+        out.update(self._extra)
+        return out
+
+    @classmethod
+    def from_columns(cls, columns: Mapping[str, Sequence], **kwargs) -> "Record":
+        """A record from one mapping of ``t``, channels and extra columns."""
+        if "t" not in columns:
+            raise RecordError("missing required column", column="t")
+        chans = {k: v for k, v in columns.items() if k in CHANNELS}
+        extra = {k: v for k, v in columns.items() if k not in CHANNELS and k != "t"}
+        return cls(columns["t"], chans, extra, **kwargs)
+
+
+def _check_required(names: set[str], file=None, line=None) -> None:
+    if "theta" not in names:
+        raise RecordError("missing required column", file=file, line=line, column="theta")
+    if "u" not in names:
+        for c in ("i_a", "i_b"):
+            if c not in names:
+                raise RecordError("missing required column: the record needs u or both i_a "
+                                  "and i_b", file=file, line=line, column=c)
+
+
+def concat(records: Sequence[Record], *, rig=None) -> Record:
+    """Several records of one experiment as one record, one segment per piece.
+
+    Every record must have the same channels (a fitter cannot mix a record
+    with a load cell and one without); extra columns are kept where all
+    records have them and dropped otherwise (with a :class:`RecordWarning`)."""
+    records = list(records)
+    if not records:
+        raise ValueError("concat needs at least one record")
+    names = records[0].channel_names
+    for r in records[1:]:
+        if set(r.channel_names) != set(names):
+            raise RecordError(f"channels {sorted(r.channel_names)} differ from "
+                              f"{sorted(names)} of {records[0].sources[0]}: one experiment "
+                              "needs the same channels in every file", file=r.sources[0])
+    common = [k for k in records[0].extra if all(k in r.extra for r in records)]
+    dropped = sorted({k for r in records for k in r.extra} - set(common))
+    if dropped:
+        warnings.warn(f"extra column(s) {dropped} are not in every file and are left out of "
+                      "the joined record", RecordWarning, stacklevel=2)
+    segs, pos = [], 0
+    for r in records:
+        for s in r.segments:
+            segs.append(dataclasses.replace(s, start=pos + s.start, stop=pos + s.stop))
+        pos += len(r)
+    meta = {"parts": [r.meta for r in records]}
+    return Record(np.concatenate([r.t for r in records]),
+                  {k: np.concatenate([r[k] for r in records]) for k in names},
+                  {k: np.concatenate([np.asarray(r[k]) for r in records]) for k in common},
+                  segments=segs, sources=[s for r in records for s in r.sources],
+                  rig=rig if rig is not None else records[0].rig, meta=meta)
+
+
+# --- CSV ----------------------------------------------------------------------
+
+def write_csv(record: Record, path: str | os.PathLike) -> Path:
+    """Write ``record`` as the spec's CSV: ``t``, channels, extras; shortest
+    round-trip decimal form of each float. Written to a temporary file in the
+    same directory and renamed, so ``path`` is either the old file or the
+    whole new one.
+
+    Refuses a record whose segments overlap in time (several files): one CSV
+    has one time axis; write each piece."""
+    path = Path(path)
+    t = record.t
+    if t.size and np.any(np.diff(t) <= 0):
+        raise RecordError("time is not increasing across the record's segments (several files "
+                          "of one experiment?); write each piece (record.pieces())", file=path)
+    cols = record.to_columns()
+    names = list(cols)
+    formatted = []
+    for name in names:
+        a = np.asarray(cols[name])
+        if a.dtype.kind == "f":
+            formatted.append([repr(float(x)) for x in a])
+        else:
+            formatted.append([str(x) for x in a])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", newline="") as f:
+            w = csv.writer(f, lineterminator="\n")
+            w.writerow(names)
+            w.writerows(zip(*formatted))
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def _parse_numbers(cells: list[str], lines: np.ndarray, column: str, file: str,
+                   finite: bool) -> np.ndarray:
+    """Cells of one column as float64; RecordError at the first bad cell."""
+    match = _NUMBER.fullmatch
+    for k, s in enumerate(cells):
+        if match(s) is None:
+            what = "empty cell" if not s.strip() else f"not a number: {s!r}"
+            raise RecordError(what, file=file, line=int(lines[k]), column=column)
+    a = np.array(cells, dtype=np.float64)
+    if finite:
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            k = int(bad[0])
+            raise RecordError(f"{'NaN' if math.isnan(a[k]) else 'infinite value'} ({cells[k].strip()!r})",
+                              file=file, line=int(lines[k]), column=column)
+    return a
+
+
+def _read_table(path: Path, split_rows, header_names_check) -> tuple[list[str], dict, np.ndarray]:
+    """Read a one-header table in chunks: (names, {name: [chunks of cells]}, lines)."""
+    file = str(path)
+    try:
+        f = open(path, "r", encoding="utf-8-sig", newline="")
+    except OSError as exc:
+        raise RecordError(f"cannot read: {exc.strerror}", file=file) from exc
+    with f:
+        try:
+            rows = split_rows(f)
+            try:
+                header, header_line = next(rows)
+            except StopIteration:
+                raise RecordError("empty file: no header line", file=file, line=1) from None
+            names = [h.strip() for h in header]
+            header_names_check(names, header_line)
+            cells = {n: [] for n in names}
+            lines: list[int] = []
+            blank_at = None
+            ncol = len(names)
+            for row, line in rows:
+                if not row or (len(row) == 1 and not row[0].strip()):
+                    if blank_at is None:
+                        blank_at = line
+                    continue
+                if blank_at is not None:
+                    raise RecordError("empty line inside the data", file=file, line=blank_at)
+                if len(row) != ncol:
+                    hint = " (truncated line?)" if len(row) < ncol else ""
+                    raise RecordError(f"{len(row)} cells, the header has {ncol}{hint}",
+                                      file=file, line=line,
+                                      column=names[min(len(row), ncol - 1)] if len(row) < ncol else None)
+                for n, c in zip(names, row):
+                    cells[n].append(c)
+                lines.append(line)
+        except UnicodeDecodeError as exc:
+            raise RecordError(f"not a text file in UTF-8: {exc.reason} at byte {exc.start}",
+                              file=file) from None
+        except csv.Error as exc:
+            raise RecordError(f"not readable as CSV: {exc}", file=file,
+                              line=getattr(rows, "line_num", None)) from None
+    if not lines:
+        raise RecordError("header only: no data rows", file=file, line=2)
+    with open(path, "rb") as fb:
+        fb.seek(0, os.SEEK_END)
+        size = fb.tell()
+        fb.seek(max(size - 1, 0))
+        last = fb.read(1)
+    if last not in (b"\n", b"\r") and blank_at is None:
+        warnings.warn(f"{file}: line {lines[-1]} (the last) has no line end: if the file was "
+                      "cut while being written, its last values may be incomplete",
+                      RecordWarning, stacklevel=3)
+    return names, cells, np.asarray(lines, dtype=np.int64)
+
+
+def _csv_rows(f):
+    reader = csv.reader(f)
+    for row in reader:
+        yield row, reader.line_num
+
+
+def _check_record_header(file: str):
+    def check(names, line):
+        seen = set()
+        for k, n in enumerate(names):
+            if not n:
+                raise RecordError(f"header column {k + 1} has no name", file=file, line=line)
+            if n in seen:
+                raise RecordError("column name appears twice in the header", file=file,
+                                  line=line, column=n)
+            seen.add(n)
+        if "t" not in names:
+            raise RecordError("missing required column", file=file, line=line, column="t")
+        _check_required(set(names), file=file, line=line)
+    return check
+
+
+def _extra_column(cells: list[str], lines, name, file) -> np.ndarray:
+    """An extra column: float64 when every cell is a number (NaN allowed), else strings."""
+    match = _NUMBER.fullmatch
+    if all(match(s) is not None for s in cells):
+        return np.array(cells, dtype=np.float64)
+    return np.array([s for s in cells], dtype=object)
+
+
+def find_gaps(t: np.ndarray, period: float | None = None) -> np.ndarray:
+    """Indices k where ``t[k] - t[k-1] > GAP_PERIODS * period`` (period: median step)."""
+    d = np.diff(t)
+    if d.size == 0:
+        return np.empty(0, dtype=np.int64)
+    period = float(np.median(d)) if period is None else period
+    return np.flatnonzero(d > GAP_PERIODS * period) + 1
+
+
+def read_csv(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None) -> Record:
+    """Load a measurement record CSV of ``shared/spec/data-format.md``.
+
+    One header line, comma separated; column order free, names fixed; unknown
+    columns kept as :attr:`Record.extra`. Raises :class:`RecordError` with
+    file, line and column for a missing required column, an empty or
+    non-numeric cell, NaN or inf in ``t`` or a channel, a row with too few or
+    too many cells, time not strictly increasing, and (``on_gap="refuse"``) a
+    step longer than :data:`GAP_PERIODS` median sample periods. With
+    ``on_gap="split"`` the record is returned with one :class:`Segment` per
+    gap-free piece, each segment's note naming the gap before it.
+
+    A last line without a line end is read, with a :class:`RecordWarning`.
+    """
+    if on_gap not in ON_GAP:
+        raise ValueError(f"on_gap must be one of {ON_GAP}, got {on_gap!r}")
+    path = Path(path)
+    file = str(path)
+    names, cells, lines = _read_table(path, _csv_rows, _check_record_header(file))
+    cols = {}
+    for n in names:
+        if n == "t" or n in CHANNELS:
+            cols[n] = _parse_numbers(cells[n], lines, n, file, finite=True)
+        else:
+            cols[n] = _extra_column(cells[n], lines, n, file)
+        cells[n] = None
+    t = cols["t"]
+    d = np.diff(t)
+    bad = np.flatnonzero(~(d > 0))
+    if bad.size:
+        k = int(bad[0]) + 1
+        how = "repeats" if d[k - 1] == 0 else "goes backwards from"
+        raise RecordError(f"time {how} the previous line's: t = {float(t[k])!r} s after {float(t[k - 1])!r} s "
+                          f"(line {lines[k - 1]})", file=file, line=int(lines[k]), column="t")
+    segments = _split_at_gaps(t, lines, file, on_gap)
+    return Record.from_columns(cols, segments=segments, sources=[file], rig=rig,
+                               meta={"format": "csv"})
+
+
+def _split_at_gaps(t, lines, source, on_gap, what="line") -> list[Segment]:
+    gaps = find_gaps(t)
+    period = float(np.median(np.diff(t))) if t.size > 1 else math.nan
+    if gaps.size and on_gap == "refuse":
+        k = int(gaps[0])
+        raise RecordError(
+            f"gap of {t[k] - t[k - 1]:.6g} s before this sample (longer than {GAP_PERIODS:g} sample "
+            f"periods of {period:.6g} s); {gaps.size} gap(s) in all; load with on_gap='split' "
+            "to use the pieces as segments", file=source,
+            line=int(lines[k]) if lines is not None else None,
+            index=None if lines is not None else k, column="t")
+    bounds = [0, *map(int, gaps), t.size]
+    segs = []
+    for a, b in zip(bounds, bounds[1:]):
+        note = "" if a == 0 else (f"after a gap of {t[a] - t[a - 1]:.6g} s")
+        segs.append(Segment(a, b, source, float(t[a]), float(t[b - 1]),
+                            int(lines[a]) if lines is not None else None, note))
+    return segs
+
+
+# --- wire tests ---------------------------------------------------------------
+
+#: Accepted header names of a wire test, per quantity.
+WIRE_COLUMNS: dict[str, tuple[str, ...]] = {
+    "T": ("T", "Temperature"), "strain": ("strain", "Strain"), "stress": ("stress", "Stress"),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class WireTest:
+    """One material test of a single wire (one file).
+
+    ``T`` temperature, degC; ``strain`` (-, 0 = austenite length); ``stress``,
+    MPa (as the files give it; multiply by 1e6 for Pa). ``kind`` is
+    ``"isobaric"`` when stress is held (5-95 % percentile spread under 25 % of
+    its median or 10 MPa) while temperature is cycled (spread over 5 degC), ``"isothermal"`` the other way round, else
+    ``"mixed"``. Rows are in file order (a cycle is not monotonic)."""
+
+    T: np.ndarray
+    strain: np.ndarray
+    stress: np.ndarray
+    source: str
+    extra: dict = dataclasses.field(default_factory=dict)
+    first_line: int = 2
+
+    def __len__(self) -> int:
+        return self.T.size
+
+    @property
+    def nominal_stress(self) -> float:
+        """Median stress, MPa."""
+        return float(np.median(self.stress))
+
+    @property
+    def nominal_temperature(self) -> float:
+        """Median temperature, degC."""
+        return float(np.median(self.T))
+
+    @property
+    def kind(self) -> str:
+        s_lo, s_hi = np.percentile(self.stress, [5.0, 95.0])
+        t_lo, t_hi = np.percentile(self.T, [5.0, 95.0])
+        held_stress = s_hi - s_lo < max(0.25 * abs(self.nominal_stress), 10.0)
+        held_T = t_hi - t_lo < 5.0
+        if held_stress and not held_T:
+            return "isobaric"
+        if held_T and not held_stress:
+            return "isothermal"
+        return "mixed"
+
+
+@dataclasses.dataclass(frozen=True)
+class WireExperiment:
+    """Several wire tests forming one experiment (e.g. one file per stress level)."""
+
+    tests: tuple[WireTest, ...]
+
+    def __len__(self) -> int:
+        return len(self.tests)
+
+    def __iter__(self):
+        return iter(self.tests)
+
+    def __getitem__(self, k) -> WireTest:
+        return self.tests[k]
+
+    @property
+    def sources(self) -> tuple[str, ...]:
+        return tuple(w.source for w in self.tests)
+
+    def stress_levels(self) -> np.ndarray:
+        """Nominal stress of each test, MPa."""
+        return np.array([w.nominal_stress for w in self.tests])
+
+    def describe(self) -> str:
+        return "\n".join(f"{w.source}: {w.kind}, {len(w)} rows, stress ~{w.nominal_stress:.4g} MPa, "
+                         f"T in [{w.T.min():.4g}, {w.T.max():.4g}] degC" for w in self.tests)
+
+
+def _wire_rows_factory(delimiter: str | None):
+    def rows(f):
+        if delimiter == ",":
+            yield from _csv_rows(f)
+            return
+        for k, line in enumerate(f, start=1):
+            yield line.split(), k
+    return rows
+
+
+def _sniff_delimiter(path: Path) -> str | None:
+    try:
+        with open(path, "r", encoding="utf-8-sig", newline="") as f:
+            first = f.readline()
+    except OSError as exc:
+        raise RecordError(f"cannot read: {exc.strerror}", file=path) from exc
+    except UnicodeDecodeError as exc:
+        raise RecordError(f"not a text file in UTF-8: {exc.reason}", file=path) from None
+    return "," if "," in first else None
+
+
+def _wire_header_check(file):
+    def check(names, line):
+        for k, n in enumerate(names):
+            if not n:
+                raise RecordError(f"header column {k + 1} has no name", file=file, line=line)
+        if len(set(names)) != len(names):
+            dup = next(n for n in names if names.count(n) > 1)
+            raise RecordError("column name appears twice in the header", file=file, line=line,
+                              column=dup)
+        for q, options in WIRE_COLUMNS.items():
+            found = [n for n in names if n in options]
+            if not found:
+                raise RecordError(f"missing required column (one of {', '.join(options)})",
+                                  file=file, line=line, column=options[-1])
+            if len(found) > 1:
+                raise RecordError(f"two columns for {q}: {found}", file=file, line=line,
+                                  column=found[1])
+    return check
+
+
+def read_wire_test_file(path: str | os.PathLike) -> WireTest:
+    """Load one wire test file (``T``/``Temperature``, ``strain``/``Strain``,
+    ``stress``/``Stress``; comma- or whitespace-separated, one header line).
+    Bad cells raise :class:`RecordError` with file, line and column."""
+    path = Path(path)
+    file = str(path)
+    delim = _sniff_delimiter(path)
+    names, cells, lines = _read_table(path, _wire_rows_factory(delim), _wire_header_check(file))
+    out, extra = {}, {}
+    for q, options in WIRE_COLUMNS.items():
+        n = next(n for n in names if n in options)
+        out[q] = _readonly(_parse_numbers(cells.pop(n), lines, n, file, finite=True))
+    for n, c in cells.items():
+        extra[n] = _readonly(_extra_column(c, lines, n, file))
+    return WireTest(out["T"], out["strain"], out["stress"], file, extra, int(lines[0]))
+
+
+def read_wire_test(*paths: str | os.PathLike) -> WireExperiment:
+    """Load one or several wire test files as one :class:`WireExperiment`."""
+    flat = [p for item in paths for p in ([item] if isinstance(item, (str, os.PathLike)) else item)]
+    if not flat:
+        raise ValueError("read_wire_test needs at least one file")
+    return WireExperiment(tuple(read_wire_test_file(p) for p in flat))
+
+
+# --- one entry for the CLI ----------------------------------------------------
+
+def _looks_like_bag(path: Path) -> bool:
+    return path.is_dir() and ((path / "metadata.yaml").exists()
+                              or any(path.glob("*.mcap")) or any(path.glob("*.db3")))
+
+
+def _header_names(path: Path) -> list[str]:
+    delim = _sniff_delimiter(path)
+    with open(path, "r", encoding="utf-8-sig", newline="") as f:
+        first = f.readline()
+    if delim == ",":
+        return [h.strip() for h in next(csv.reader([first]), [])]
+    return first.split()
+
+
+def record_kind(path: str | os.PathLike) -> str:
+    """``"bag"``, ``"record"`` (measurement CSV) or ``"wire"`` for one path."""
+    path = Path(path)
+    if not path.exists():
+        raise RecordError("no such file or directory", file=path)
+    if path.is_dir():
+        if _looks_like_bag(path):
+            return "bag"
+        raise RecordError("a directory that is not a rosbag2 bag (no metadata.yaml, .mcap or "
+                          ".db3 in it)", file=path)
+    if path.suffix in (".mcap", ".db3"):
+        return "bag"
+    names = set(_header_names(path))
+    if "t" in names and "theta" in names:
+        return "record"
+    if all(names & set(opts) for opts in WIRE_COLUMNS.values()):
+        return "wire"
+    raise RecordError(
+        f"header {sorted(names)} is neither a measurement record (t, theta, u or i_a/i_b, ...) "
+        "nor a wire test (T/Temperature, strain/Strain, stress/Stress)", file=path, line=1)
+
+
+def load_record(paths: str | os.PathLike | Iterable[str | os.PathLike], *, on_gap: str = "refuse",
+                rig=None) -> Record | WireExperiment:
+    """Load the RECORD arguments of the CLI: one file, a bag directory, or several
+    files (or bags) forming one experiment.
+
+    Measurement CSVs and bags give a :class:`Record` (several: joined with
+    :func:`concat`, one segment per piece); wire test files give a
+    :class:`WireExperiment`. Mixing the two kinds is an error. ``rig`` (a Rig
+    or a path to a rig YAML) is attached to the record."""
+    if isinstance(paths, (str, os.PathLike)):
+        paths = [paths]
+    paths = [Path(p) for p in paths]
+    if not paths:
+        raise ValueError("no record given")
+    if rig is not None and not hasattr(rig, "current"):
+        from sma_core.rig import load_rig
+        rig = load_rig(rig)
+    kinds = [record_kind(p) for p in paths]
+    if "wire" in kinds:
+        if set(kinds) != {"wire"}:
+            mixed = next(p for p, k in zip(paths, kinds) if k != "wire")
+            raise RecordError("a wire test cannot be in one experiment with a measurement record",
+                              file=mixed)
+        return read_wire_test(*paths)
+    records = []
+    for p, k in zip(paths, kinds):
+        if k == "bag":
+            from sma_core.bag import read_bag
+            records.append(read_bag(p, on_gap=on_gap, rig=rig))
+        else:
+            records.append(read_csv(p, on_gap=on_gap, rig=rig))
+    return records[0] if len(records) == 1 else concat(records, rig=rig)
