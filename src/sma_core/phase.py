@@ -7,8 +7,19 @@ With ``sigma(x) = 1 / (1 + exp(x))``::
 
 The branch constants are set at each reversal of the sign of dT/dt so that xi is
 continuous: cooling->heating at (T_r, xi_r) gives ``xi_M = xi_r / sigma_A(T_r)``;
-heating->cooling gives ``xi_A = (xi_r - sigma_M(T_r)) / (1 - sigma_M(T_r))``; both
-clipped to [0, 1]. Temperatures in degC, xi dimensionless (1 = martensite).
+heating->cooling gives ``xi_A = (xi_r - sigma_M(T_r)) / (1 - sigma_M(T_r))``.
+Temperatures in degC, xi dimensionless (1 = martensite).
+
+On clipping: the spec clips both constants to [0, 1]. That clip puts a jump in
+xi (a defect the spec itself names) whenever the reversal point lies outside
+the major loop, which happens with the paper's values at low temperature, where
+the cooling band is steeper than the heating band: cool 10 -> 9 degC, heat
+again, and a clipped xi_M = 1 drops xi by 1.9e-6 in one step (found by the
+property test in src/test/test_phase.py). Since xi_r is in [0, 1], the
+unclipped constants keep xi in [0, 1] on the branch they start (a heating
+branch only sees T >= T_r, a cooling branch T <= T_r), so the constants are
+not clipped here; xi itself is clamped to [0, 1] against round-off. Inside the
+major loop both forms are identical.
 
 The branch state of one wire is three numbers: ``direction`` (+1 heating,
 -1 cooling), ``xi_M`` and ``xi_A``. The functions here are numba kernels used by
@@ -54,24 +65,34 @@ def branch_fraction(T, direction, xi_M, xi_A, A_s, A_f, M_s, M_f):
     if direction > 0.0:
         k = BAND_SLOPE / (A_f - A_s)
         s = sigmoid(k * (T - 0.5 * (A_s + A_f)))
-        return xi_M * s, -xi_M * k * s * (1.0 - s)
-    k = BAND_SLOPE / (M_s - M_f)
-    s = sigmoid(k * (T - 0.5 * (M_s + M_f)))
-    return (1.0 - xi_A) * s + xi_A, -(1.0 - xi_A) * k * s * (1.0 - s)
+        xi = xi_M * s
+        slope = -xi_M * k * s * (1.0 - s)
+    else:
+        k = BAND_SLOPE / (M_s - M_f)
+        s = sigmoid(k * (T - 0.5 * (M_s + M_f)))
+        xi = (1.0 - xi_A) * s + xi_A
+        slope = -(1.0 - xi_A) * k * s * (1.0 - s)
+    if xi > 1.0:
+        return 1.0, 0.0
+    if xi < 0.0:
+        return 0.0, 0.0
+    return xi, slope
 
 
 @numba.njit(cache=True)
 def reversal_constants(T_r, xi_r, new_direction, xi_M, xi_A, A_s, A_f, M_s, M_f):
-    """Branch constants after a reversal at (T_r, xi_r), eq. 4; both clipped to [0, 1].
+    """Branch constants after a reversal at (T_r, xi_r), eq. 4, so that xi is continuous.
 
     Returns the new ``(xi_M, xi_A)``; the constant of the branch not entered is kept.
+    Not clipped to [0, 1] (see the module docstring); a reversal where the curve
+    is flat (sigma_A = 0 or sigma_M = 1 in floating point) keeps xi = xi_r.
     """
     if new_direction > 0.0:
         s = heating_curve(T_r, A_s, A_f)
-        xi_M = 1.0 if s <= 0.0 else min(max(xi_r / s, 0.0), 1.0)
+        xi_M = xi_r / s if s > 0.0 else 0.0
     else:
         s = cooling_curve(T_r, M_s, M_f)
-        xi_A = 0.0 if s >= 1.0 else min(max((xi_r - s) / (1.0 - s), 0.0), 1.0)
+        xi_A = (xi_r - s) / (1.0 - s) if s < 1.0 else 1.0
     return xi_M, xi_A
 
 

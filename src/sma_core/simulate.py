@@ -436,12 +436,12 @@ def initial_state(model: Model, theta0: float = 0.0, T0: tuple[float, float] | N
     return x
 
 
-def _check_series(name: str, a, n: int) -> np.ndarray:
+def _check_series(name: str, a, n: int, finite: bool = True) -> np.ndarray:
     a = np.ascontiguousarray(a, dtype=float)
     if a.shape != (n,):
         raise ValueError(f"{name} must have shape ({n},) like t, got {a.shape}")
     bad = ~np.isfinite(a)
-    if bad.any():
+    if finite and bad.any():
         raise ValueError(f"{name}[{int(np.flatnonzero(bad)[0])}] is not finite")
     return a
 
@@ -482,7 +482,7 @@ def simulate(model: Model, t, u=None, *, currents=None, temperatures=None,
     if (u is None) == (currents is None):
         raise ValueError("give exactly one of u (drive command) or currents=(i_a, i_b)")
     if u is not None:
-        u = _check_series("u", u, n)
+        u = _check_series("u", u, n, finite=False)
         i_a, i_b = drive_currents(u, model.rig_with_values())
     else:
         i_a = _check_series("i_a", currents[0], n)
