@@ -1,0 +1,548 @@
+"""rosbag2 directories of the suite's topics: read into a Record, write raw CDR.
+
+ROS-free: uses the pure-Python ``rosbags`` library (and ``mcap`` to recover a
+bag whose writer was killed), never rclpy.
+
+Reading (:func:`read_bag`) works on bags written by the suite's recorder and on
+bags of a stock ``ros2 bag record /sma/sample /sma/command`` (MCAP or sqlite3).
+Message definitions come from the bag itself when it stores them (MCAP schemas,
+the ``message_definitions`` table of sqlite3 bags from Iron on); otherwise from
+the shipped ``sma_msgs/msg/*.msg`` files, checked against the bag's type hash.
+A bag without ``metadata.yaml`` (its writer was killed) is read from its
+complete chunks, with a :class:`~sma_core.record.RecordWarning` saying so.
+
+Writing (:class:`BagWriter`) stores the serialized CDR bytes exactly as they
+were received, MCAP storage, rosbag2 metadata version 9 (what Jazzy's
+``ros2 bag info`` reads), one connection per topic with its message definition
+and RIHS01 type hash. It closes an MCAP chunk every ``chunk_seconds`` and hands
+it to the OS, so a SIGKILL loses at most that much.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sqlite3
+import warnings
+from pathlib import Path
+from typing import Iterator, Mapping, NamedTuple
+
+import numpy as np
+
+from sma_core.record import (CHANNELS, ON_GAP, Record, RecordError, RecordWarning,
+                             _split_at_gaps)
+
+SAMPLE_TOPIC = "/sma/sample"
+COMMAND_TOPIC = "/sma/command"
+SAMPLE_TYPE = "sma_msgs/msg/Sample"
+COMMAND_TYPE = "sma_msgs/msg/DriveCommand"
+
+#: Record channel -> field of sma_msgs/Sample.
+SAMPLE_FIELDS: dict[str, str] = {
+    "theta": "theta", "torque": "torque", "T_a": "temperature_a", "T_b": "temperature_b",
+    "i_a": "current_a", "i_b": "current_b", "u": "u",
+}
+
+#: rosbag2 metadata version written (Jazzy writes and reads 9).
+BAG_VERSION = 9
+
+
+# --- message definitions ------------------------------------------------------
+
+def msg_dirs() -> list[Path]:
+    """Where the shipped ``sma_msgs/msg/*.msg`` files are looked for, in order:
+    ``$SMA_MSGS_DIR``, ``share/sma_msgs/msg`` of each ``$AMENT_PREFIX_PATH``
+    entry, and the source tree's ``sma_msgs/msg``."""
+    out = []
+    if os.environ.get("SMA_MSGS_DIR"):
+        out.append(Path(os.environ["SMA_MSGS_DIR"]))
+    for prefix in filter(None, os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
+        out.append(Path(prefix) / "share" / "sma_msgs" / "msg")
+    out.append(Path(__file__).resolve().parents[2] / "sma_msgs" / "msg")
+    return out
+
+
+def shipped_definition(msgtype: str) -> str:
+    """The ``.msg`` text of ``sma_msgs/msg/<Name>``; FileNotFoundError naming where it looked."""
+    pkg, _, name = msgtype.split("/")
+    if pkg != "sma_msgs":
+        raise KeyError(f"{msgtype} is not an sma_msgs type")
+    for d in msg_dirs():
+        f = d / f"{name}.msg"
+        if f.is_file():
+            return f.read_text(encoding="utf-8")
+    raise FileNotFoundError(f"no {name}.msg for {msgtype} in " + ", ".join(map(str, msg_dirs()))
+                            + " (set SMA_MSGS_DIR to the sma_msgs/msg directory)")
+
+
+def suite_typestore():
+    """A rosbags typestore of ROS 2 Jazzy's types plus the shipped sma_msgs."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types = {}
+    for d in msg_dirs():
+        if d.is_dir():
+            for f in sorted(d.glob("*.msg")):
+                name = f"sma_msgs/msg/{f.stem}"
+                if name not in types:
+                    types.update(get_types_from_msg(f.read_text(encoding="utf-8"), name))
+    store.register(types)
+    return store
+
+
+def _types_from_definition(fmt: str, text: str, msgtype: str) -> dict:
+    from rosbags.typesys import get_types_from_idl, get_types_from_msg
+    if fmt == "msg":
+        return dict(get_types_from_msg(text, msgtype))
+    sep = "=" * 80 + "\n"
+    types = {}
+    parts = text.split(sep)[1:] if text.startswith(f"{sep}IDL: ") else [text]
+    for part in parts:
+        idl = part.split("\n", 1)[1] if part.startswith("IDL: ") else part
+        types.update(get_types_from_idl(idl))
+    return types
+
+
+class _Conn(NamedTuple):
+    topic: str
+    msgtype: str
+    fmt: str | None        # "msg", "idl" or None (no stored definition)
+    msgdef: str
+    digest: str
+
+
+def _typestore_for(conns: list[_Conn], source: str):
+    """Typestore of the bag's own definitions, shipped ones where the bag has none."""
+    from rosbags.typesys import Stores, TypesysError, get_typestore
+    stored: dict = {}
+    for c in conns:
+        if c.fmt and c.msgdef.strip():
+            stored.update(_types_from_definition(c.fmt, c.msgdef, c.msgtype))
+    store = suite_typestore()
+    own = {k: v for k, v in stored.items()}
+    try:
+        store.register(own)
+    except TypesysError:
+        # The bag's definitions differ from this build's (another distro or
+        # another version of sma_msgs): use the bag's, Jazzy's only for the rest.
+        base = get_typestore(Stores.ROS2_JAZZY)
+        store = get_typestore(Stores.EMPTY)
+        store.register({**{k: v for k, v in base.fielddefs.items() if k not in own}, **own})
+    for c in conns:
+        if c.msgtype not in store.fielddefs:
+            raise RecordError(f"no definition of {c.msgtype} (topic {c.topic}) in the bag nor in "
+                              "the shipped sma_msgs", file=source)
+        if c.digest and c.digest.startswith("RIHS01_"):
+            have = store.hash_rihs01(c.msgtype)
+            if have != c.digest:
+                origin = "the bag's stored definition" if c.fmt else "the shipped definition"
+                raise RecordError(f"topic {c.topic}: type {c.msgtype} has hash {c.digest} in the bag "
+                                  f"but {origin} hashes to {have}: the bag was recorded with "
+                                  "another version of the message", file=source)
+    return store
+
+
+# --- sources of raw messages --------------------------------------------------
+
+def _finalised_messages(path: Path, topics: set[str]):
+    from rosbags.interfaces import MessageDefinitionFormat
+    from rosbags.rosbag2 import Reader, ReaderError
+    try:
+        reader = Reader(path)
+        reader.open()
+    except (ReaderError, OSError) as exc:
+        raise RecordError(f"not a readable rosbag2 bag: {exc}", file=path) from None
+    conns = []
+    for c in reader.connections:
+        fmt = {MessageDefinitionFormat.MSG: "msg", MessageDefinitionFormat.IDL: "idl"}.get(
+            c.msgdef.format) if c.msgdef else None
+        conns.append(_Conn(c.topic, c.msgtype, fmt, c.msgdef.data if c.msgdef else "", c.digest or ""))
+    wanted = [c for c in reader.connections if c.topic in topics]
+
+    def gen():
+        try:
+            for conn, ts, raw in reader.messages(connections=wanted):
+                yield conn.topic, ts, raw
+        except ReaderError as exc:
+            raise RecordError(f"bag storage damaged: {exc}", file=path) from None
+        finally:
+            reader.close()
+    if not wanted:
+        reader.close()
+    return conns, gen(), {"finalised": True, "storage": reader.metadata.get("storage_identifier")
+                          if hasattr(reader, "metadata") and isinstance(reader.metadata, dict) else None}
+
+
+def _mcap_stream(file: Path, topics: set[str]):
+    """Messages of an MCAP file read front to back, up to where it was cut."""
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+    schemas, channels, msgs, info = {}, {}, [], {"finalised": False, "truncated": False}
+    with open(file, "rb") as f:
+        try:
+            for rec in StreamReader(f, skip_magic=False).records:
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = rec
+                elif isinstance(rec, Message):
+                    ch = channels.get(rec.channel_id)
+                    if ch is not None and ch.topic in topics:
+                        msgs.append((ch.topic, rec.log_time, bytes(rec.data)))
+        except (McapError, EOFError, ValueError, OSError, Exception) as exc:  # a cut file ends anywhere
+            info["truncated"] = True
+            info["truncation"] = f"{type(exc).__name__}: {exc}"
+    conns = []
+    for ch in channels.values():
+        sc = schemas.get(ch.schema_id)
+        fmt = None
+        text = ""
+        if sc is not None and sc.data:
+            fmt = {"ros2msg": "msg", "ros2idl": "idl"}.get(sc.encoding)
+            text = sc.data.decode("utf-8")
+        conns.append(_Conn(ch.topic, sc.name if sc else "", fmt, text,
+                           ch.metadata.get("topic_type_hash", "")))
+    return conns, iter(msgs), info
+
+
+def _sqlite_stream(file: Path, topics: set[str]):
+    """Messages of a rosbag2 sqlite3 file whose metadata.yaml was never written."""
+    try:
+        db = sqlite3.connect(f"file:{file}?mode=ro", uri=True)
+        rows = db.execute("SELECT id, name, type FROM topics").fetchall()
+    except sqlite3.DatabaseError as exc:
+        raise RecordError(f"not a readable rosbag2 sqlite3 file: {exc}", file=file) from None
+    defs = {}
+    try:
+        for typ, enc, text, digest in db.execute(
+                "SELECT topic_type, encoding, encoded_message_definition, type_description_hash "
+                "FROM message_definitions"):
+            defs[typ] = ({"ros2msg": "msg", "ros2idl": "idl"}.get(enc), text or "", digest or "")
+    except sqlite3.DatabaseError:
+        pass
+    conns = [_Conn(name, typ, *defs.get(typ, (None, "", ""))) for _, name, typ in rows]
+    ids = {tid: name for tid, name, _ in rows if name in topics}
+
+    def gen():
+        try:
+            q = ("SELECT topic_id, timestamp, data FROM messages WHERE topic_id IN "
+                 f"({','.join('?' * len(ids))}) ORDER BY timestamp")
+            for tid, ts, data in db.execute(q, list(ids)):
+                yield ids[tid], ts, bytes(data)
+        finally:
+            db.close()
+    return conns, gen(), {"finalised": False}
+
+
+def _open_bag(path: Path, topics: set[str]):
+    if path.is_file():
+        if path.suffix == ".mcap":
+            return _mcap_stream(path, topics)
+        if path.suffix == ".db3":
+            return _sqlite_stream(path, topics)
+        raise RecordError("not a bag (.mcap or .db3 file, or a bag directory)", file=path)
+    if not path.is_dir():
+        raise RecordError("no such bag", file=path)
+    if (path / "metadata.yaml").exists():
+        return _finalised_messages(path, topics)
+    files = sorted(path.glob("*.mcap")) + sorted(path.glob("*.db3"))
+    if not files:
+        raise RecordError("not a bag: no metadata.yaml, .mcap or .db3 file", file=path)
+    if len(files) > 1:
+        raise RecordError(f"unfinalised bag with several storage files {[f.name for f in files]}; "
+                          "read them one by one", file=path)
+    return _open_bag(files[0], topics)
+
+
+# --- reading ------------------------------------------------------------------
+
+def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
+             sample_topic: str = SAMPLE_TOPIC, command_topic: str = COMMAND_TOPIC) -> Record:
+    """Load a rosbag2 bag (directory, or its single .mcap / .db3 file) into a Record.
+
+    Every ``sample_topic`` message (sma_msgs/Sample) becomes one sample at its
+    ``header.stamp``; ``t`` starts at 0 at the first sample (``meta["t0_ns"]``
+    holds the first stamp, ns since the epoch). Channels: see
+    :data:`SAMPLE_FIELDS`; a channel NaN in every message (no load cell) is
+    absent, one NaN in some messages only is a :class:`RecordError` naming the
+    sample. Other scalar fields (sequence, u_requested, safety, ...) and the
+    bag's receive time ``t_log`` (s, same origin) are extra columns. Commands
+    on ``command_topic`` go to ``meta["command"]`` (``t``, ``u`` arrays).
+    Samples missing by ``sequence`` are counted in ``meta["lost_samples"]``
+    (with a RecordWarning); stamps not increasing are an error; gaps longer than
+    10 sample periods are refused or split (``on_gap``) as for CSV.
+    """
+    if on_gap not in ON_GAP:
+        raise ValueError(f"on_gap must be one of {ON_GAP}, got {on_gap!r}")
+    path = Path(path)
+    source = str(path)
+    conns, messages, info = _open_bag(path, {sample_topic, command_topic})
+    needed = [c for c in conns if c.topic in (sample_topic, command_topic)]
+    if not any(c.topic == sample_topic for c in needed):
+        topics = sorted({c.topic for c in conns})
+        raise RecordError(f"no {sample_topic} topic in the bag (it has {topics})", file=source)
+    store = _typestore_for(needed, source)
+    types = {c.topic: c.msgtype for c in needed}
+    sample_type = types[sample_topic]
+
+    stamps, log_ns, fields, cmd_t, cmd_u = [], [], {}, [], []
+    scalar_names = None
+    for k, (topic, ts, raw) in enumerate(messages):
+        try:
+            msg = store.deserialize_cdr(raw, types[topic])
+        except Exception as exc:
+            raise RecordError(f"message on {topic} not deserializable as {types[topic]}: {exc}",
+                              file=source, index=k) from None
+        if topic == sample_topic:
+            if scalar_names is None:
+                declared = [f[0] for f in store.fielddefs[sample_type][1]]
+                scalar_names = [n for n in declared if n != "header"
+                                and isinstance(getattr(msg, n), (int, float, np.number))
+                                and not isinstance(getattr(msg, n), bool)]
+                fields = {n: [] for n in scalar_names}
+            st = msg.header.stamp
+            stamps.append(st.sec * 1_000_000_000 + st.nanosec)
+            log_ns.append(ts)
+            for n in scalar_names:
+                fields[n].append(getattr(msg, n))
+        else:
+            st = msg.header.stamp
+            cmd_t.append(st.sec * 1_000_000_000 + st.nanosec)
+            cmd_u.append(float(getattr(msg, "u", math.nan)))
+    if info.get("truncated") or not info.get("finalised", True):
+        warnings.warn(f"{source}: bag not finalised (its writer did not close it); read "
+                      f"{len(stamps)} samples from its complete chunks", RecordWarning, stacklevel=2)
+    if len(stamps) < 2:
+        raise RecordError(f"{len(stamps)} message(s) on {sample_topic}: a record needs at least 2",
+                          file=source)
+    stamp = np.asarray(stamps, dtype=np.int64)
+    d = np.diff(stamp)
+    bad = np.flatnonzero(d <= 0)
+    if bad.size:
+        k = int(bad[0]) + 1
+        how = "repeats" if d[k - 1] == 0 else "goes backwards from"
+        raise RecordError(f"header.stamp {how} the previous sample's ({stamp[k]} ns after "
+                          f"{stamp[k - 1]} ns)", file=source, index=k, column="t")
+    t0 = int(stamp[0])
+    t = (stamp - t0) * 1e-9
+    channels, absent = {}, []
+    for ch, fname in SAMPLE_FIELDS.items():
+        if fname not in fields:
+            continue
+        a = np.asarray(fields[fname], dtype=np.float64)
+        nonfinite = ~np.isfinite(a)
+        if nonfinite.all():
+            absent.append(ch)
+            continue
+        if nonfinite.any():
+            k = int(np.flatnonzero(nonfinite)[0])
+            raise RecordError(f"{fname} = {a[k]!r} in {int(nonfinite.sum())} of {a.size} samples "
+                              "(a channel must be finite in every sample, or NaN in all when the "
+                              "bench does not have it)", file=source, index=k, column=ch)
+        channels[ch] = a
+    extra = {n: np.asarray(v) for n, v in fields.items() if n not in SAMPLE_FIELDS.values()}
+    extra["t_log"] = (np.asarray(log_ns, dtype=np.int64) - t0) * 1e-9
+    meta = {"format": "rosbag2", "t0_ns": t0, "absent_channels": absent,
+            "finalised": bool(info.get("finalised", True) and not info.get("truncated")),
+            "sample_type": sample_type, "command": {
+                "t": (np.asarray(cmd_t, dtype=np.int64) - t0) * 1e-9 if cmd_t else np.empty(0),
+                "u": np.asarray(cmd_u, dtype=np.float64)}}
+    if "sequence" in extra:
+        seq = np.asarray(extra["sequence"], dtype=np.int64)
+        ds = np.diff(seq)
+        if np.any(ds <= 0):
+            k = int(np.flatnonzero(ds <= 0)[0]) + 1
+            raise RecordError(f"sequence {seq[k]} after {seq[k - 1]}: duplicated or reordered "
+                              "sample", file=source, index=k, column="sequence")
+        lost = int(np.sum(ds - 1))
+        meta["lost_samples"] = lost
+        if lost:
+            warnings.warn(f"{source}: {lost} sample(s) missing by sequence number (lost between "
+                          "driver and recorder)", RecordWarning, stacklevel=2)
+    for k in ("truncation",):
+        if k in info:
+            meta[k] = info[k]
+    try:
+        segments = _split_at_gaps(t, None, source, on_gap)
+    except RecordError:
+        raise
+    return Record(t, channels, extra, segments=segments, sources=[source], rig=rig, meta=meta)
+
+
+def bag_message_counts(path: str | os.PathLike) -> dict[str, int]:
+    """Messages per topic actually readable in a bag (finalised or not)."""
+    path = Path(path)
+    if path.is_dir() and (path / "metadata.yaml").exists():
+        from rosbags.rosbag2 import Reader
+        counts: dict[str, int] = {}
+        with Reader(path) as reader:
+            for conn, _, _ in reader.messages():
+                counts[conn.topic] = counts.get(conn.topic, 0) + 1
+        return counts
+    conns, msgs, _ = _open_bag(path, _AllTopics())
+    counts = {}
+    for topic, _, _ in msgs:
+        counts[topic] = counts.get(topic, 0) + 1
+    return counts
+
+
+class _AllTopics(set):
+    def __contains__(self, item) -> bool:
+        return True
+
+
+# --- writing ------------------------------------------------------------------
+
+def qos_from_dict(d: Mapping | None):
+    """A rosbags ``Qos`` from names: history, depth, reliability, durability
+    (rclpy's policy names, e.g. ``{"history": "keep_last", "depth": 1000,
+    "reliability": "reliable", "durability": "volatile"}``)."""
+    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
+                                    QosReliability, QosTime)
+    d = dict(d or {})
+    zero = QosTime(0, 0)
+    return Qos(QosHistory[str(d.get("history", "keep_last")).upper()], int(d.get("depth", 10)),
+               QosReliability[str(d.get("reliability", "reliable")).upper()],
+               QosDurability[str(d.get("durability", "volatile")).upper()],
+               zero, zero, QosLiveliness[str(d.get("liveliness", "automatic")).upper()], zero, False)
+
+
+class BagWriter:
+    """A rosbag2 bag being written: raw CDR in, a finalised bag on :meth:`close`.
+
+    Parameters
+    ----------
+    path : the bag directory to create (must not exist).
+    storage : "mcap" (default) or "sqlite3".
+    chunk_seconds : MCAP only: close the pending chunk and hand it to the OS
+        once it holds this much time (s) of messages; a SIGKILL then loses at
+        most this much. 0 leaves chunking to rosbags (1 MiB chunks).
+    custom_data : strings stored in metadata.yaml's ``custom_data``.
+
+    Not thread-safe: one writer thread calls :meth:`write`.
+    """
+
+    def __init__(self, path: str | os.PathLike, *, storage: str = "mcap",
+                 chunk_seconds: float = 1.0, custom_data: Mapping[str, str] | None = None,
+                 version: int = BAG_VERSION):
+        from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+        if storage not in ("mcap", "sqlite3"):
+            raise ValueError(f"storage must be 'mcap' or 'sqlite3', got {storage!r}")
+        if not chunk_seconds >= 0:
+            raise ValueError(f"chunk_seconds must be >= 0, got {chunk_seconds!r}")
+        self.path = Path(path)
+        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+        try:
+            self._writer = Writer(self.path, version=version, storage_plugin=plugin)
+            for k, v in (custom_data or {}).items():
+                self._writer.set_custom_data(str(k), str(v))
+            self._writer.open()
+        except WriterError as exc:
+            raise FileExistsError(str(exc)) from None
+        self._store = None
+        self._conns: dict[str, object] = {}
+        self.counts: dict[str, int] = {}
+        self._chunk_ns = int(chunk_seconds * 1e9)
+        self._chunk_start: int | None = None
+        self._closed = False
+
+    def _typestore(self):
+        if self._store is None:
+            self._store = suite_typestore()
+        return self._store
+
+    def add_topic(self, topic: str, msgtype: str, *, qos: Mapping | None = None,
+                  msgdef: str | None = None, rihs01: str | None = None) -> None:
+        """Add a connection for ``topic``. Definition and RIHS01 hash come from
+        the shipped sma_msgs / Jazzy's types unless given."""
+        if topic in self._conns:
+            raise ValueError(f"topic {topic} already added")
+        kwargs = {}
+        if msgdef is None or rihs01 is None:
+            kwargs["typestore"] = self._typestore()
+        else:
+            kwargs.update(msgdef=msgdef, rihs01=rihs01)
+        self._conns[topic] = self._writer.add_connection(
+            topic, msgtype, offered_qos_profiles=[qos_from_dict(qos)] if qos is not None else [],
+            **kwargs)
+        self.counts[topic] = 0
+
+    def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
+        """Store one serialized message as it is."""
+        self._writer.write(self._conns[topic], int(timestamp_ns), data)
+        self.counts[topic] += 1
+        if self._chunk_ns:
+            if self._chunk_start is None:
+                self._chunk_start = int(timestamp_ns)
+            elif timestamp_ns - self._chunk_start >= self._chunk_ns:
+                self.flush()
+
+    def flush(self) -> None:
+        """MCAP: close the pending chunk and pass the file's buffer to the OS."""
+        storage = getattr(self._writer, "storage", None)
+        chunk = getattr(storage, "chunk", None)
+        if chunk is not None and hasattr(storage, "close_chunk") and chunk.msgs:
+            storage.close_chunk()
+            storage.bio.flush()
+        self._chunk_start = None
+
+    @property
+    def message_count(self) -> int:
+        return sum(self.counts.values())
+
+    def set_custom_data(self, key: str, value: str) -> None:
+        """A string in metadata.yaml's custom_data (before :meth:`close`)."""
+        self._writer.set_custom_data(str(key), str(value))
+
+    def close(self) -> None:
+        """Finish the storage file and write metadata.yaml (atomically). Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        self._writer.close()
+        for f in [*self.path.glob("*.mcap"), *self.path.glob("*.db3"), self.path / "metadata.yaml"]:
+            with open(f, "rb") as fh:
+                os.fsync(fh.fileno())
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def __enter__(self) -> "BagWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def write_bag(record: Record, path: str | os.PathLike, *, storage: str = "mcap",
+              t0_ns: int | None = None) -> Path:
+    """Write a Record as a bag of sma_msgs/Sample on /sma/sample (e.g. to replay
+    a CSV with ``ros2 bag play``). Channels the record lacks are NaN; extra
+    columns named like Sample fields (sequence, u_requested, safety) are used."""
+    store = suite_typestore()
+    Sample = store.types[SAMPLE_TYPE]
+    Header = store.types["std_msgs/msg/Header"]
+    Time = store.types["builtin_interfaces/msg/Time"]
+    if t0_ns is None:
+        t0_ns = int(record.meta.get("t0_ns", 0))
+    if np.any(np.diff(record.t) <= 0):
+        raise RecordError("time is not increasing across the record's segments: write each piece",
+                          file=path)
+    n = len(record)
+    nan = np.full(n, math.nan)
+    col = {f: (record[ch] if record.has(ch) else nan) for ch, f in SAMPLE_FIELDS.items()}
+    seq = record["sequence"] if "sequence" in record.extra else np.arange(n)
+    ureq = record["u_requested"] if "u_requested" in record.extra else col["u"]
+    safety = record["safety"] if "safety" in record.extra else np.zeros(n)
+    with BagWriter(path, storage=storage, chunk_seconds=0) as w:
+        w.add_topic(SAMPLE_TOPIC, SAMPLE_TYPE)
+        for k in range(n):
+            ns = t0_ns + int(round(record.t[k] * 1e9))
+            msg = Sample(header=Header(stamp=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000),
+                                       frame_id="sma_shaft"),
+                         sequence=int(seq[k]), u_requested=float(ureq[k]), safety=int(safety[k]),
+                         **{f: float(col[f][k]) for f in SAMPLE_FIELDS.values()})
+            w.write(SAMPLE_TOPIC, ns, store.serialize_cdr(msg, SAMPLE_TYPE))
+    return Path(path)
