@@ -1,0 +1,200 @@
+"""The current driver's safety logic, shared by the simulated plant and the real DAQ driver.
+
+Three conditions cut the drive, each reported as a bit of ``sma_msgs/Sample.safety``:
+
+- ``STALE_COMMAND`` (1): no valid command for ``command_timeout`` s (watchdog), or
+  none yet since start. Cleared by the next valid command.
+- ``OVER_TEMPERATURE`` (2): a measured wire temperature above
+  ``temperature_limit`` degC. Latched until both wires read below
+  ``temperature_limit - temperature_hysteresis`` (re-enable hysteresis).
+- ``INVALID_COMMAND`` (4): the last command received was NaN or inf. It is
+  refused (does not feed the watchdog, is not applied); cleared by the next
+  finite command.
+- ``DEVICE_FAULT`` (8): the driver reports a device error, or a temperature
+  reading is not finite (the wire cannot be shown to be cool).
+
+Whenever any bit is set both currents are cut: ``(i_a, i_b) = (0, 0)`` A,
+applied directly. No drive command gives that (``i = i_bias +- i_gain u`` cannot
+make both currents zero), so the applied ``u`` is then NaN ("no drive-law
+command"). Otherwise the command is clipped to [-u_max, u_max] and the drive
+law gives the currents (``sma_core.drive``).
+
+Time is whatever clock the caller ticks with (s): the DAQ's sample clock, or
+the simulation time. The logic is evaluated once per DAQ tick: commands that
+arrived since the previous tick are handed in with :meth:`DriveSafety.command`
+stamped with the tick's time, then :meth:`DriveSafety.update` decides.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+
+from .drive import clip_command
+from .rig import Rig
+
+
+class SafetyBits(enum.IntFlag):
+    """The bits of ``sma_msgs/Sample.safety`` (same values as the message constants)."""
+
+    OK = 0
+    STALE_COMMAND = 1
+    OVER_TEMPERATURE = 2
+    INVALID_COMMAND = 4
+    DEVICE_FAULT = 8
+
+
+#: Default watchdog time, s: 50 DAQ periods at 500 Hz. A controller at the DAQ rate
+#: that misses this many replies has stopped; the wire heats by at most
+#: i^2 R dt / (m_w c_p) = 0.64*30*0.1/0.17 = 11 degC at the full 0.8 A in that time.
+DEFAULT_COMMAND_TIMEOUT = 0.1
+#: Default wire temperature limit, degC: above the hottest steady state the drive can
+#: reach on the default rig (109 degC at 0.8 A, eq. 5), so normal driving never trips
+#: it, with the margin kept small because overheating a Flexinol wire degrades its memory.
+DEFAULT_TEMPERATURE_LIMIT = 130.0
+#: Default re-enable hysteresis, degC: the drive comes back below 120 degC, so noise
+#: (0.1 degC rms) on a reading at the limit cannot toggle it.
+DEFAULT_TEMPERATURE_HYSTERESIS = 10.0
+
+
+@dataclasses.dataclass(frozen=True)
+class SafetyLimits:
+    """Thresholds of the driver's safety logic (s, degC)."""
+
+    command_timeout: float = DEFAULT_COMMAND_TIMEOUT
+    temperature_limit: float = DEFAULT_TEMPERATURE_LIMIT
+    temperature_hysteresis: float = DEFAULT_TEMPERATURE_HYSTERESIS
+
+    def __post_init__(self) -> None:
+        check_limits(self.command_timeout, self.temperature_limit, self.temperature_hysteresis)
+
+
+def check_limits(command_timeout: float, temperature_limit: float,
+                 temperature_hysteresis: float) -> None:
+    """Raise ValueError naming the first bad threshold."""
+    if not (math.isfinite(command_timeout) and command_timeout > 0.0):
+        raise ValueError(f"command_timeout must be a positive number of seconds, "
+                         f"got {command_timeout!r}")
+    if not math.isfinite(temperature_limit):
+        raise ValueError(f"temperature_limit must be a finite temperature (degC), "
+                         f"got {temperature_limit!r}")
+    if not (math.isfinite(temperature_hysteresis) and temperature_hysteresis >= 0.0):
+        raise ValueError(f"temperature_hysteresis must be >= 0 degC, got {temperature_hysteresis!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class DriveDecision:
+    """What the driver applies over the next DAQ period."""
+
+    currents: tuple[float, float]  # (i_a, i_b), A
+    u: float                       # applied command after clipping; NaN when the drive is cut
+    u_requested: float             # last command received (NaN: none, or it was NaN/inf)
+    bits: SafetyBits               # why the drive is cut (OK: enabled)
+    reasons: tuple[str, ...]       # one sentence per bit set
+
+    @property
+    def enabled(self) -> bool:
+        return self.bits == SafetyBits.OK
+
+
+class DriveSafety:
+    """Watchdog, over-temperature cut-off with hysteresis and invalid-command refusal.
+
+    Parameters
+    ----------
+    rig : Rig
+        Gives the drive law and its clipping (i_bias, i_gain, u_max).
+    limits : SafetyLimits, optional
+
+    Use, once per DAQ tick at time ``now`` (s)::
+
+        safety.command(u, now)             # for each command received since the last tick
+        d = safety.update(now, T_a, T_b)   # measured temperatures, degC
+        apply(d.currents); publish(d.bits)
+    """
+
+    def __init__(self, rig: Rig | None = None, limits: SafetyLimits | None = None):
+        self.rig = rig if rig is not None else Rig()
+        self.limits = limits if limits is not None else SafetyLimits()
+        self._u: float | None = None          # last valid command (unclipped)
+        self._u_requested = math.nan
+        self._t_command: float | None = None  # when the last valid command arrived
+        self._invalid = False
+        self._hot = False
+        self.last = DriveDecision((0.0, 0.0), math.nan, math.nan, SafetyBits.STALE_COMMAND,
+                                  ("no command received yet",))
+
+    def set_limits(self, limits: SafetyLimits) -> None:
+        """Change the thresholds (takes effect at the next update)."""
+        self.limits = limits
+
+    def command(self, u: float, now: float) -> bool:
+        """A command received at time ``now`` (s). Returns False when it is refused (NaN/inf)."""
+        self._u_requested = float(u)
+        if not math.isfinite(self._u_requested):
+            self._invalid = True
+            return False
+        self._invalid = False
+        self._u = self._u_requested
+        self._t_command = float(now)
+        return True
+
+    def update(self, now: float, T_a: float, T_b: float, device_fault: bool = False) -> DriveDecision:
+        """Decide the currents for the period starting at ``now`` from the measured temperatures."""
+        lim = self.limits
+        bits = SafetyBits.OK
+        reasons = []
+        if self._t_command is None:
+            bits |= SafetyBits.STALE_COMMAND
+            reasons.append("no command received yet")
+        elif now - self._t_command >= lim.command_timeout - 1e-9:
+            bits |= SafetyBits.STALE_COMMAND
+            reasons.append(f"no command for {now - self._t_command:.3f} s "
+                           f"(command_timeout {lim.command_timeout:g} s)")
+        if self._invalid:
+            bits |= SafetyBits.INVALID_COMMAND
+            reasons.append(f"command u={self._u_requested!r} refused: not a finite number")
+        finite = math.isfinite(T_a) and math.isfinite(T_b)
+        if device_fault or not finite:
+            bits |= SafetyBits.DEVICE_FAULT
+            reasons.append("device fault" if device_fault else
+                           f"temperature reading not finite (T_a={T_a!r}, T_b={T_b!r})")
+        else:
+            hottest = max(T_a, T_b)
+            if hottest > lim.temperature_limit:
+                self._hot = True
+            elif hottest < lim.temperature_limit - lim.temperature_hysteresis:
+                self._hot = False
+            if self._hot:
+                bits |= SafetyBits.OVER_TEMPERATURE
+                reasons.append(f"wire temperature {hottest:.1f} degC: over the "
+                               f"{lim.temperature_limit:g} degC limit, re-enabled below "
+                               f"{lim.temperature_limit - lim.temperature_hysteresis:g} degC")
+        if bits:
+            decision = DriveDecision((0.0, 0.0), math.nan, self._u_requested, bits, tuple(reasons))
+        else:
+            u = clip_command(self._u, self.rig)
+            i_a = self.rig.i_bias + self.rig.i_gain * u
+            i_b = self.rig.i_bias - self.rig.i_gain * u
+            decision = DriveDecision((i_a, i_b), u, self._u_requested, bits, ())
+        self.last = decision
+        return decision
+
+    def cut(self, reason: str) -> DriveDecision:
+        """Drive off at once (shutdown, device error): currents (0, 0), DEVICE_FAULT reported."""
+        self.last = DriveDecision((0.0, 0.0), math.nan, self._u_requested,
+                                  self.last.bits | SafetyBits.DEVICE_FAULT, (reason,))
+        return self.last
+
+
+def describe(bits: int) -> str:
+    """The names of the bits set, e.g. ``"STALE_COMMAND|OVER_TEMPERATURE"`` (``"OK"`` for 0)."""
+    if not bits:
+        return "OK"
+    return "|".join(b.name for b in SafetyBits if b and bits & b)
+
+
+__all__ = ["DEFAULT_COMMAND_TIMEOUT", "DEFAULT_TEMPERATURE_HYSTERESIS",
+           "DEFAULT_TEMPERATURE_LIMIT", "DriveDecision", "DriveSafety", "SafetyBits",
+           "SafetyLimits", "check_limits", "describe"]
