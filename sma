@@ -41,7 +41,7 @@ say() { echo "sma: $*" >&2; }
 die() { echo "sma: error: $*" >&2; exit 1; }
 
 usage() {
-  sed -n '2,20p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
+  awk 'NR == 1 { next } /^#/ { sub(/^# ?/, ""); print; next } { exit }' "${BASH_SOURCE[0]}"
 }
 
 # ---------------------------------------------------------------- hashing
@@ -108,19 +108,50 @@ apply_environment() {
     # shellcheck disable=SC1091
     . "$ROS_DISTRO_DIR/setup.bash"
   fi
-  export VIRTUAL_ENV="$VENV"
-  export PATH="$VENV/bin:$PATH"
-  unset PYTHONHOME
-  if [[ "$SMA_ROS" == wheels ]]; then
-    # The venv itself is the ROS prefix (share/ament_index, lib/, share/*/cmake).
-    export AMENT_PREFIX_PATH="$VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
-    export CMAKE_PREFIX_PATH="$VENV${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
+  if [[ "$SMA_ROS" == system ]]; then
+    export VIRTUAL_ENV="$VENV"
+    export PATH="$VENV/bin:$PATH"
+  else
+    # shellcheck disable=SC1091
+    . "$VENV/local_setup.sh"
   fi
+  unset PYTHONHOME
   if [[ -f "$INSTALL/setup.bash" ]]; then
     # shellcheck disable=SC1091
     . "$INSTALL/setup.bash"
   fi
   set -eu
+}
+
+# With the wheels, the venv itself is the ROS prefix (share/ament_index, lib/,
+# share/*/cmake). A local_setup.sh/.bash makes it an underlay like /opt/ros/jazzy:
+# colcon chains it into install/setup.bash, so sourcing that file alone gives
+# the whole environment.
+write_venv_local_setup() {
+  {
+    echo "# Made by ./sma setup: makes this venv (the prefix of the ROS 2 wheels) an underlay."
+    printf "_sma_prefix=%q\n" "$VENV"
+    cat <<'EOF'
+_sma_prepend() {
+  eval "_sma_value=\${$1:-}"
+  case ":$_sma_value:" in
+    *":$2:"*) ;;
+    ::) eval "export $1=\"\$2\"" ;;
+    *) eval "export $1=\"\$2:\$_sma_value\"" ;;
+  esac
+}
+_sma_prepend AMENT_PREFIX_PATH "$_sma_prefix"
+_sma_prepend CMAKE_PREFIX_PATH "$_sma_prefix"
+_sma_prepend PATH "$_sma_prefix/bin"
+export VIRTUAL_ENV="$_sma_prefix"
+unset -f _sma_prepend
+unset _sma_prefix _sma_value
+EOF
+  } >"$VENV/local_setup.sh"
+  {
+    echo "# Made by ./sma setup: see local_setup.sh beside this file."
+    printf ". %q\n" "$VENV/local_setup.sh"
+  } >"$VENV/local_setup.bash"
 }
 
 # ---------------------------------------------------------------- setup
@@ -231,47 +262,68 @@ colcon_build() {
   [[ -f "$INSTALL/setup.bash" ]] || die "colcon build left no install/setup.bash"
 }
 
+# Sets env_hash, env_ok, build_hash_now and build_ok from the stamps.
+read_state() {
+  env_hash="$(environment_hash)"
+  env_ok=false
+  build_ok=false
+  build_hash_now=
+  if [[ -x "$PY" ]] && stamp_matches "$ENV_STAMP" "$env_hash" \
+    && { [[ "$SMA_ROS" == system ]] || [[ -f "$VENV/local_setup.sh" ]]; }; then
+    env_ok=true
+    build_hash_now="$(build_hash "$env_hash")"
+    if [[ -f "$INSTALL/setup.bash" ]] && stamp_matches "$BUILD_STAMP" "$build_hash_now"; then
+      build_ok=true
+    fi
+  fi
+}
+
 # Brings .venv and install/ up to date; with --check only reports (exit 0 when
 # up to date, 1 when setup would do something) and changes nothing.
 setup() {
-  local check=false
+  local check=false env_hash env_ok build_hash_now build_ok
   [[ "${1:-}" == --check ]] && check=true
   check_tools
-  local env_hash build_hash_now env_ok=false build_ok=false
-  env_hash="$(environment_hash)"
-  if [[ -x "$PY" ]] && stamp_matches "$ENV_STAMP" "$env_hash"; then env_ok=true; fi
-  if $env_ok; then
-    build_hash_now="$(build_hash "$env_hash")"
-    if [[ -f "$INSTALL/setup.bash" ]] && stamp_matches "$BUILD_STAMP" "$build_hash_now"; then build_ok=true; fi
-  fi
   if $check; then
+    read_state
     if $env_ok && $build_ok; then say "up to date"; return 0; fi
-    $env_ok && say "the build is out of date" || say "the environment is out of date"
+    if $env_ok; then say "the build is out of date"; else say "the environment is out of date"; fi
     return 1
   fi
+
+  # One setup at a time in this tree; the lock is released before any command
+  # runs, so a nested ./sma (a test calling ./sma setup) does not wait for it.
+  local locked=false
+  if command -v flock >/dev/null; then
+    exec 9>>"$LOCK_FILE"
+    if ! flock -n 9; then
+      say "waiting for another ./sma setup in this tree to finish"
+      flock -w 1800 9 || die "timed out waiting for $LOCK_FILE"
+    fi
+    locked=true
+  fi
+  read_state
   if $env_ok && $build_ok; then
     say "setup: nothing changed (environment and build up to date)"
-    return 0
+  else
+    local t0=$SECONDS
+    if ! $env_ok; then
+      create_venv
+      install_requirements
+      if [[ "$SMA_ROS" == wheels ]]; then
+        repair_cmake_exports
+        write_venv_local_setup
+      fi
+      # The venv is not a colcon workspace: keep colcon from crawling it.
+      touch "$VENV/COLCON_IGNORE"
+      echo "$env_hash" >"$ENV_STAMP"
+      build_hash_now="$(build_hash "$env_hash")"
+    fi
+    colcon_build
+    echo "$build_hash_now" >"$BUILD_STAMP"
+    say "setup done in $((SECONDS - t0)) s"
   fi
-
-  command -v flock >/dev/null && {
-    exec 9>>"$LOCK_FILE"
-    flock -n 9 || { say "waiting for another ./sma setup to finish"; flock -w 1800 9 || die "timed out waiting for $LOCK_FILE"; }
-  }
-  local t0=$SECONDS
-  if ! $env_ok; then
-    create_venv
-    install_requirements
-    [[ "$SMA_ROS" == wheels ]] && repair_cmake_exports
-    # The venv is not a colcon workspace: keep colcon from crawling it.
-    touch "$VENV/COLCON_IGNORE"
-    echo "$env_hash" >"$ENV_STAMP"
-    build_hash_now="$(build_hash "$env_hash")"
-  fi
-  colcon_build
-  echo "$build_hash_now" >"$BUILD_STAMP"
-  say "setup done in $((SECONDS - t0)) s"
-  command -v flock >/dev/null && { flock -u 9; exec 9>&-; }
+  if $locked; then flock -u 9; exec 9>&-; fi
   return 0
 }
 
