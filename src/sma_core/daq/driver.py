@@ -1,0 +1,316 @@
+"""The DAQ driver loop: sample, decide, drive, publish; reconnect; never leave a current on.
+
+ROS-free, so the whole driver is tested against the bench without DDS; the ROS
+node (``sma_plant/daq_driver``) only moves its samples and commands between
+topics and this loop, and maps its phases onto the lifecycle::
+
+    configure()   open and check the device (outputs safe)        -> DeviceError on failure
+    activate()    start the sampling thread; commands are taken
+    deactivate()  outputs safe FIRST, then stop the thread (device stays open)
+    cleanup()     outputs safe, close the device
+
+One sample period in the sampling thread (device-clocked: one per frame;
+polled: one per tick of the back-end's schedule)::
+
+    m = daq.read()                         # SI measurement; on error outputs already safe
+    safety.command(u, m.t_sample)          # every command received since the last tick
+    d = safety.update(m.t_sample, T_a, T_b, device_fault=holding)
+    daq.apply(d.u, d.currents) if d.enabled else daq.hold_safe()
+    publish(sample)
+
+Errors: every :class:`DeviceError` has already driven the outputs safe (see
+:meth:`Daq.read`). Then a lost link (timeout, unavailable) closes the device
+and reconnects with exponential back-off; a bad frame or an untrusted reading
+keeps the link, and if no good sample comes for ``reconnect_after`` s the
+device is re-opened (handshake again). After any fault the drive stays cut
+(``DEVICE_FAULT``) for ``recovery_samples`` good samples in a row, so a flaky
+link cannot toggle the currents.
+
+The safety logic is :class:`sma_core.safety.DriveSafety`, the same as the
+simulated plant's: command watchdog, over-temperature cut-off with hysteresis,
+refusal of NaN/inf commands.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import math
+import threading
+import time
+from typing import Callable
+
+from ..rig import Rig
+from ..safety import DriveSafety, SafetyBits, SafetyLimits
+from .backend import DeviceError, DeviceTimeout, DeviceUnavailable, ProtocolError, SensorFault
+from .channels import ChannelMap
+from .device import Backoff, Daq, Measurement
+from .stats import DaqStats
+
+
+@dataclasses.dataclass(frozen=True)
+class DriverSample:
+    """One published sample: the fields of ``sma_msgs/Sample``; ``t_sample`` on host monotonic s."""
+
+    sequence: int
+    t_sample: float
+    theta: float
+    torque: float
+    temperature_a: float
+    temperature_b: float
+    current_a: float
+    current_b: float
+    u: float
+    u_requested: float
+    safety: int
+
+
+def error_kind(exc: DeviceError) -> str:
+    """The diagnostics' name for an error."""
+    if isinstance(exc, DeviceTimeout):
+        return "timeout"
+    if isinstance(exc, DeviceUnavailable):
+        return "unavailable"
+    if isinstance(exc, (ProtocolError, SensorFault)):
+        return exc.kind
+    return "unavailable"
+
+
+class DaqDriver:
+    """A DAQ device driven by :class:`DriveSafety`, sampled in its own thread.
+
+    Parameters
+    ----------
+    cmap : ChannelMap
+    publish : callable(DriverSample)
+        Called from the sampling thread once per good sample.
+    rate : float
+        Sample rate asked of the device (serial) or poll rate (Modbus), Hz.
+    rig, limits : the drive law and the safety thresholds.
+    recovery_samples : int
+        Good samples in a row after a fault before the drive is enabled again.
+    reconnect_after : float
+        s without a good sample (bad frames, faulty readings) before re-opening.
+    backoff : Backoff
+        Delays between reconnection attempts.
+    log : callable(level, message), level in "info", "warn", "error"; errors are
+        throttled to one line per second with a count of those suppressed.
+    daq : Daq, optional (default: built from ``cmap``).
+    """
+
+    def __init__(self, cmap: ChannelMap, publish: Callable[[DriverSample], None], *,
+                 rate: float = 500.0, rig: Rig | None = None, limits: SafetyLimits | None = None,
+                 recovery_samples: int = 50, reconnect_after: float = 0.5,
+                 backoff: Backoff | None = None, log: Callable[[str, str], None] | None = None,
+                 daq: Daq | None = None):
+        if not (math.isfinite(rate) and rate > 0):
+            raise ValueError(f"rate must be a positive number of Hz, got {rate!r}")
+        self.cmap = cmap
+        self.rate = float(rate)
+        self.rig = rig if rig is not None else Rig()
+        self.daq = daq if daq is not None else Daq(cmap, rig=self.rig)
+        self.safety = DriveSafety(self.rig, limits)
+        self.publish = publish
+        self.recovery_samples = int(recovery_samples)
+        self.reconnect_after = float(reconnect_after)
+        self.backoff = backoff if backoff is not None else Backoff()
+        self._log = log or (lambda level, msg: None)
+        self.stats = DaqStats(1.0 / self.rate)
+        self.info = None
+        self.connected = False
+        self.state = "unconfigured"
+        self._commands: collections.deque = collections.deque(maxlen=64)
+        self._commands_lock = threading.Lock()
+        self._drive_lock = threading.Lock()
+        self._active = False
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._hold = self.recovery_samples
+        self._last_good = time.monotonic()
+        self._last_seq: int | None = None
+        self._pub_seq = 0
+        self._last_pub_t: float | None = None
+        self._err_t = 0.0
+        self._err_suppressed = 0
+        self.last_sample: DriverSample | None = None
+
+    # ------------------------------------------------------------ lifecycle
+    def configure(self) -> str:
+        """Open and check the device; returns its description. Raises DeviceError."""
+        self.info = self.daq.open(self.rate)
+        self.stats = DaqStats(self.info.period)
+        self.connected = True
+        self.state = "inactive"
+        self._hold = self.recovery_samples
+        self._log("info", f"DAQ ready: {self.info.description}")
+        return self.info.description
+
+    def activate(self) -> None:
+        """Start sampling and accepting commands."""
+        if self._thread is not None:
+            return
+        with self._commands_lock:
+            self._commands.clear()
+        self._stop.clear()
+        self._active = True
+        self._hold = self.recovery_samples
+        self.state = "active"
+        self._thread = threading.Thread(target=self._run, name="daq-sampling", daemon=True)
+        self._thread.start()
+
+    def deactivate(self) -> bool:
+        """Outputs safe first, then stop sampling. True if the device took the safe state."""
+        with self._drive_lock:
+            self._active = False
+            took = self.daq.safe()
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+        self.state = "inactive" if self.connected else "unconfigured"
+        return took
+
+    def cleanup(self) -> None:
+        """Outputs safe, device closed."""
+        if self._thread is not None:
+            self.deactivate()
+        self.daq.safe()
+        self.daq.close()
+        self.connected = False
+        self.state = "unconfigured"
+
+    def shutdown(self) -> None:
+        """Safe and closed, from any state (SIGINT, SIGTERM, errors)."""
+        self.deactivate()
+        self.cleanup()
+
+    # ------------------------------------------------------------ commands
+    def command(self, u: float) -> None:
+        """A drive command received (any thread); applied at the next sample."""
+        if self._active:
+            with self._commands_lock:
+                self._commands.append(float(u))
+
+    # ------------------------------------------------------------ sampling
+    def _error(self, exc: DeviceError) -> None:
+        kind = error_kind(exc)
+        self.stats.error(kind, str(exc), getattr(exc, "channel", None) if kind in
+                         ("range", "stuck", "status") else None)
+        if self.daq.last_safe_latency is not None:
+            self.stats.safe(self.daq.last_safe_latency)
+            self.daq.last_safe_latency = None
+        self._hold = self.recovery_samples
+        now = time.monotonic()
+        if now - self._err_t >= 1.0:
+            more = f" ({self._err_suppressed} more errors in the last second)" if self._err_suppressed else ""
+            self._log("error", f"DAQ {kind}: {exc}; outputs driven safe{more}")
+            self._err_t = now
+            self._err_suppressed = 0
+        else:
+            self._err_suppressed += 1
+        if isinstance(exc, (DeviceTimeout, DeviceUnavailable)) or now - self._last_good > self.reconnect_after:
+            self._disconnect(kind)
+
+    def _disconnect(self, why: str) -> None:
+        self.daq.safe()
+        self.daq.close()
+        if self.connected:
+            self.stats.disconnects += 1
+            self._log("warn", f"DAQ disconnected ({why}); reconnecting with back-off")
+        self.connected = False
+        self.state = "reconnecting"
+
+    def _reconnect(self) -> None:
+        delay = self.backoff.next()
+        if self._stop.wait(delay):
+            return
+        try:
+            self.info = self.daq.open(self.rate)
+        except DeviceError as exc:
+            self.stats.connect_failures += 1
+            self.stats.last_error = f"reconnect: {exc}"
+            return
+        except Exception as exc:  # noqa: BLE001 (a half-dead device may raise anything)
+            self.stats.connect_failures += 1
+            self.stats.last_error = f"reconnect: {type(exc).__name__}: {exc}"
+            return
+        self.backoff.reset()
+        self.stats.reconnects += 1
+        self.stats.reset_windows()
+        self.connected = True
+        self.state = "active"
+        self._hold = self.recovery_samples
+        self._last_good = time.monotonic()
+        self._last_seq = None
+        self._log("info", f"DAQ reconnected: {self.info.description}")
+
+    def _run(self) -> None:
+        self._last_good = time.monotonic()
+        self._last_seq = None
+        while not self._stop.is_set():
+            if not self.connected:
+                self._reconnect()
+                continue
+            try:
+                m = self.daq.read()
+            except DeviceError as exc:
+                if self._stop.is_set():
+                    break
+                self._error(exc)
+                continue
+            self._last_good = m.host_time
+            try:
+                if not self._tick(m):
+                    break
+            except DeviceError as exc:
+                detected = time.monotonic()
+                self.daq.safe()
+                self.daq.last_safe_latency = time.monotonic() - detected
+                self._error(exc)
+        with self._drive_lock:
+            self.daq.safe()
+
+    def _tick(self, m: Measurement) -> bool:
+        with self._commands_lock:
+            pending = list(self._commands)
+            self._commands.clear()
+        for u in pending:
+            self.safety.command(u, m.t_sample)
+        holding = self._hold > 0
+        if holding:
+            self._hold -= 1
+        d = self.safety.update(m.t_sample, m.temperature_a, m.temperature_b, device_fault=holding)
+        with self._drive_lock:
+            if not self._active:
+                return False
+            if d.enabled:
+                applied, u_applied = self.daq.apply(d.u, d.currents)
+            else:
+                self.daq.hold_safe()
+                applied, u_applied = (0.0, 0.0), d.u
+        i_a = m.current_a if math.isfinite(m.current_a) else applied[0]
+        i_b = m.current_b if math.isfinite(m.current_b) else applied[1]
+        # Published sequence: +1 per sample period across reconnects too (a device that
+        # restarts its counter must not make the sequence go back), gaps = lost samples.
+        if self._last_pub_t is None:
+            gap, seq = 0, 0
+        else:
+            if self._last_seq is None:
+                gap = max(0, round((m.t_sample - self._last_pub_t) / self.info.period) - 1)
+            else:
+                gap = m.gap
+            seq = self._pub_seq + gap + 1
+        self._pub_seq, self._last_pub_t = seq, m.t_sample
+        sample = DriverSample(seq, m.t_sample, m.theta, m.torque, m.temperature_a,
+                              m.temperature_b, i_a, i_b, u_applied, d.u_requested, int(d.bits))
+        self.publish(sample)
+        self.last_sample = sample
+        self.stats.sample(gap, m.host_time, m.due, time.monotonic() - m.t_sample)
+        self._last_seq = m.sequence
+        self.stats.repeated = self.daq.repeated
+        self.stats.device_watchdog = self.daq.device_watchdog
+        self.stats.drive(bool(d.bits & SafetyBits.OVER_TEMPERATURE), not d.enabled)
+        return True
+
+
+__all__ = ["DaqDriver", "DriverSample", "error_kind"]

@@ -1,0 +1,264 @@
+"""Modbus TCP back-end: an analog I/O module of the Advantech ADAM-60xx kind (pymodbus).
+
+The host polls: each :meth:`ModbusBackend.read` waits for the next tick of its
+own schedule (``rate`` Hz, absolute deadlines; a tick missed entirely is
+skipped and shows as a sequence gap), then reads the input registers in as few
+requests as the register layout allows (contiguous runs; ``merge_gap`` lets a
+request span a hole of that many registers when the device answers for them).
+The drive outputs are written with one "write multiple registers" request
+(FC16) per contiguous run; the enable line is a coil (FC5), written when it
+changes and on every safe().
+
+Default register map (``maps/adam6024.yaml``; 0-based protocol addresses, the
+ADAM manual's 4xxxx numbers are these + 40001, 0xxxx coils these + 1)::
+
+    holding 0..3     AI0..AI3: theta, torque, temperature_a, temperature_b (uint16 codes)
+    holding 10, 11   AO0, AO1: current_a, current_b commands (12-bit codes)
+    holding 20..23   AI0..AI3 status (0 = normal; over/under range, open circuit)
+    holding 210      module name (0x6024), checked at open
+    coil 16          DO0: current-driver enable
+
+Optional, for devices that have them (a microcontroller Modbus server, the
+bench; an ADAM has none): ``sequence_register`` (a uint16 counter the device
+advances per conversion: it tells a fresh sample from a repeated one),
+``timestamp_register`` (uint32 microseconds, two registers, high word first)
+and ``watchdog_register`` (the device's host-idle timeout in ms: no output
+write for that long and it drives its outputs safe by itself).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from typing import Mapping
+
+from pymodbus.client import ModbusTcpClient
+from pymodbus.exceptions import ConnectionException, ModbusException, ModbusIOException
+
+from .backend import (Backend, DeviceError, DeviceInfo, DeviceTimeout, DeviceUnavailable,
+                      ProtocolError, RawSample, unwrap)
+from .channels import ChannelMap
+from .serial_line import nearest_wrap
+
+MAX_REGISTERS_PER_READ = 125  # Modbus limit of FC3/FC4
+
+
+def register_runs(addresses, merge_gap: int = 0,
+                  limit: int = MAX_REGISTERS_PER_READ) -> list[tuple[int, int]]:
+    """Contiguous (start, count) runs covering ``addresses``, bridging holes of <= merge_gap."""
+    runs: list[list[int]] = []
+    for a in sorted(set(addresses)):
+        if runs and a - (runs[-1][0] + runs[-1][1]) <= merge_gap and a - runs[-1][0] < limit:
+            runs[-1][1] = a - runs[-1][0] + 1
+        else:
+            runs.append([a, 1])
+    return [(s, c) for s, c in runs]
+
+
+def _signed(value: int, raw_type: str | None) -> int:
+    return value - 65536 if raw_type == "int16" and value >= 32768 else value
+
+
+class ModbusBackend(Backend):
+    """A Modbus TCP analog I/O module, from a channel map with ``backend: modbus``."""
+
+    kind = "modbus"
+
+    def __init__(self, cmap: ChannelMap, *, quiet: bool = True, open_timeout: float = 1.0):
+        if cmap.backend != "modbus":
+            raise ValueError(f"{cmap.source}: channel map is for backend {cmap.backend!r}, not modbus")
+        if quiet:
+            # pymodbus logs every timeout at ERROR level; this back-end raises instead.
+            logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
+        self.cmap = cmap
+        d = cmap.device
+        self.host, self.port, self.unit = d["host"], d["port"], d["unit_id"]
+        self.timeout = float(d["timeout"])
+        # The first requests after connecting may be slow (device and server warming up).
+        self.open_timeout = max(float(open_timeout), self.timeout)
+        self._client: ModbusTcpClient | None = None
+        self._lock = threading.Lock()
+        self.period = 0.0
+        self._next = None
+        self._tick = 0
+        self._dev_seq: int | None = None
+        self._dev_t: int | None = None
+        self._enable_level: bool | None = None
+        # What to read each tick.
+        addrs = []
+        for ch in cmap.inputs.values():
+            addrs.append(ch.address)
+            if ch.status_register is not None:
+                addrs.append(ch.status_register)
+        if d["sequence_register"] is not None:
+            addrs.append(d["sequence_register"])
+        if d["timestamp_register"] is not None:
+            addrs += [d["timestamp_register"], d["timestamp_register"] + 1]
+        self._read_runs = register_runs(addrs, d.get("merge_gap", 0) or 0)
+        self._out_runs = register_runs([ch.address for ch in cmap.outputs.values()], 0)
+        self._out_by_address = {ch.address: name for name, ch in cmap.outputs.items()}
+
+    @property
+    def is_open(self) -> bool:
+        c = self._client
+        return c is not None and c.connected
+
+    # ------------------------------------------------------------------ I/O
+    def _call(self, what: str, fn, *args, **kwargs):
+        client = self._client
+        if client is None:
+            raise DeviceUnavailable(f"modbus {self.host}:{self.port}: not connected")
+        try:
+            rr = fn(*args, device_id=self.unit, **kwargs)
+        except ConnectionException as exc:
+            raise DeviceUnavailable(f"modbus {self.host}:{self.port}: {what}: {exc}") from exc
+        except ModbusIOException as exc:
+            raise DeviceTimeout(f"modbus {self.host}:{self.port}: {what}: no valid answer within "
+                                f"{self.timeout:g} s ({exc})") from exc
+        except ModbusException as exc:
+            raise ProtocolError(f"modbus {self.host}:{self.port}: {what}: {exc}", "garbage") from exc
+        except OSError as exc:
+            raise DeviceUnavailable(f"modbus {self.host}:{self.port}: {what}: {exc}") from exc
+        if rr is None:
+            raise DeviceTimeout(f"modbus {self.host}:{self.port}: {what}: no answer")
+        if rr.isError():
+            code = getattr(rr, "exception_code", None)
+            raise ProtocolError(f"modbus {self.host}:{self.port}: {what}: exception response "
+                                f"(code {code})", "exception")
+        return rr
+
+    def _read_registers(self, start: int, count: int) -> list[int]:
+        client = self._client
+        fn = (client.read_holding_registers if self.cmap.device["table"] == "holding"
+              else client.read_input_registers)
+        rr = self._call(f"read {count} registers at {start}", fn, start, count=count)
+        regs = list(rr.registers)
+        if len(regs) != count:
+            raise ProtocolError(f"modbus {self.host}:{self.port}: asked for {count} registers at "
+                                f"{start}, got {len(regs)}", "garbage")
+        return regs
+
+    # ------------------------------------------------------------ interface
+    def open(self, rate: float) -> DeviceInfo:
+        if not rate > 0:
+            raise ValueError(f"rate must be positive, got {rate}")
+        self.close()
+        d = self.cmap.device
+        client = ModbusTcpClient(self.host, port=self.port, timeout=self.open_timeout, retries=0)
+        try:
+            connected = client.connect()
+        except OSError as exc:
+            raise DeviceUnavailable(f"modbus {self.host}:{self.port}: cannot connect: {exc}") from exc
+        if not connected:
+            client.close()
+            raise DeviceUnavailable(f"modbus {self.host}:{self.port}: connection refused or timed out")
+        self._client = client
+        self._dev_seq = self._dev_t = None
+        self._enable_level = None
+        try:
+            with self._lock:
+                ident = d.get("identity")
+                if ident:
+                    rr = self._call("read identity", client.read_holding_registers,
+                                    ident["register"], count=1)
+                    if rr.registers[0] != ident["expect"]:
+                        raise ProtocolError(
+                            f"modbus {self.host}:{self.port}: register {ident['register']} reads "
+                            f"0x{rr.registers[0]:04X}, expected 0x{ident['expect']:04X}: not the "
+                            "module the channel map describes", "identity")
+                if d["watchdog_register"] is not None:
+                    self._call("write watchdog", client.write_register, d["watchdog_register"],
+                               int(round(d["watchdog"] * 1000)))
+                for start, count in self._read_runs:
+                    self._read_registers(start, count)
+            self.safe()
+        except (DeviceError, ValueError):
+            self.close()
+            raise
+        client.comm_params.timeout_connect = self.timeout  # shared with its transaction manager
+        self.period = 1.0 / rate
+        self._next = None
+        self._tick = 0
+        return DeviceInfo(f"modbus tcp {self.host}:{self.port} unit {self.unit}, polled at {rate:g} Hz",
+                          self.period, d["timestamp_register"] is not None and d["clock"] != "none",
+                          d["sequence_register"] is not None)
+
+    def read(self) -> RawSample:
+        now = time.monotonic()
+        if self._next is None:
+            self._next = now
+        elif now < self._next:
+            time.sleep(self._next - now)
+        else:
+            missed = int((now - self._next) / self.period)
+            self._tick += missed
+            self._next += missed * self.period
+        scheduled = self._next
+        self._next += self.period
+        sequence = self._tick
+        self._tick += 1
+        d = self.cmap.device
+        regs: dict[int, int] = {}
+        with self._lock:
+            t0 = time.monotonic()
+            for start, count in self._read_runs:
+                for k, v in enumerate(self._read_registers(start, count)):
+                    regs[start + k] = v
+            t1 = time.monotonic()
+        values = {}
+        flagged = []
+        for name, ch in self.cmap.inputs.items():
+            values[name] = _signed(regs[ch.address], ch.raw_type)
+            if ch.status_register is not None and regs[ch.status_register]:
+                flagged.append(name)
+        dev_seq = None
+        if d["sequence_register"] is not None:
+            self._dev_seq = dev_seq = unwrap(self._dev_seq, regs[d["sequence_register"]], 16)
+        if d["timestamp_register"] is not None and d["clock"] != "none":
+            raw_t = (regs[d["timestamp_register"]] << 16) | regs[d["timestamp_register"] + 1]
+            if d["clock"] == "host_monotonic":
+                self._dev_t = nearest_wrap(raw_t, 32, int(t1 * 1e6))
+            else:
+                self._dev_t = unwrap(self._dev_t, raw_t, 32)
+            device_time = self._dev_t * 1e-6
+        else:
+            device_time = 0.5 * (t0 + t1)
+        return RawSample(sequence, dev_seq, device_time, t1, scheduled, values, {}, 0, tuple(flagged))
+
+    def write(self, outputs: Mapping[str, int]) -> None:
+        client = self._client
+        with self._lock:
+            for start, count in self._out_runs:
+                codes = [int(outputs[self._out_by_address[a]]) & 0xFFFF for a in range(start, start + count)]
+                self._call(f"write outputs at {start}", client.write_registers, start, codes)
+            en = self.cmap.enable
+            if en is not None and "enable" in outputs:
+                level = bool(outputs["enable"])
+                if level != self._enable_level:
+                    self._call("write enable", client.write_coil, en.address, level)
+                    self._enable_level = level
+
+    def safe(self) -> None:
+        outputs = {name: ch.safe_code() for name, ch in self.cmap.outputs.items()}
+        with self._lock:
+            client = self._client
+            en = self.cmap.enable
+            if en is not None:
+                # Disable first: the driver is off even if the register write below fails.
+                self._enable_level = bool(en.code(False))
+                self._call("write enable", client.write_coil, en.address, self._enable_level)
+            for start, count in self._out_runs:
+                codes = [outputs[self._out_by_address[a]] & 0xFFFF for a in range(start, start + count)]
+                self._call(f"write safe outputs at {start}", client.write_registers, start, codes)
+
+    def close(self) -> None:
+        client, self._client = self._client, None
+        if client is not None:
+            try:
+                client.close()
+            except Exception:  # noqa: BLE001 (closing a connection that may be gone)
+                pass
+
+
+__all__ = ["ModbusBackend", "register_runs"]
