@@ -30,7 +30,8 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            # 'executable = sma_identification.module:main',  (installed to lib/sma_identification/, run with ./sma run)
+            # (installed to lib/sma_identification/, run with ./sma run)
+            'recorder = sma_identification.recorder_node:main',
         ],
     },
 )

@@ -1,0 +1,514 @@
+"""Recorder node: the driver's topics to a rosbag2 bag, raw CDR, every message.
+
+Executable ``recorder`` of sma_identification (``./sma run sma_identification
+recorder``). Subscriptions are raw (``raw=True``: the serialized bytes as they
+came off the wire); a writer thread stores them with :class:`sma_core.bag.BagWriter`
+(MCAP, rosbag2 metadata version 9). The subscription callbacks only put
+``(topic, receive time, bytes)`` on a bounded queue; when it is full the message
+is counted as dropped, never waited for. Counts are logged every
+``stats_period`` s and returned by ``~/stop``.
+
+Services (sma_msgs/srv):
+
+* ``~/start`` (StartRecording): start a bag at ``path`` ("" = a new directory in
+  ``output_dir``).
+* ``~/stop`` (StopRecording): drain the queue, finalise the bag, optionally
+  write ``<bag>.csv`` (``write_csv``), return the counts.
+* ``~/fit`` (FitRecording): diagnose a recording with
+  ``sma_core.identify.api.diagnose`` and publish the result on
+  ``/sma/identification/summary`` (sma_msgs/FitSummary, transient local, so a
+  late subscriber gets the last one). Answers "not available" when that
+  function is not installed.
+
+SIGINT and SIGTERM stop the recording and finalise the bag before the process
+exits. A SIGKILL leaves the bag without metadata.yaml; the chunks closed before
+it (one per ``chunk_seconds``) stay readable by :func:`sma_core.bag.read_bag`.
+"""
+
+from __future__ import annotations
+
+import datetime
+import importlib
+import queue
+import threading
+import time
+import traceback
+from pathlib import Path
+
+import rclpy
+import rclpy.logging
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+
+from sma_core import bag as smabag
+
+#: Types of the suite's topics (other topics: "name:pkg/msg/Type" in ``topics``).
+KNOWN_TYPES = {
+    "/sma/sample": "sma_msgs/msg/Sample",
+    "/sma/command": "sma_msgs/msg/DriveCommand",
+    "/sma/controller/state": "sma_msgs/msg/ControllerState",
+    "/sma/identification/summary": "sma_msgs/msg/FitSummary",
+    "/sma/joint_states": "sensor_msgs/msg/JointState",
+    "/sma/load_cell": "geometry_msgs/msg/WrenchStamped",
+    "/sma/wire_a/temperature": "sensor_msgs/msg/Temperature",
+    "/sma/wire_b/temperature": "sensor_msgs/msg/Temperature",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+}
+
+DEFAULT_TOPICS = ["/sma/sample", "/sma/command", "/sma/controller/state", "/diagnostics"]
+RELIABILITY = ("auto", "reliable", "best_effort")
+STORAGES = ("mcap", "sqlite3")
+_STOP = object()
+
+
+def _message_class(msgtype: str):
+    pkg, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def _parse_topic(entry: str) -> tuple[str, str]:
+    """``"/name"`` or ``"/name:pkg/msg/Type"`` -> (name, type)."""
+    name, _, typ = entry.partition(":")
+    name = name.strip()
+    typ = typ.strip() or KNOWN_TYPES.get(name, "")
+    if not name.startswith("/"):
+        raise ValueError(f"topic {entry!r} must be an absolute name (start with '/')")
+    if not typ:
+        raise ValueError(f"topic {name!r} has no known type: give it as '{name}:pkg/msg/Type'")
+    if typ.count("/") != 2:
+        raise ValueError(f"topic {name!r}: type {typ!r} must be 'pkg/msg/Type'")
+    return name, typ
+
+
+class _Recording:
+    """One bag being written: the writer thread, its queue and its counts."""
+
+    def __init__(self, path: Path, topics: dict[str, str], qos: dict[str, dict], *, storage: str,
+                 chunk_seconds: float, queue_size: int, logger, custom_data: dict[str, str]):
+        self.path = path
+        self.logger = logger
+        self.writer = smabag.BagWriter(path, storage=storage, chunk_seconds=chunk_seconds,
+                                       custom_data=custom_data)
+        for topic, typ in topics.items():
+            self.writer.add_topic(topic, typ, qos=qos.get(topic))
+        self.writer_chunk_seconds = chunk_seconds if storage == "mcap" else 0.0
+        self.queue: queue.Queue = queue.Queue(maxsize=queue_size)
+        self.received = {t: 0 for t in topics}
+        self.dropped = {t: 0 for t in topics}
+        self.lost_middleware = {t: 0 for t in topics}
+        self.sequence_gaps = 0
+        self.last_sequence: int | None = None
+        self.max_queue = 0
+        self.error: str | None = None
+        self.started = time.monotonic()
+        self._store = smabag.suite_typestore()
+        self.thread = threading.Thread(target=self._run, name="bag-writer", daemon=True)
+        self.thread.start()
+
+    def offer(self, topic: str, stamp_ns: int, data: bytes) -> None:
+        """Called from a subscription callback: never blocks."""
+        self.received[topic] += 1
+        try:
+            self.queue.put_nowait((topic, stamp_ns, data))
+        except queue.Full:
+            self.dropped[topic] += 1
+
+    def _run(self) -> None:
+        idle = self.writer_chunk_seconds or None
+        while True:
+            try:
+                item = self.queue.get(timeout=idle)
+            except queue.Empty:
+                # Nothing arrived for a chunk's time: put the pending chunk on disk.
+                if self.error is None:
+                    self.writer.flush()
+                continue
+            if item is _STOP:
+                return
+            if self.error is not None:
+                continue
+            topic, stamp_ns, data = item
+            try:
+                self.writer.write(topic, stamp_ns, data)
+                if topic == smabag.SAMPLE_TOPIC:
+                    self._check_sequence(data)
+            except Exception as exc:  # keep draining; report once
+                self.error = f"{type(exc).__name__}: {exc}"
+                self.logger.error(f"bag writer failed, recording lost from here: {self.error}")
+            q = self.queue.qsize()
+            if q > self.max_queue:
+                self.max_queue = q
+
+    def _check_sequence(self, data: bytes) -> None:
+        seq = int(self._store.deserialize_cdr(data, smabag.SAMPLE_TYPE).sequence)
+        if self.last_sequence is not None and seq > self.last_sequence + 1:
+            self.sequence_gaps += seq - self.last_sequence - 1
+        self.last_sequence = seq
+
+    def finish(self) -> None:
+        """Drain the queue, stop the thread and finalise the bag."""
+        self.queue.put(_STOP)
+        self.thread.join()
+        self.writer.set_custom_data("sma.dropped", str(sum(self.dropped.values())))
+        self.writer.set_custom_data("sma.sample_sequence_gaps", str(self.sequence_gaps))
+        self.writer.close()
+
+    @property
+    def written(self) -> int:
+        return self.writer.message_count
+
+    def summary(self) -> str:
+        dt = time.monotonic() - self.started
+        parts = [f"{t} {self.writer.counts.get(t, 0)}" for t in self.received if self.received[t]]
+        return (f"{self.written} messages in {dt:.1f} s ({', '.join(parts) or 'none yet'}); "
+                f"dropped {sum(self.dropped.values())}, lost upstream "
+                f"{self.sequence_gaps + sum(self.lost_middleware.values())}, "
+                f"queue max {self.max_queue}")
+
+
+class RecorderNode(Node):
+    """Records the driver's topics; starts, stops and fits on request."""
+
+    def __init__(self, **kwargs):
+        super().__init__("recorder", **kwargs)
+        self._declare_parameters()
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._lock = threading.Lock()
+        self._recording: _Recording | None = None
+        self._last_bag: Path | None = None
+        self._subs = {}
+        self._sub_reliability = {}
+        self._topics = {}
+        self._sub_group = ReentrantCallbackGroup()
+        self._service_group = MutuallyExclusiveCallbackGroup()
+        self._fit_group = MutuallyExclusiveCallbackGroup()
+
+        from sma_msgs.msg import FitSummary
+        from sma_msgs.srv import FitRecording, StartRecording, StopRecording
+        self._FitSummary = FitSummary
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._summary_pub = self.create_publisher(FitSummary, "/sma/identification/summary", latched)
+
+        for entry in self.get_parameter("topics").value:
+            name, typ = _parse_topic(entry)
+            self._topics[name] = typ
+        for name in self._topics:
+            self._subscribe(name, self._choose_reliability(name))
+
+        self.create_service(StartRecording, "~/start", self._srv_start,
+                            callback_group=self._service_group)
+        self.create_service(StopRecording, "~/stop", self._srv_stop,
+                            callback_group=self._service_group)
+        self.create_service(FitRecording, "~/fit", self._srv_fit, callback_group=self._fit_group)
+        self.create_timer(1.0, self._adapt_qos, callback_group=self._service_group)
+        self.create_timer(self.get_parameter("stats_period").value, self._log_stats,
+                          callback_group=self._service_group)
+        self.get_logger().info(f"subscribed to {', '.join(self._topics)}")
+        if self.get_parameter("autostart").value:
+            ok, message, _ = self.start(self.get_parameter("bag_path").value)
+            if not ok:
+                raise RuntimeError(message)
+
+    # --- parameters -----------------------------------------------------------
+    def _declare_parameters(self) -> None:
+        def desc(text, **kw):
+            return ParameterDescriptor(description=text, **kw)
+        self.declare_parameter("topics", DEFAULT_TOPICS, desc(
+            "topics to record: '/name' for the suite's topics, '/name:pkg/msg/Type' for others",
+            read_only=True))
+        self.declare_parameter("output_dir", "recordings", desc(
+            "directory where a new bag is created when ~/start gets no path"))
+        self.declare_parameter("bag_path", "", desc(
+            "bag directory for autostart ('' = a new one in output_dir)"))
+        self.declare_parameter("autostart", False, desc(
+            "start recording when the node starts", read_only=True))
+        self.declare_parameter("storage", "mcap", desc(
+            "rosbag2 storage of new bags: mcap or sqlite3"))
+        self.declare_parameter("chunk_seconds", 1.0, desc(
+            "MCAP: close a chunk every this many seconds of messages (s); a SIGKILL loses at most "
+            "this much. 0 = rosbags' 1 MiB chunks",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=60.0, step=0.0)]))
+        self.declare_parameter("queue_size", 100000, desc(
+            "messages the writer queue holds before dropping (and counting) new ones",
+            integer_range=[IntegerRange(from_value=100, to_value=10_000_000, step=1)]))
+        self.declare_parameter("qos_depth", 1000, desc(
+            "history depth of the subscriptions (messages kept while the callback is behind)",
+            read_only=True,
+            integer_range=[IntegerRange(from_value=1, to_value=100_000, step=1)]))
+        self.declare_parameter("qos_reliability", "auto", desc(
+            "reliability of the subscriptions: reliable, best_effort, or auto (reliable unless a "
+            "publisher offers best effort, re-checked every second)", read_only=True))
+        self.declare_parameter("write_csv", False, desc(
+            "on stop, also write the record as <bag>.csv (shared/spec/data-format.md)"))
+        self.declare_parameter("rig_file", "", desc(
+            "rig YAML for ~/fit when the request gives none ('' = suite defaults)"))
+        self.declare_parameter("stats_period", 5.0, desc(
+            "seconds between progress lines in the log while recording", read_only=True,
+            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0, step=0.0)]))
+        names = ("topics", "output_dir", "storage", "qos_reliability")
+        reason = self._check({n: self.get_parameter(n).value for n in names})
+        if reason:
+            raise ValueError(f"bad parameter: {reason}")
+
+    def _check(self, values: dict) -> str | None:
+        """Reason a set of parameter values is refused, or None."""
+        if "storage" in values and values["storage"] not in STORAGES:
+            return f"storage must be one of {STORAGES}, got {values['storage']!r}"
+        if "qos_reliability" in values and values["qos_reliability"] not in RELIABILITY:
+            return f"qos_reliability must be one of {RELIABILITY}, got {values['qos_reliability']!r}"
+        if "topics" in values:
+            try:
+                for entry in values["topics"]:
+                    _parse_topic(entry)
+            except ValueError as exc:
+                return str(exc)
+            if not values["topics"]:
+                return "topics must name at least one topic"
+        if "output_dir" in values and not str(values["output_dir"]).strip():
+            return "output_dir must not be empty"
+        return None
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        reason = self._check({p.name: p.value for p in params})
+        if reason:
+            return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    # --- subscriptions ----------------------------------------------------------
+    def _choose_reliability(self, topic: str) -> ReliabilityPolicy:
+        mode = self.get_parameter("qos_reliability").value
+        if mode == "reliable":
+            return ReliabilityPolicy.RELIABLE
+        if mode == "best_effort":
+            return ReliabilityPolicy.BEST_EFFORT
+        offered = [p.qos_profile.reliability for p in self.get_publishers_info_by_topic(topic)]
+        if any(r == ReliabilityPolicy.BEST_EFFORT for r in offered):
+            return ReliabilityPolicy.BEST_EFFORT
+        return ReliabilityPolicy.RELIABLE
+
+    def _subscribe(self, topic: str, reliability: ReliabilityPolicy) -> None:
+        from rclpy.event_handler import SubscriptionEventCallbacks
+        old = self._subs.pop(topic, None)
+        if old is not None:
+            self.destroy_subscription(old)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST,
+                         depth=self.get_parameter("qos_depth").value,
+                         reliability=reliability, durability=DurabilityPolicy.VOLATILE)
+        cls = _message_class(self._topics[topic])
+
+        def on_message(data, topic=topic):
+            stamp = self.get_clock().now().nanoseconds
+            with self._lock:
+                if self._recording is not None:
+                    self._recording.offer(topic, stamp, data)
+
+        def on_lost(info, topic=topic):
+            with self._lock:
+                if self._recording is not None:
+                    self._recording.lost_middleware[topic] += info.total_count_change
+            self.get_logger().warning(f"{topic}: middleware reports {info.total_count_change} "
+                                      "message(s) lost")
+        try:
+            events = SubscriptionEventCallbacks(message_lost=on_lost)
+            self._subs[topic] = self.create_subscription(
+                cls, topic, on_message, qos, raw=True, callback_group=self._sub_group,
+                event_callbacks=events)
+        except Exception:  # an RMW without the message-lost event
+            self._subs[topic] = self.create_subscription(
+                cls, topic, on_message, qos, raw=True, callback_group=self._sub_group)
+        self._sub_reliability[topic] = reliability
+
+    def _adapt_qos(self) -> None:
+        if self.get_parameter("qos_reliability").value != "auto":
+            return
+        for topic in self._topics:
+            if not self.get_publishers_info_by_topic(topic):
+                continue
+            want = self._choose_reliability(topic)
+            if want != self._sub_reliability.get(topic):
+                self.get_logger().info(f"{topic}: a publisher offers {want.name.lower()}: "
+                                       "subscribing with it")
+                self._subscribe(topic, want)
+
+    def _qos_record(self, topic: str) -> dict:
+        return {"history": "keep_last", "depth": self.get_parameter("qos_depth").value,
+                "reliability": self._sub_reliability[topic].name.lower(), "durability": "volatile"}
+
+    # --- recording ----------------------------------------------------------------
+    def _new_bag_path(self) -> Path:
+        base = Path(self.get_parameter("output_dir").value)
+        stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%d-%H%M%S")
+        path = base / f"sma_{stamp}"
+        k = 1
+        while path.exists():
+            path = base / f"sma_{stamp}_{k}"
+            k += 1
+        return path
+
+    def start(self, path: str = "") -> tuple[bool, str, str]:
+        """Start a recording; (success, message, bag path)."""
+        with self._lock:
+            if self._recording is not None:
+                return False, f"already recording to {self._recording.path}", str(self._recording.path)
+        bag = Path(path) if path else self._new_bag_path()
+        if bag.exists():
+            return False, f"{bag} exists already: a bag is never overwritten", str(bag)
+        bag.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            rec = _Recording(bag, self._topics, {t: self._qos_record(t) for t in self._topics},
+                             storage=self.get_parameter("storage").value,
+                             chunk_seconds=self.get_parameter("chunk_seconds").value,
+                             queue_size=self.get_parameter("queue_size").value,
+                             logger=self.get_logger(),
+                             custom_data={"sma.recorder": "sma_identification/recorder"})
+        except Exception as exc:
+            return False, f"cannot create bag {bag}: {type(exc).__name__}: {exc}", str(bag)
+        with self._lock:
+            self._recording = rec
+        self.get_logger().info(f"recording to {bag}")
+        return True, f"recording to {bag}", str(bag)
+
+    def stop(self) -> dict:
+        """Stop and finalise the recording; counts and paths."""
+        with self._lock:
+            rec, self._recording = self._recording, None
+        if rec is None:
+            return {"success": False, "message": "not recording"}
+        rec.finish()
+        self._last_bag = rec.path
+        out = {"success": rec.error is None, "path": str(rec.path), "csv_path": "",
+               "messages": rec.written, "dropped": sum(rec.dropped.values()),
+               "lost_upstream": rec.sequence_gaps + sum(rec.lost_middleware.values())}
+        message = f"finalised {rec.path}: {rec.summary()}"
+        if rec.error:
+            message += f"; writer error: {rec.error}"
+        if self.get_parameter("write_csv").value and rec.error is None:
+            try:
+                from sma_core.record import write_csv
+                record = smabag.read_bag(rec.path, on_gap="split")
+                csv_path = rec.path.with_name(rec.path.name + ".csv")
+                write_csv(record, csv_path)
+                out["csv_path"] = str(csv_path)
+                message += f"; CSV {csv_path}"
+            except Exception as exc:
+                message += f"; CSV not written: {exc}"
+        out["message"] = message
+        (getattr(self, "_final_logger", None) or self.get_logger()).info(message)
+        return out
+
+    def _log_stats(self) -> None:
+        with self._lock:
+            rec = self._recording
+        if rec is not None:
+            self.get_logger().info(f"recording {rec.path}: {rec.summary()}")
+
+    def finish(self) -> None:
+        """Finalise any recording (shutdown path: logs without /rosout)."""
+        if self._recording is not None:
+            self._final_logger = rclpy.logging.get_logger(f"{self.get_name()}_shutdown")
+            self.stop()
+
+    # --- services -----------------------------------------------------------------
+    def _srv_start(self, request, response):
+        response.success, response.message, response.path = self.start(request.path)
+        return response
+
+    def _srv_stop(self, request, response):
+        out = self.stop()
+        for k, v in out.items():
+            setattr(response, k, v)
+        return response
+
+    def _srv_fit(self, request, response):
+        path = request.path or (str(self._last_bag) if self._last_bag else "")
+        if not path:
+            response.success, response.message = False, "nothing recorded yet and no path given"
+            return response
+        with self._lock:
+            if self._recording is not None and Path(path) == self._recording.path:
+                response.success = False
+                response.message = f"{path} is still being recorded: call ~/stop first"
+                return response
+        try:
+            from sma_core.identify.api import diagnose
+        except ImportError as exc:
+            response.success = False
+            response.message = ("not available: the identification (sma_core.identify.api.diagnose) "
+                                f"is not installed ({exc})")
+            return response
+        out_dir = Path(request.out_dir or f"{path.rstrip('/')}_fit")
+        rig = request.rig or self.get_parameter("rig_file").value or None
+        try:
+            from sma_core.record import load_record
+            record = load_record([path], on_gap="split", rig=rig)
+            result = diagnose(record, out_dir, rig=record.rig)
+            report = _report_of(result, out_dir)
+        except Exception as exc:
+            self.get_logger().error(f"fit of {path} failed:\n{traceback.format_exc()}")
+            response.success, response.message = False, f"fit failed: {type(exc).__name__}: {exc}"
+            return response
+        self._summary_pub.publish(_summary_message(self._FitSummary, report, path, out_dir,
+                                                   self.get_clock().now().to_msg()))
+        response.success, response.report_path = True, str(out_dir)
+        response.message = f"report in {out_dir}"
+        return response
+
+
+def _report_of(result, out_dir: Path) -> dict:
+    """The report dict of ``diagnose``'s result (a dict, a path or None -> out_dir/report.json)."""
+    import json
+    if isinstance(result, dict):
+        return result
+    if hasattr(result, "to_dict"):
+        return result.to_dict()
+    path = Path(result) if isinstance(result, (str, Path)) else out_dir
+    if path.is_dir():
+        path = path / "report.json"
+    return json.loads(path.read_text())
+
+
+def _summary_message(FitSummary, report: dict, record: str, out_dir: Path, stamp):
+    """FitSummary from a report of shared/spec/data-format.md."""
+    msg = FitSummary()
+    msg.header.stamp = stamp
+    msg.record = str(record)
+    base = report.get("baseline", {})
+    msg.effects = [str(e) for e in base.get("effects", [])]
+    params = base.get("parameters", {})
+    msg.parameter_names = list(map(str, params))
+    msg.parameter_values = [float(v) for v in params.values()]
+    fits = base.get("fit_percent", {})
+    msg.channels = list(map(str, fits))
+    msg.fit_percent = [float("nan") if v is None else float(v) for v in fits.values()]
+    msg.bic = float(base.get("bic", float("nan")))
+    verdict = report.get("verdict", {})
+    msg.missing_effect = verdict.get("missing_effect") or ""
+    msg.confidence = str(verdict.get("confidence", ""))
+    msg.report_path = str(out_dir)
+    return msg
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = RecorderNode()
+        executor = MultiThreadedExecutor(num_threads=3)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.finish()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,83 @@
+"""Test helper process: publishes a known number of sma_msgs/Sample at a rate.
+
+    python sample_publisher.py --count 5000 --rate 500 [--reliability reliable]
+
+Waits until a subscriber is matched on /sma/sample, publishes ``count`` samples
+(sequence 0..count-1, theta = sequence * 1e-3 rad) from a steady-clock timer,
+prints ``published N first_stamp_ns last_stamp_ns``, keeps spinning
+``--linger`` s so reliable delivery can finish, then exits 0.
+"""
+
+import argparse
+import math
+import sys
+import time
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sma_msgs.msg import Sample
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--count", type=int, required=True)
+    ap.add_argument("--rate", type=float, default=500.0)
+    ap.add_argument("--reliability", choices=("reliable", "best_effort"), default="reliable")
+    ap.add_argument("--linger", type=float, default=2.0)
+    ap.add_argument("--wait", type=float, default=30.0)
+    args = ap.parse_args()
+    rclpy.init()
+    node = rclpy.create_node("sample_publisher")
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                     reliability=(ReliabilityPolicy.RELIABLE if args.reliability == "reliable"
+                                  else ReliabilityPolicy.BEST_EFFORT),
+                     durability=DurabilityPolicy.VOLATILE)
+    pub = node.create_publisher(Sample, "/sma/sample", qos)
+    deadline = time.monotonic() + args.wait
+    while pub.get_subscription_count() == 0:
+        if time.monotonic() > deadline:
+            print("no subscriber", flush=True)
+            return 2
+        rclpy.spin_once(node, timeout_sec=0.05)
+    time.sleep(0.5)  # let the match settle on both sides
+    state = {"k": 0, "first": None, "last": None}
+
+    def tick():
+        k = state["k"]
+        if k >= args.count:
+            return
+        msg = Sample()
+        now = node.get_clock().now()
+        msg.header.stamp = now.to_msg()
+        msg.header.frame_id = "sma_shaft"
+        msg.sequence = k
+        msg.theta = k * 1e-3
+        msg.torque = math.nan
+        msg.temperature_a = 30.0 + 1e-4 * k
+        msg.temperature_b = 31.0
+        msg.u = math.sin(k * 1e-2)
+        msg.current_a = 0.4 + 0.1 * msg.u
+        msg.current_b = 0.4 - 0.1 * msg.u
+        msg.u_requested = msg.u
+        msg.safety = 0
+        pub.publish(msg)
+        ns = now.nanoseconds
+        state["first"] = ns if state["first"] is None else state["first"]
+        state["last"] = ns
+        state["k"] = k + 1
+
+    node.create_timer(1.0 / args.rate, tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    while state["k"] < args.count:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    print(f"published {state['k']} {state['first']} {state['last']}", flush=True)
+    end = time.monotonic() + args.linger
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
