@@ -31,6 +31,8 @@ setup(
     entry_points={
         'console_scripts': [
             # 'executable = sma_plant.module:main',  (installed to lib/sma_plant/, run with ./sma run)
+            'plant = sma_plant.plant_node:main',
+            'sine_recorder = sma_plant.sine_recorder_node:main',
         ],
     },
 )

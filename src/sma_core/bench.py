@@ -215,6 +215,17 @@ class SimulatedDAQ:
         return {"t": self.time, "sequence": self.k, **reading, "u": d.u,
                 "u_requested": d.u_requested, "safety": int(d.bits), "reasons": d.reasons}
 
+    def cut(self, reason: str) -> dict[str, float]:
+        """Drive off now (shutdown, device error): sample k with currents (0, 0) and DEVICE_FAULT."""
+        reading = self._reading if self._reading is not None else self.read()
+        self._reading = None
+        d = self.safety.cut(reason) if hasattr(self.safety, "cut") else DriveDecision(
+            (0.0, 0.0), math.nan, math.nan, SafetyBits.DEVICE_FAULT, (reason,))
+        self.decision = d
+        reading.update(self.sensors.read({"i_a": 0.0, "i_b": 0.0}, _CURRENT_CHANNELS))
+        return {"t": self.time, "sequence": self.k, **reading, "u": d.u,
+                "u_requested": d.u_requested, "safety": int(d.bits), "reasons": d.reasons}
+
     def advance(self) -> None:
         """Step 5: integrate one DAQ period holding the currents of the last sample."""
         if self.decision is None:

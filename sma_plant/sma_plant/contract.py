@@ -1,0 +1,60 @@
+"""The driver contract in code: topic names, QoS profiles and frames (docs/driver-contract.md).
+
+Every driver (the simulated plant, the DAQ driver, replay) and every client
+(controller, recorder) uses these, so a recorder keeps every sample at 500 Hz:
+
+- ``SAMPLE_QOS``: reliable (a lost UDP datagram is resent, not dropped),
+  volatile (a late joiner gets no stale history: a controller must never act on
+  old samples), keep-last 1000 (2 s at 500 Hz: the writer can resend anything a
+  subscriber missed while it stalled for up to 2 s; a driver never blocks on a
+  slow reader, older samples are overwritten and show as a sequence gap).
+- ``COMMAND_QOS``: reliable, volatile, keep-last 10: every command arrives, and
+  a burst after a controller stall is short; the driver only uses the latest.
+- ``MIRROR_QOS``: the standard-message mirrors, reliable, volatile, keep-last
+  100. A reliable writer also serves best-effort readers (rviz, plotjuggler).
+"""
+
+from rclpy.qos import DurabilityPolicy
+from rclpy.qos import HistoryPolicy
+from rclpy.qos import QoSProfile
+from rclpy.qos import ReliabilityPolicy
+
+SAMPLE_TOPIC = '/sma/sample'
+COMMAND_TOPIC = '/sma/command'
+JOINT_STATES_TOPIC = '/sma/joint_states'
+LOAD_CELL_TOPIC = '/sma/load_cell'
+WIRE_TEMPERATURE_TOPICS = ('/sma/wire_a/temperature', '/sma/wire_b/temperature')
+DIAGNOSTICS_TOPIC = '/diagnostics'
+CLOCK_TOPIC = '/clock'
+
+#: Frame of the Sample and of the load-cell wrench: z along the shaft axis, positive
+#: theta and torque.z in the same sense (wire a pulling increases theta).
+SHAFT_FRAME = 'sma_shaft'
+JOINT_NAME = 'sma_shaft'
+WIRE_FRAMES = ('sma_wire_a', 'sma_wire_b')
+
+SAMPLE_DEPTH = 1000
+
+
+def _reliable(depth):
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+SAMPLE_QOS = _reliable(SAMPLE_DEPTH)
+COMMAND_QOS = _reliable(10)
+MIRROR_QOS = _reliable(100)
+DIAGNOSTICS_QOS = _reliable(10)
+CLOCK_QOS = _reliable(10)
+
+
+def stamp_to_ns(stamp):
+    """builtin_interfaces/Time -> integer nanoseconds."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def ns_to_stamp(ns, msg):
+    """Fill a builtin_interfaces/Time from integer nanoseconds (>= 0)."""
+    msg.sec, msg.nanosec = divmod(int(ns), 1_000_000_000)
+    return msg

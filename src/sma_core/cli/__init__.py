@@ -1,0 +1,1 @@
+"""Command-line programs of the core (sma-identify, sma-experiment, ./sma bench)."""
