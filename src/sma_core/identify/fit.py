@@ -1,0 +1,370 @@
+"""The fitter: free-run simulation error, bounded least squares, staged and multi-start.
+
+The objective is the free-run simulation error of the fit segment (see
+:mod:`sma_core.identify.problem`): the model is simulated from the record's
+inputs and initial state and compared with every measured output, channel by
+channel scaled by its standard deviation,
+
+    min_z  1/2 sum_k sum_c ((y_c[k] - yhat_c[k](p(z))) / s_c)^2,   z in a box,
+
+solved by scipy's trust-region-reflective ``least_squares`` (bounds), with a
+forward-difference Jacobian whose columns are computed in parallel
+(:mod:`sma_core.identify.parallel`). ``p(z)`` is the reparametrisation of
+:mod:`sma_core.identify.transform` (band ends as lower end + width, so
+``A_s < A_f`` and ``M_f < M_s`` always hold; log10 for wide positive ranges).
+
+The fit is **staged**, as the source paper identified its model, so that a
+poor start does not decide the answer:
+
+1. ``thermal``: the heat-balance parameters on the measured temperatures
+   (free-run from the currents);
+2. ``phase``: the transformation temperatures on the angle (and torque), the
+   phase law and mechanics driven by the *measured* temperatures (so a thermal
+   error cannot pull the band); multi-start over several bands, each start a
+   short fit, the best continued;
+3. ``mechanics``: inertia, damping and the tension/mechanics parameters, again
+   temperature-driven;
+4. ``joint``: everything free together on the free-run error of every channel.
+
+Without measured temperatures stages 2-3 run free-run and stage 1 is skipped.
+
+Uncertainty: at the optimum, ``cov(z) = s^2 (J^T J)^-1 tau`` with ``s^2`` the
+residual variance and ``tau`` the residual's integrated autocorrelation time
+(:func:`sma_core.identify.statistics.integrated_time`: correlated residuals
+carry fewer independent samples), mapped to the parameters with the
+reparametrisation's Jacobian. A parameter whose standard deviation exceeds
+:data:`UNIDENTIFIABLE_REL_STD` of its value (or of its range when the value is
+0), or that lies along a near-null direction of ``J``, is reported as not
+identifiable from the record.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+import warnings
+from typing import Callable, Sequence
+
+import numpy as np
+from scipy import optimize
+
+from ..model import DEFAULT_FREE, Model
+from ..rig import RIG_KEYS
+from .parallel import Pool, model_spec, worker_data, worker_model
+from .problem import Data
+from .statistics import integrated_time
+from .transform import Transform
+
+#: A parameter whose standard deviation exceeds this share of its value is not identifiable.
+UNIDENTIFIABLE_REL_STD = 0.5
+#: Singular values below this share of the largest mark near-null directions of the Jacobian.
+NULL_DIRECTION = 1e-4
+#: Relative forward-difference step in the fit coordinates.
+DIFF_STEP = 1e-3
+#: Rig constants that set the heat balance (stage "thermal").
+THERMAL_RIG = frozenset({"C", "R", "h", "c_p", "rho", "T_amb", "T_tablet", "i_bias", "i_gain",
+                         "wire_diameter", "u_max"})
+PHASE_BASE = frozenset({"A_s", "A_f", "M_s", "M_f"})
+#: Starting bands of the phase stage's multi-start (A_s, A_f, M_s, M_f), degC, besides the model's.
+PHASE_STARTS = (
+    (68.0, 78.0, 52.0, 42.0),     # Flexinol 70 degC wire, datasheet (shared/spec/model.md)
+    (50.0, 110.0, 80.0, 30.0),    # a wide band in the middle of the range
+    (80.0, 130.0, 100.0, 50.0),   # a high band
+)
+
+Progress = Callable[[str], None]
+
+
+def stage_of(model: Model, name: str) -> str:
+    """Which stage a parameter belongs to: ``thermal``, ``phase`` or ``mechanics``."""
+    if name in PHASE_BASE:
+        return "phase"
+    if name in THERMAL_RIG:
+        return "thermal"
+    if name in RIG_KEYS or name in ("J", "c"):
+        return "mechanics"
+    effect = next((e for e in model.effects if name.startswith(e.name + ".")), None)
+    if effect is None:
+        return "mechanics"
+    sig = type(effect).signature
+    if sig.link in ("heat", "temperature"):
+        return "thermal"
+    if sig.link == "phase":
+        return "phase"
+    if sig.link == "sensor":
+        return "thermal" if set(sig.channels) <= {"T_a", "T_b"} else "mechanics"
+    return "mechanics"
+
+
+@dataclasses.dataclass
+class FitResult:
+    """A fitted model and what is known about its parameters.
+
+    ``model``: the fitted model; ``free``: the fitted parameters; ``std``:
+    their standard deviations (same units); ``correlation``: their correlation
+    matrix; ``identifiable``: name -> bool; ``warnings``: sentences naming
+    every parameter the record does not determine; ``stages``: per stage, its
+    free parameters, cost before and after, evaluations and seconds; ``cost``:
+    1/2 the sum of squared scaled fit-segment residuals; ``n_residuals``.
+    """
+
+    model: Model
+    free: tuple[str, ...]
+    std: dict[str, float]
+    correlation: np.ndarray
+    identifiable: dict[str, bool]
+    warnings: list[str]
+    stages: list[dict]
+    cost: float
+    n_residuals: int
+    seconds: float
+    nfev: int
+    tau: float = 1.0
+
+    def parameters(self) -> dict[str, float]:
+        return {n: self.model[n] for n in self.free}
+
+    def table(self) -> list[dict]:
+        """One row per free parameter: value, std, unit, identifiable."""
+        rows = []
+        for n in self.free:
+            spec = self.model.spec(n)
+            rows.append({"name": n, "value": self.model[n], "std": self.std.get(n, math.nan),
+                         "unit": spec.unit, "identifiable": self.identifiable.get(n, False)})
+        return rows
+
+
+# ---------------------------------------------------------------------------
+# worker tasks (module level so the pool can pickle them)
+
+_TRANSFORMS: dict = {}
+
+
+def _transform(spec: tuple, free: tuple[str, ...]) -> Transform:
+    key = (repr(spec[0]), spec[1], spec[2], free)
+    tf = _TRANSFORMS.get(key)
+    if tf is None:
+        if len(_TRANSFORMS) > 64:
+            _TRANSFORMS.clear()
+        tf = Transform(worker_model(spec), free)
+        _TRANSFORMS[key] = tf
+    return tf
+
+
+def _residual_task(spec, free, channels, forced, z):
+    tf = _transform(spec, free)
+    return worker_data().residuals(tf.to_model(z), channels, forced=forced)
+
+
+def _local_fit_task(spec, free, channels, forced, z0, max_nfev):
+    tf = _transform(spec, free)
+    obj = _Objective(worker_data(), tf, channels, forced, None)
+    res = obj.solve(z0, max_nfev)
+    return res.x, float(res.cost), int(obj.nfev)
+
+
+# ---------------------------------------------------------------------------
+
+class _Objective:
+    """Residual function and parallel finite-difference Jacobian of one stage."""
+
+    def __init__(self, data: Data, tf: Transform, channels, forced: bool, pool: Pool | None):
+        self.data = data
+        self.tf = tf
+        self.channels = tuple(channels)
+        self.forced = forced
+        self.pool = pool if pool is not None and pool.parallel else None
+        self.spec = model_spec(tf.model) if self.pool is not None else None
+        if self.spec is None:
+            self.pool = None
+        self.nfev = 0
+        self._last: tuple[np.ndarray, np.ndarray] | None = None
+
+    def fun(self, z: np.ndarray) -> np.ndarray:
+        if self._last is not None and np.array_equal(self._last[0], z):
+            return self._last[1]
+        r = self.data.residuals(self.tf.to_model(z), self.channels, forced=self.forced)
+        self.nfev += 1
+        self._last = (np.array(z, copy=True), r)
+        return r
+
+    def jac(self, z: np.ndarray) -> np.ndarray:
+        r0 = self.fun(z)
+        steps = DIFF_STEP * np.maximum(1.0, np.abs(z))
+        up = z + steps > self.tf.upper
+        steps = np.where(up, -steps, steps)
+        points = []
+        for j in range(z.size):
+            zj = np.array(z, copy=True)
+            zj[j] += steps[j]
+            points.append(zj)
+        if self.pool is not None:
+            free = self.tf.free
+            cols = self.pool.map(_residual_task, [(self.spec, free, self.channels, self.forced, p)
+                                                   for p in points])
+        else:
+            cols = [self.data.residuals(self.tf.to_model(p), self.channels, forced=self.forced)
+                    for p in points]
+        self.nfev += len(points)
+        return np.column_stack([(c - r0) / h for c, h in zip(cols, steps)])
+
+    def solve(self, z0: np.ndarray, max_nfev: int | None = None):
+        z0 = np.clip(z0, self.tf.lower, self.tf.upper)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return optimize.least_squares(self.fun, z0, jac=self.jac, bounds=(self.tf.lower, self.tf.upper),
+                                          method="trf", x_scale=1.0, ftol=1e-6, xtol=1e-6, gtol=1e-8,
+                                          max_nfev=max_nfev)
+
+
+def _uncertainty(tf: Transform, z: np.ndarray, J: np.ndarray, r: np.ndarray, data: Data,
+                 channels: Sequence[str]):
+    """Standard deviations, correlations and identifiability of the free parameters."""
+    m, n = J.shape
+    dof = max(m - n, 1)
+    s2 = float(r @ r) / dof
+    # residual correlation: tau of each channel's block, averaged (samples of the decimated series)
+    per = max(m // max(len(channels) * len(data.pieces), 1), 1)
+    taus = [integrated_time(r[i:i + per]) for i in range(0, m - per + 1, per)] or [1.0]
+    tau = float(np.mean(taus))
+    D = tf.jacobian(z)
+    values = tf.values(z)
+    p = np.array([values[nm] for nm in tf.free])
+    U, S, Vt = np.linalg.svd(J, full_matrices=False)
+    S_max = S[0] if S.size else 0.0
+    inv = np.where(S > NULL_DIRECTION * S_max, 1.0 / np.maximum(S, 1e-300) ** 2, 0.0)
+    cov_z = (Vt.T * inv) @ Vt * s2 * tau
+    null = S <= NULL_DIRECTION * S_max
+    cov_p = D @ cov_z @ D.T
+    std = np.sqrt(np.maximum(np.diag(cov_p), 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov_p / np.outer(std, std)
+    corr = np.where(np.isfinite(corr), corr, 0.0)
+    np.fill_diagonal(corr, 1.0)
+    in_null = set()
+    for k in np.flatnonzero(null):
+        v = D @ Vt[k]
+        weights = np.abs(v) / (np.abs(p) + 1e-300)
+        weights = np.abs(Vt[k])
+        for j in np.flatnonzero(weights > 0.3):
+            in_null.add(tf.free[j])
+    identifiable, notes = {}, []
+    for j, name in enumerate(tf.free):
+        spec = tf.model.spec(name)
+        ref = abs(p[j]) if p[j] != 0 else (spec.upper - spec.lower)
+        rel = std[j] / ref if ref > 0 else math.inf
+        ok = rel <= UNIDENTIFIABLE_REL_STD and name not in in_null
+        identifiable[name] = bool(ok)
+        if not ok:
+            why = ("it lies along a direction the record does not move (near-null singular "
+                   "direction of the Jacobian)" if name in in_null else
+                   f"its standard deviation is {rel:.0%} of its value")
+            notes.append(f"{name} = {p[j]:.4g} {spec.unit} is not identifiable from this record: "
+                         f"{why}; treat it as assumed, not measured")
+    for i in range(len(tf.free)):
+        for j in range(i + 1, len(tf.free)):
+            if abs(corr[i, j]) > 0.99 and identifiable[tf.free[i]] and identifiable[tf.free[j]]:
+                notes.append(f"{tf.free[i]} and {tf.free[j]} are correlated ({corr[i, j]:+.3f}): "
+                             "the record determines a combination of them better than each")
+    return dict(zip(tf.free, std.tolist())), corr, identifiable, notes, tau
+
+
+def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: bool = True,
+        multistart: bool = True, pool: Pool | None = None, progress: Progress | None = None,
+        max_nfev: int = 60) -> FitResult:
+    """Fit the free parameters of ``model`` to the fit segment of ``data``.
+
+    Parameters
+    ----------
+    data : :class:`~sma_core.identify.problem.Data` (a record cut into fit / held-out segments).
+    model : the start model (its values start the fit; its effects are part of the model).
+    free : names to fit; default :data:`sma_core.model.DEFAULT_FREE` plus every effect parameter.
+    staged : run the thermal / phase / mechanics stages before the joint fit.
+    multistart : several starting bands in the phase stage.
+    pool : a :class:`~sma_core.identify.parallel.Pool` holding the same record (both cores).
+    progress : called with one line per stage.
+    max_nfev : residual evaluations (not counting Jacobians) per stage.
+    """
+    t_start = time.perf_counter()
+    if free is None:
+        free = list(DEFAULT_FREE) + [n for n in model.names if "." in n]
+    free = tuple(dict.fromkeys(free))
+    for name in free:
+        model.index(name)
+    say = progress or (lambda _msg: None)
+    channels = data.channels
+    mech_channels = tuple(c for c in channels if c in ("theta", "torque"))
+    temp_channels = tuple(c for c in channels if c in ("T_a", "T_b"))
+    forced_ok = data.has_temperatures and bool(mech_channels)
+    stages: list[dict] = []
+    nfev = 0
+    current = model
+
+    def run_stage(name, names, chans, forced, starts=None):
+        nonlocal current, nfev
+        names = tuple(n for n in free if n in names)
+        if not names or not chans:
+            return
+        t0 = time.perf_counter()
+        tf = Transform(current, names)
+        obj = _Objective(data, tf, chans, forced, pool)
+        z0 = tf.coordinates()
+        cost0 = 0.5 * float(np.sum(obj.fun(z0) ** 2))
+        best_z = z0
+        if starts:
+            cand = [z0] + [tf.coordinates(current.with_parameters(s)) for s in starts]
+            spec = model_spec(current)
+            if pool is not None and pool.parallel and spec is not None:
+                out = pool.map(_local_fit_task, [(spec, names, chans, forced, z, 8) for z in cand])
+            else:
+                out = []
+                for z in cand:
+                    o = _Objective(data, tf, chans, forced, None)
+                    res = o.solve(z, 8)
+                    out.append((res.x, float(res.cost), o.nfev))
+            nfev += sum(o[2] for o in out)
+            best_z = min(out, key=lambda o: o[1])[0]
+        res = obj.solve(best_z, max_nfev)
+        nfev += obj.nfev
+        current = tf.to_model(res.x)
+        stages.append({"stage": name, "free": list(names), "channels": list(chans),
+                       "temperature_driven": forced, "cost_start": cost0, "cost": float(res.cost),
+                       "evaluations": obj.nfev, "seconds": time.perf_counter() - t0,
+                       "starts": 1 + (len(starts) if starts else 0)})
+        say(f"  {name}: {len(names)} parameter(s), cost {cost0:.4g} -> {res.cost:.4g} "
+            f"({time.perf_counter() - t0:.1f} s)")
+
+    if staged:
+        thermal = [n for n in free if stage_of(current, n) == "thermal"]
+        phase = [n for n in free if stage_of(current, n) == "phase"]
+        mech = [n for n in free if stage_of(current, n) == "mechanics"]
+        if temp_channels:
+            run_stage("thermal", thermal, temp_channels, False)
+        starts = None
+        if multistart and PHASE_BASE & set(phase):
+            starts = []
+            for s in PHASE_STARTS:
+                vals = {k: v for k, v in zip(("A_s", "A_f", "M_s", "M_f"), s) if k in phase}
+                try:
+                    current.with_parameters(vals)
+                except ValueError:
+                    continue
+                starts.append(vals)
+        run_stage("phase", phase, mech_channels, forced_ok, starts)
+        run_stage("mechanics", mech, mech_channels, forced_ok)
+    run_stage("joint", free, channels, False)
+    # final Jacobian for the uncertainty
+    tf = Transform(current, free)
+    obj = _Objective(data, tf, channels, False, pool)
+    z = tf.coordinates()
+    r = obj.fun(z)
+    J = obj.jac(z)
+    nfev += obj.nfev
+    std, corr, ident, notes, tau = _uncertainty(tf, z, J, r, data, channels)
+    return FitResult(model=current, free=free, std=std, correlation=corr, identifiable=ident,
+                     warnings=notes, stages=stages, cost=0.5 * float(r @ r), n_residuals=r.size,
+                     seconds=time.perf_counter() - t_start, nfev=nfev, tau=tau)
+
+
+__all__ = ["FitResult", "PHASE_STARTS", "fit", "stage_of"]

@@ -1,0 +1,154 @@
+"""The fitter's coordinates: physical parameters <-> an unconstrained-ish box of O(1) numbers.
+
+The optimiser works on a vector ``z`` in a box, one coordinate per free
+parameter, chosen so that
+
+* the physical ordering holds by construction: when both ends of a
+  transformation band are free, the band is carried by its lower end and its
+  width, ``A_f = A_s + w_A`` and ``M_s = M_f + w_M`` with ``w > 0`` (so
+  ``A_s < A_f`` and ``M_f < M_s`` for every ``z`` in the box);
+* every coordinate is of order one, so a finite-difference step and the trust
+  region mean the same thing for a temperature (degC), an inertia (kg m^2) and
+  a latent heat (J/kg): positive parameters whose bounds span more than a
+  factor :data:`LOG_SPAN` are fitted in ``log10``; the others linearly,
+  ``z = (p - p_ref) / scale``.
+
+A band end that is free while the other is held is bounded so that the
+ordering still holds (e.g. free ``A_s`` below a held ``A_f``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+import numpy as np
+
+from ..model import Model
+
+#: A positive parameter whose bounds span more than this factor is fitted in log10.
+LOG_SPAN = 30.0
+#: Smallest transformation band width the fit allows, degC.
+MIN_BAND = 0.5
+#: Band pairs (lower end, upper end).
+BANDS = (("A_s", "A_f"), ("M_f", "M_s"))
+
+
+@dataclasses.dataclass(frozen=True)
+class Coordinate:
+    """One fitted coordinate: what it is, its box and its scale."""
+
+    name: str          # the physical parameter it sets (a band's upper end for a width)
+    kind: str          # "linear", "log" or "width" (of the band that ends at ``name``)
+    lower: float       # box in z
+    upper: float
+    ref: float = 0.0   # linear: p = ref + scale z
+    scale: float = 1.0
+    base: str = ""     # width: the band's lower end
+
+
+class Transform:
+    """Map between a model's free parameters and the fit coordinates ``z``.
+
+    Parameters
+    ----------
+    model : the model whose parameters are fitted (its values are the start).
+    free : names of the free parameters (any of ``model.names``).
+    """
+
+    def __init__(self, model: Model, free: Sequence[str]):
+        free = list(dict.fromkeys(free))
+        for name in free:
+            model.index(name)
+        self.model = model
+        self.free: tuple[str, ...] = tuple(free)
+        coords: list[Coordinate] = []
+        free_set = set(free)
+        for name in free:
+            spec = model.spec(name)
+            lo, hi = spec.lower, spec.upper
+            pair = next((b for b in BANDS if name in b), None)
+            if pair is not None:
+                low_end, high_end = pair
+                if name == high_end and low_end in free_set:
+                    span = hi - model.spec(low_end).lower
+                    coords.append(Coordinate(name, "width", math.log10(MIN_BAND), math.log10(span),
+                                             base=low_end))
+                    continue
+                if name == high_end:
+                    lo = max(lo, model[low_end] + MIN_BAND)
+                elif high_end not in free_set:
+                    hi = min(hi, model[high_end] - MIN_BAND)
+                coords.append(Coordinate(name, "linear", (lo - 0.0) / 10.0, hi / 10.0, 0.0, 10.0))
+                continue
+            if lo > 0 and hi / lo > LOG_SPAN:
+                coords.append(Coordinate(name, "log", math.log10(lo), math.log10(hi)))
+            else:
+                default = abs(spec.default) if spec.default else 0.0
+                scale = max(default, (hi - lo) / 20.0)
+                ref = 0.0 if lo <= 0.0 <= hi else lo
+                coords.append(Coordinate(name, "linear", (lo - ref) / scale, (hi - ref) / scale,
+                                         ref, scale))
+        self.coords: tuple[Coordinate, ...] = tuple(coords)
+        self.lower = np.array([c.lower for c in coords])
+        self.upper = np.array([c.upper for c in coords])
+
+    def __len__(self) -> int:
+        return len(self.coords)
+
+    # ------------------------------------------------------------------
+    def values(self, z: np.ndarray) -> dict[str, float]:
+        """Physical values of the free parameters for coordinates ``z``."""
+        z = np.clip(np.asarray(z, dtype=float), self.lower, self.upper)
+        out: dict[str, float] = {}
+        for c, zi in zip(self.coords, z):
+            if c.kind == "linear":
+                out[c.name] = c.ref + c.scale * zi
+            elif c.kind == "log":
+                out[c.name] = 10.0 ** zi
+        for c, zi in zip(self.coords, z):
+            if c.kind == "width":
+                # A_f = A_s + w_A (M_s = M_f + w_M), held inside the upper end's bounds
+                upper = self.model.spec(c.name).upper
+                out[c.name] = min(out[c.base] + 10.0 ** zi, upper)
+        return out
+
+    def to_model(self, z: np.ndarray) -> Model:
+        """The model with the free parameters set from ``z``."""
+        return self.model.with_parameters(self.values(z))
+
+    def coordinates(self, model: Model | None = None) -> np.ndarray:
+        """``z`` of a model's current values (default: the start model), inside the box."""
+        m = model if model is not None else self.model
+        z = np.empty(len(self.coords))
+        for k, c in enumerate(self.coords):
+            p = m[c.name]
+            if c.kind == "linear":
+                z[k] = (p - c.ref) / c.scale
+            elif c.kind == "log":
+                z[k] = math.log10(max(p, 10.0 ** c.lower))
+            else:
+                z[k] = math.log10(max(p - m[c.base], MIN_BAND))
+        return np.clip(z, self.lower, self.upper)
+
+    def jacobian(self, z: np.ndarray) -> np.ndarray:
+        """d p / d z (rows: free parameters in ``free`` order, columns: coordinates)."""
+        z = np.clip(np.asarray(z, dtype=float), self.lower, self.upper)
+        n = len(self.coords)
+        D = np.zeros((n, n))
+        row = {name: k for k, name in enumerate(self.free)}
+        col = {c.name: k for k, c in enumerate(self.coords)}
+        for k, (c, zi) in enumerate(zip(self.coords, z)):
+            i = row[c.name]
+            if c.kind == "linear":
+                D[i, k] = c.scale
+            elif c.kind == "log":
+                D[i, k] = math.log(10.0) * 10.0 ** zi
+            else:
+                D[i, k] = math.log(10.0) * 10.0 ** zi
+                D[i, col[c.base]] = 1.0
+        return D
+
+
+__all__ = ["BANDS", "Coordinate", "LOG_SPAN", "MIN_BAND", "Transform"]
