@@ -159,26 +159,36 @@ def _finalised_messages(path: Path, topics: set[str]):
         conns.append(_Conn(c.topic, c.msgtype, fmt, c.msgdef.data if c.msgdef else "", c.digest or ""))
     wanted = [c for c in reader.connections if c.topic in topics]
 
+    expected = {c.topic: c.msgcount for c in wanted}
+
     def gen():
+        got = dict.fromkeys(expected, 0)
         try:
             for conn, ts, raw in reader.messages(connections=wanted):
+                got[conn.topic] += 1
                 yield conn.topic, ts, raw
         except ReaderError as exc:
             raise RecordError(f"bag storage damaged: {exc}", file=path) from None
         finally:
             reader.close()
+        if any(got[t] < n for t, n in expected.items()):
+            # rosbags matches storage channels to metadata.yaml by QoS too; a
+            # bag whose two QoS descriptions differ yields nothing that way.
+            raise _Reread({t: (got[t], n) for t, n in expected.items()})
     if not wanted:
         reader.close()
-    return conns, gen(), {"finalised": True, "storage": reader.metadata.get("storage_identifier")
-                          if hasattr(reader, "metadata") and isinstance(reader.metadata, dict) else None}
+    return conns, gen(), {"complete": True}
+
+
+class _Reread(Exception):
+    """The finalised-bag path returned fewer messages than metadata.yaml counts."""
 
 
 def _mcap_stream(file: Path, topics: set[str]):
     """Messages of an MCAP file read front to back, up to where it was cut."""
-    from mcap.exceptions import McapError
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
-    schemas, channels, msgs, info = {}, {}, [], {"finalised": False, "truncated": False}
+    schemas, channels, msgs, info = {}, {}, [], {"complete": True}
     with open(file, "rb") as f:
         try:
             for rec in StreamReader(f, skip_magic=False).records:
@@ -190,8 +200,8 @@ def _mcap_stream(file: Path, topics: set[str]):
                     ch = channels.get(rec.channel_id)
                     if ch is not None and ch.topic in topics:
                         msgs.append((ch.topic, rec.log_time, bytes(rec.data)))
-        except (McapError, EOFError, ValueError, OSError, Exception) as exc:  # a cut file ends anywhere
-            info["truncated"] = True
+        except Exception as exc:  # a cut file can end inside any record
+            info["complete"] = False
             info["truncation"] = f"{type(exc).__name__}: {exc}"
     conns = []
     for ch in channels.values():
@@ -232,7 +242,7 @@ def _sqlite_stream(file: Path, topics: set[str]):
                 yield ids[tid], ts, bytes(data)
         finally:
             db.close()
-    return conns, gen(), {"finalised": False}
+    return conns, gen(), {"complete": True}
 
 
 def _open_bag(path: Path, topics: set[str]):
@@ -256,6 +266,36 @@ def _open_bag(path: Path, topics: set[str]):
 
 
 # --- reading ------------------------------------------------------------------
+
+def _collect(messages, store, types, sample_topic, source):
+    """Deserialize: (stamps ns, log times ns, Sample scalar fields, command stamps, command u)."""
+    sample_type = types[sample_topic]
+    stamps, log_ns, fields, cmd_t, cmd_u = [], [], {}, [], []
+    scalar_names = None
+    for k, (topic, ts, raw) in enumerate(messages):
+        try:
+            msg = store.deserialize_cdr(raw, types[topic])
+        except Exception as exc:
+            raise RecordError(f"message on {topic} not deserializable as {types[topic]}: {exc}",
+                              file=source, index=k) from None
+        if topic == sample_topic:
+            if scalar_names is None:
+                declared = [f[0] for f in store.fielddefs[sample_type][1]]
+                scalar_names = [n for n in declared if n != "header"
+                                and isinstance(getattr(msg, n), (int, float, np.number))
+                                and not isinstance(getattr(msg, n), bool)]
+                fields = {n: [] for n in scalar_names}
+            st = msg.header.stamp
+            stamps.append(st.sec * 1_000_000_000 + st.nanosec)
+            log_ns.append(ts)
+            for n in scalar_names:
+                fields[n].append(getattr(msg, n))
+        else:
+            st = msg.header.stamp
+            cmd_t.append(st.sec * 1_000_000_000 + st.nanosec)
+            cmd_u.append(float(getattr(msg, "u", math.nan)))
+    return stamps, log_ns, fields, cmd_t, cmd_u
+
 
 def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
              sample_topic: str = SAMPLE_TOPIC, command_topic: str = COMMAND_TOPIC) -> Record:
@@ -286,32 +326,17 @@ def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
     types = {c.topic: c.msgtype for c in needed}
     sample_type = types[sample_topic]
 
-    stamps, log_ns, fields, cmd_t, cmd_u = [], [], {}, [], []
-    scalar_names = None
-    for k, (topic, ts, raw) in enumerate(messages):
-        try:
-            msg = store.deserialize_cdr(raw, types[topic])
-        except Exception as exc:
-            raise RecordError(f"message on {topic} not deserializable as {types[topic]}: {exc}",
-                              file=source, index=k) from None
-        if topic == sample_topic:
-            if scalar_names is None:
-                declared = [f[0] for f in store.fielddefs[sample_type][1]]
-                scalar_names = [n for n in declared if n != "header"
-                                and isinstance(getattr(msg, n), (int, float, np.number))
-                                and not isinstance(getattr(msg, n), bool)]
-                fields = {n: [] for n in scalar_names}
-            st = msg.header.stamp
-            stamps.append(st.sec * 1_000_000_000 + st.nanosec)
-            log_ns.append(ts)
-            for n in scalar_names:
-                fields[n].append(getattr(msg, n))
-        else:
-            st = msg.header.stamp
-            cmd_t.append(st.sec * 1_000_000_000 + st.nanosec)
-            cmd_u.append(float(getattr(msg, "u", math.nan)))
-    if info.get("truncated") or not info.get("finalised", True):
-        warnings.warn(f"{source}: bag not finalised (its writer did not close it); read "
+    try:
+        stamps, log_ns, fields, cmd_t, cmd_u = _collect(messages, store, types, sample_topic, source)
+    except _Reread as short:
+        files = sorted(path.glob("*.mcap")) if path.is_dir() else []
+        if len(files) != 1:
+            raise RecordError(f"read fewer messages than metadata.yaml counts (got, expected): "
+                              f"{short.args[0]}", file=source) from None
+        conns, messages, info = _mcap_stream(files[0], {sample_topic, command_topic})
+        stamps, log_ns, fields, cmd_t, cmd_u = _collect(messages, store, types, sample_topic, source)
+    if not info["complete"]:
+        warnings.warn(f"{source}: bag storage ends mid-record (its writer was killed?); read "
                       f"{len(stamps)} samples from its complete chunks", RecordWarning, stacklevel=2)
     if len(stamps) < 2:
         raise RecordError(f"{len(stamps)} message(s) on {sample_topic}: a record needs at least 2",
@@ -344,7 +369,8 @@ def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
     extra = {n: np.asarray(v) for n, v in fields.items() if n not in SAMPLE_FIELDS.values()}
     extra["t_log"] = (np.asarray(log_ns, dtype=np.int64) - t0) * 1e-9
     meta = {"format": "rosbag2", "t0_ns": t0, "absent_channels": absent,
-            "finalised": bool(info.get("finalised", True) and not info.get("truncated")),
+            "complete": info["complete"],
+            "finalised": path.is_dir() and (path / "metadata.yaml").exists(),
             "sample_type": sample_type, "command": {
                 "t": (np.asarray(cmd_t, dtype=np.int64) - t0) * 1e-9 if cmd_t else np.empty(0),
                 "u": np.asarray(cmd_u, dtype=np.float64)}}
