@@ -11,6 +11,7 @@ setup(
         ('share/ament_index/resource_index/packages',
             ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/launch', ['launch/bench.launch.py']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -33,6 +34,9 @@ setup(
             # 'executable = sma_plant.module:main',  (installed to lib/sma_plant/, run with ./sma run)
             'plant = sma_plant.plant_node:main',
             'sine_recorder = sma_plant.sine_recorder_node:main',
+            'daq_driver = sma_plant.daq_driver_node:main',
+            'replay = sma_plant.replay_node:main',
+            'driver = sma_plant.driver_select:main',
         ],
     },
 )

@@ -42,6 +42,8 @@ setup(
         'console_scripts': [
             'sma-identify = sma_core.cli.identify:main',
             'sma-experiment = sma_core.cli.experiment:main',
+            'sma-calibrate = sma_core.daq.calibrate:main',
+            'sma-hil-bench = sma_core.daq.hil_bench:main',
         ],
     },
 )

@@ -96,13 +96,18 @@ class DaqDriver:
     log : callable(level, message), level in "info", "warn", "error"; errors are
         throttled to one line per second with a count of those suppressed.
     daq : Daq, optional (default: built from ``cmap``).
+    poll_commands : callable() -> iterable of float, optional
+        Called at each tick for the commands received since the last one (a node
+        taking them straight from its subscription); default: those handed to
+        :meth:`command`.
     """
 
     def __init__(self, cmap: ChannelMap, publish: Callable[[DriverSample], None], *,
                  rate: float = 500.0, rig: Rig | None = None, limits: SafetyLimits | None = None,
                  recovery_samples: int = 50, reconnect_after: float = 0.5,
                  backoff: Backoff | None = None, log: Callable[[str, str], None] | None = None,
-                 daq: Daq | None = None):
+                 daq: Daq | None = None,
+                 poll_commands: Callable[[], "list[float]"] | None = None):
         if not (math.isfinite(rate) and rate > 0):
             raise ValueError(f"rate must be a positive number of Hz, got {rate!r}")
         self.cmap = cmap
@@ -111,6 +116,9 @@ class DaqDriver:
         self.daq = daq if daq is not None else Daq(cmap, rig=self.rig)
         self.safety = DriveSafety(self.rig, limits)
         self.publish = publish
+        self._poll_commands = poll_commands
+        self.commands_received = 0
+        self.commands_refused = 0
         self.recovery_samples = int(recovery_samples)
         self.reconnect_after = float(reconnect_after)
         self.backoff = backoff if backoff is not None else Backoff()
@@ -151,6 +159,9 @@ class DaqDriver:
             return
         with self._commands_lock:
             self._commands.clear()
+        if self._poll_commands is not None:
+            # Commands queued while inactive are stale: the watchdog must not see them as new.
+            list(self._poll_commands())
         self._stop.clear()
         self._active = True
         self._hold = self.recovery_samples
@@ -271,11 +282,16 @@ class DaqDriver:
             self.daq.safe()
 
     def _tick(self, m: Measurement) -> bool:
-        with self._commands_lock:
-            pending = list(self._commands)
-            self._commands.clear()
+        if self._poll_commands is not None:
+            pending = list(self._poll_commands())
+        else:
+            with self._commands_lock:
+                pending = list(self._commands)
+                self._commands.clear()
         for u in pending:
-            self.safety.command(u, m.t_sample)
+            self.commands_received += 1
+            if not self.safety.command(u, m.t_sample):
+                self.commands_refused += 1
         holding = self._hold > 0
         if holding:
             self._hold -= 1

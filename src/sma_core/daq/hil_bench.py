@@ -5,7 +5,7 @@ to end over the real protocols, with the model as the physics:
 
 * :class:`BenchPlant`: ``sma_core.simulate.Stepper`` integrated in real time
   (advanced to ``time.monotonic()`` whenever it is sampled, and at least every
-  2 ms by a background thread), the wire currents set by the output codes the
+  5 ms by a background thread), the wire currents set by the output codes the
   host writes, the readings of ``sma_core.sensors.Sensors`` (noise, no
   quantisation) turned into raw codes by inverting the channel map's
   calibration (that is the quantisation). A device-side watchdog cuts both
@@ -106,7 +106,8 @@ class BenchPlant:
         return (int(math.ceil(span[0])), int(math.floor(span[1]))) if span else (-2**31, 2**31 - 1)
 
     def _run(self):
-        while not self._stop.wait(0.002):
+        # Sampling advances the model too; this keeps it moving when nobody samples.
+        while not self._stop.wait(0.005):
             self.advance()
 
     def close(self):
@@ -630,6 +631,7 @@ class SerialBench:
                 self._status_extra |= sp.STATUS_OVERRUN
             next_t += period
             if not self.streaming or self._master is None:
+                self._stop.wait(period)
                 next_t = time.monotonic()
                 continue
             if now < self._faults["silence_until"]:
