@@ -14,6 +14,7 @@
 #                            /opt/ros/jazzy exists, else the PyPI wheels
 #   SMA_PYTHON=path          interpreter the venv is made from (default python3;
 #                            /usr/bin/python3 with a system ROS)
+#   SMA_SKIP_SETUP=1         test/run/shell/bench use the workspace as it is
 #
 # Everything setup makes lives in this directory: .venv/ build/ install/ log/.
 # Setup's own messages go to stderr, so stdout stays the program's.
@@ -253,6 +254,8 @@ colcon_build() {
   apply_environment
   (
     cd "$ROOT"
+    # Installed packages are byte-compiled whatever the caller's environment says.
+    unset PYTHONDONTWRITEBYTECODE
     colcon build \
       --base-paths "$ROOT" \
       --build-base build --install-base install \
@@ -282,7 +285,11 @@ read_state() {
 # up to date, 1 when setup would do something) and changes nothing.
 setup() {
   local check=false env_hash env_ok build_hash_now build_ok
-  [[ "${1:-}" == --check ]] && check=true
+  case "${1:-}" in
+    '') ;;
+    --check) check=true ;;
+    *) die "usage: ./sma setup [--check]" ;;
+  esac
   check_tools
   if $check; then
     read_state
@@ -327,8 +334,12 @@ setup() {
   return 0
 }
 
-# Like setup, but all its output on stderr.
-ensure_setup() { setup >&2; }
+# Like setup, but all its output on stderr; SMA_SKIP_SETUP=1 uses the
+# workspace as it is (for tests that start ./sma, and quick reruns).
+ensure_setup() {
+  if [[ "${SMA_SKIP_SETUP:-}" == 1 ]]; then require_built; return 0; fi
+  setup >&2
+}
 
 # ---------------------------------------------------------------- commands
 

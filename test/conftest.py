@@ -35,6 +35,7 @@ Fixtures:
 - ``workspace_root``: the repository root as a ``pathlib.Path``.
 """
 
+import atexit
 import errno
 import fcntl
 import os
@@ -77,6 +78,7 @@ def _claim_domain_id():
                 continue
             raise
         _domain_lock = handle
+        atexit.register(handle.close)
         return domain_id
     raise RuntimeError('every ROS domain id in 1..101 is held by another test run')
 

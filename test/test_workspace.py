@@ -82,7 +82,8 @@ def test_unknown_executable_is_named_in_the_error():
 
 
 def test_sma_run_reports_a_missing_executable(ros_env):
-    result = subprocess.run([str(ROOT / 'sma'), 'run', 'sma_msgs', 'nothing'], env=ros_env,
+    env = dict(ros_env, SMA_SKIP_SETUP='1')  # resolve only: no rebuild inside a test
+    result = subprocess.run([str(ROOT / 'sma'), 'run', 'sma_msgs', 'nothing'], env=env,
                             capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
     assert result.returncode == 1
     assert "package 'sma_msgs' has no executable 'nothing'" in result.stderr
