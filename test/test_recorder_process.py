@@ -1,0 +1,198 @@
+"""The recorder node as a real process over real DDS (issue 4 item 1, issue 6 item 3).
+
+A test publisher process sends a known number of sma_msgs/Sample at 500 Hz;
+the bag read back must hold every one of them (sequence 0..N-1, none twice),
+be readable by rosbags, and be finalised by SIGINT or SIGTERM; after a SIGKILL
+the chunks completed before it must still read back as an exact prefix.
+"""
+
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+pytestmark = pytest.mark.ros
+
+HERE = Path(__file__).resolve().parent
+RATE = 500.0
+
+
+def _publish(ros_env, count, cwd, *extra):
+    """Run the test publisher to the end; returns how many it published."""
+    out = subprocess.run([sys.executable, str(HERE / "sample_publisher.py"), "--count", str(count),
+                          "--rate", str(RATE), *extra], env=ros_env, cwd=cwd,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
+    m = re.search(r"published (\d+) (\d+) (\d+)", out.stdout)
+    assert m, out.stdout
+    return int(m.group(1)), int(m.group(2)), int(m.group(3))
+
+
+def _start_recorder(start_executable, bag, *params):
+    args = ["--ros-args", "-p", "autostart:=true", "-p", f"bag_path:={bag}",
+            "-p", "stats_period:=2.0"]
+    for p in params:
+        args += ["-p", p]
+    proc = start_executable("sma_identification", "recorder", *args)
+    proc.wait_for_log(r"recording to", timeout=30)
+    return proc
+
+
+def _signal_and_wait(proc, sig, timeout=20):
+    proc.send_signal(sig)
+    return proc.wait(timeout)
+
+
+def _check_finalised(bag, published):
+    from rosbags.rosbag2 import Reader
+    from sma_core.bag import read_bag
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    topics = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    assert topics["/sma/sample"] == published
+    assert meta["message_count"] == sum(topics.values())
+    assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
+    assert meta["custom_data"]["sma.dropped"] == "0"
+    with Reader(bag) as reader:
+        counted = sum(1 for c, _, _ in reader.messages() if c.topic == "/sma/sample")
+    assert counted == published
+    rec = read_bag(bag, on_gap="split")
+    assert np.array_equal(rec["sequence"], np.arange(published)), "every sample exactly once"
+    assert np.array_equal(rec["theta"], 1e-3 * np.arange(published))
+    assert not rec.has("torque")
+    return rec
+
+
+def test_records_every_sample_and_sigint_finalises(start_executable, ros_env, tmp_path):
+    bag = tmp_path / "bag_sigint"
+    rec_proc = _start_recorder(start_executable, bag)
+    published, first_ns, last_ns = _publish(ros_env, 5000, tmp_path)   # ~10 s at 500 Hz
+    assert published == 5000
+    assert _signal_and_wait(rec_proc, signal.SIGINT) == 0
+    rec = _check_finalised(bag, published)
+    assert rec.meta["t0_ns"] == first_ns
+    assert rec.t[-1] == pytest.approx((last_ns - first_ns) * 1e-9)
+    assert "dropped 0" in rec_proc.read_log()
+
+
+def test_sigterm_finalises(start_executable, ros_env, tmp_path):
+    bag = tmp_path / "bag_sigterm"
+    rec_proc = _start_recorder(start_executable, bag)
+    published, _, _ = _publish(ros_env, 1000, tmp_path, "--linger", "0.5")
+    assert _signal_and_wait(rec_proc, signal.SIGTERM) == 0
+    _check_finalised(bag, published)
+
+
+def test_sigkill_keeps_completed_chunks(start_executable, ros_env, tmp_path):
+    """Kill the recorder mid-stream: what survives is an exact prefix and ends
+    no more than one chunk (1 s) plus delivery slack before the kill."""
+    from sma_core.bag import bag_message_counts, read_bag
+    bag = tmp_path / "bag_sigkill"
+    rec_proc = _start_recorder(start_executable, bag, "chunk_seconds:=1.0")
+    pub = subprocess.Popen([sys.executable, str(HERE / "sample_publisher.py"), "--count", "4000",
+                            "--rate", str(RATE), "--linger", "0.5"], env=ros_env, cwd=tmp_path,
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        rec_proc.wait_for_log(r"/sma/sample [1-9]\d{3}", timeout=60)   # >= 1000 written
+        time.sleep(1.5)
+        kill_ns = time.time_ns()
+        rec_proc.send_signal(signal.SIGKILL)
+        rec_proc.wait(10)
+        out, _ = pub.communicate(timeout=60)
+    finally:
+        if pub.poll() is None:
+            pub.kill()
+    assert "published 4000" in out, out
+    assert not (bag / "metadata.yaml").exists()
+    with pytest.warns(Warning):
+        rec = read_bag(bag, on_gap="split")
+    n = len(rec)
+    assert n >= 1000
+    assert np.array_equal(rec["sequence"], np.arange(n)), "survivors are an exact prefix"
+    last_ns = rec.meta["t0_ns"] + int(round(rec.t[-1] * 1e9))
+    lost_s = (kill_ns - last_ns) * 1e-9
+    print(f"SIGKILL: {n} samples survived, the last {lost_s:.3f} s before the kill lost")
+    assert lost_s < 1.0 + 0.5, f"{lost_s:.3f} s lost: more than one 1 s chunk"
+    assert bag_message_counts(bag)["/sma/sample"] == n
+
+
+def test_sigkill_after_idle_loses_nothing(start_executable, ros_env, tmp_path):
+    """With no message for a chunk's time the writer puts the pending chunk on
+    disk, so a recorder killed after the stream stopped loses nothing."""
+    from sma_core.bag import read_bag
+    bag = tmp_path / "bag_idle"
+    rec_proc = _start_recorder(start_executable, bag, "chunk_seconds:=1.0")
+    published, _, _ = _publish(ros_env, 1500, tmp_path, "--linger", "2.5")
+    rec_proc.send_signal(signal.SIGKILL)
+    rec_proc.wait(10)
+    with pytest.warns(Warning):
+        rec = read_bag(bag, on_gap="split")
+    assert np.array_equal(rec["sequence"], np.arange(published))
+
+
+def test_services_start_stop_csv_and_fit(start_executable, ros_env, tmp_path):
+    """~/start, ~/stop (with write_csv) and ~/fit over real service calls."""
+    out_dir = tmp_path / "recs"
+    rec_proc = start_executable("sma_identification", "recorder", "--ros-args",
+                                "-p", f"output_dir:={out_dir}", "-p", "write_csv:=true")
+    rec_proc.wait_for_log(r"subscribed to", timeout=30)
+    client = subprocess.run([sys.executable, "-c", SERVICE_CLIENT, str(HERE / "sample_publisher.py")],
+                            env=ros_env, cwd=tmp_path, capture_output=True, text=True, timeout=180)
+    assert client.returncode == 0, client.stdout + client.stderr
+    lines = dict(line.split("=", 1) for line in client.stdout.splitlines() if "=" in line)
+    assert lines["start_again"].startswith("False"), "a second start while recording is refused"
+    assert lines["stop_success"] == "True"
+    assert int(lines["messages"]) == int(lines["samples"]) == 800 and lines["dropped"] == "0"
+    bag = Path(lines["path"])
+    assert bag.parent == out_dir and (bag / "metadata.yaml").exists()
+    from sma_core.record import read_csv
+    rec = read_csv(lines["csv_path"])
+    assert len(rec) == int(lines["samples"])
+    assert np.array_equal(rec["sequence"], np.arange(len(rec)))
+    assert lines["stop_again"] == "False"
+    try:
+        import sma_core.identify.api  # noqa: F401
+        available = True
+    except ImportError:
+        available = False
+    if available:
+        assert lines["fit_success"] == "True", lines["fit_message"]
+    else:
+        assert lines["fit_success"] == "False"
+        assert lines["fit_message"].startswith("not available")
+
+
+SERVICE_CLIENT = r"""
+import subprocess, sys, time, rclpy
+from sma_msgs.srv import StartRecording, StopRecording, FitRecording
+rclpy.init()
+node = rclpy.create_node('recorder_client')
+def call(srv, name, req, timeout=120):
+    cli = node.create_client(srv, name)
+    assert cli.wait_for_service(timeout_sec=30), name
+    fut = cli.call_async(req)
+    rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
+    assert fut.done(), name
+    return fut.result()
+r = call(StartRecording, '/recorder/start', StartRecording.Request())
+assert r.success, r.message
+r2 = call(StartRecording, '/recorder/start', StartRecording.Request())
+print(f'start_again={r2.success} {r2.message}')
+pub = subprocess.run([sys.executable, sys.argv[1], '--count', '800', '--rate', '500', '--linger', '0.5'],
+                     capture_output=True, text=True, timeout=60)
+print(pub.stdout.strip())
+samples = int(pub.stdout.split()[1])
+s = call(StopRecording, '/recorder/stop', StopRecording.Request())
+print(f'stop_success={s.success}'); print(f'path={s.path}'); print(f'csv_path={s.csv_path}')
+print(f'messages={s.messages}'); print(f'dropped={s.dropped}'); print(f'samples={samples}')
+print(f'stop_message={s.message}')
+s2 = call(StopRecording, '/recorder/stop', StopRecording.Request())
+print(f'stop_again={s2.success}')
+f = call(FitRecording, '/recorder/fit', FitRecording.Request(), timeout=600)
+print(f'fit_success={f.success}'); print(f'fit_message={f.message}')
+"""
