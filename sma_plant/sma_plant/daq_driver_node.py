@@ -140,9 +140,10 @@ class DaqDriverNode(LifecycleNode):
         p['channel_map'] = self.declare_parameter('channel_map', '', _descriptor(
             'Channel map YAML of the device (file path, or a map shipped with sma_core: '
             'adam6024, serial, bench_modbus, bench_serial). Read at configure.')).value
-        p['device'] = self.declare_parameter('device', '', _descriptor(
-            'Override of the map\'s device address: Modbus "host:port" (or a port), serial a '
-            'device path. "" = as in the map. Read at configure.')).value
+        d = _descriptor('Override of the map\'s device address: Modbus "host:port" (or a port), '
+                        'serial a device path. "" = as in the map. Read at configure.')
+        d.dynamic_typing = True  # device:=5020 arrives as an integer
+        p['device'] = str(self.declare_parameter('device', '', d).value)
         p['rig'] = self.declare_parameter('rig', '', _descriptor(
             'Rig YAML (i_bias, i_gain, u_max of the drive law); "" = the defaults.')).value
         p['rate_hz'] = self.declare_parameter('rate_hz', 500.0, _descriptor(
@@ -314,8 +315,13 @@ class DaqDriverNode(LifecycleNode):
         return [] if sub is None else [m.u for m in sub.take_all()]
 
     def _log(self, level, message):
-        log = self.get_logger()
-        {'info': log.info, 'warn': log.warning, 'error': log.error}[level](message)
+        # One call site per severity: rclpy refuses a call site whose severity changes.
+        if level == 'error':
+            self.get_logger().error(message)
+        elif level == 'warn':
+            self.get_logger().warning(message)
+        else:
+            self.get_logger().info(message)
 
     def _publish_sample(self, s):
         """Called by the sampling thread for every good sample."""
@@ -371,10 +377,11 @@ class DaqDriverNode(LifecycleNode):
         bits = s.safety
         if bits == self._logged_bits:
             return
-        if bits:
-            log = self.get_logger().warning if bits == SafetyBits.STALE_COMMAND \
-                else self.get_logger().error
-            log(f'currents cut ({describe(bits)})')
+        # One call site per severity (rclpy refuses a call site whose severity changes).
+        if bits == SafetyBits.STALE_COMMAND:
+            self.get_logger().warning(f'currents cut ({describe(bits)})')
+        elif bits:
+            self.get_logger().error(f'currents cut ({describe(bits)})')
         else:
             self.get_logger().info('drive enabled')
         self._logged_bits = bits

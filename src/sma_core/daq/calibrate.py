@@ -95,10 +95,14 @@ def fit_linear(raw, si) -> LinearFit:
     for name, a in (("raw", raw), ("SI", si)):
         bad = np.flatnonzero(~np.isfinite(a))
         if bad.size:
-            raise CalibrationError(f"point {bad[0] + 1}: {name} value {a[bad[0]]!r} is not finite")
+            raise CalibrationError(f"point {bad[0] + 1}: {name} value {float(a[bad[0]])!r} "
+                                   "is not finite")
     if np.ptp(raw) == 0:
         raise CalibrationError(f"every point has the same raw code {raw[0]:g}: the gain is "
                                "undetermined; take points across the range")
+    if np.ptp(si) == 0:
+        raise CalibrationError(f"every point has the same SI value {si[0]:g}: the SI values do "
+                               "not change with the raw codes (gain 0)")
     A = np.column_stack([raw, np.ones_like(raw)])
     (gain, offset), *_ = np.linalg.lstsq(A, si, rcond=None)
     if gain == 0 or not math.isfinite(gain):
@@ -126,10 +130,11 @@ def read_points(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return np.array(raw), np.array(si)
 
 
-def live_points(cmap, channel: str, at: list[float], samples: int, ask=input, out=sys.stdout):
+def live_points(cmap, channel: str, at: list[float], samples: int, ask=input, out=None):
     """Average ``samples`` raw readings of ``channel`` at each reference value (outputs safe)."""
     from .backend import DeviceError
     from .device import make_backend
+    out = out or sys.stdout
     backend = make_backend(cmap)
     try:
         backend.open(50.0 if cmap.backend == "modbus" else 100.0)
@@ -161,7 +166,8 @@ def live_points(cmap, channel: str, at: list[float], samples: int, ask=input, ou
     return np.array(raw), np.array(at, dtype=float)
 
 
-def report(fit: LinearFit, channel: str, out=sys.stdout) -> None:
+def report(fit: LinearFit, channel: str, out=None) -> None:
+    out = out or sys.stdout
     unit = UNITS[channel]
     print(f"{channel}: SI = gain * raw + offset, gain = {fit.gain:.10g} {unit}/code, "
           f"offset = {fit.offset:.10g} {unit}", file=out)

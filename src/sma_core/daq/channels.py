@@ -53,6 +53,7 @@ then rename).
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import dataclasses
 import math
@@ -211,6 +212,14 @@ class Linear:
         """Raw code(s) (float, not rounded) that read as ``si``."""
         return (np.asarray(si, dtype=float) - self.offset) / self.gain
 
+    def si_of(self, raw: float) -> float:
+        """Scalar :meth:`to_si` (plain floats: the per-sample path)."""
+        return self.gain * raw + self.offset
+
+    def raw_of(self, si: float) -> float:
+        """Scalar :meth:`to_raw`."""
+        return (si - self.offset) / self.gain
+
     def raw_span(self) -> tuple[float, float] | None:
         """The raw range the calibration is defined on (None: everywhere)."""
         return None
@@ -244,6 +253,18 @@ class Table:
             xs, ys = xs[::-1], ys[::-1]
         out = np.interp(s, xs, ys)
         return np.where((s < xs[0]) | (s > xs[-1]), np.nan, out)
+
+    def si_of(self, raw: float) -> float:
+        """Scalar :meth:`to_si` (NaN outside the table)."""
+        r = self.raw
+        if not r[0] <= raw <= r[-1]:
+            return math.nan
+        k = min(max(bisect.bisect_right(r, raw) - 1, 0), len(r) - 2)
+        return self.si[k] + (self.si[k + 1] - self.si[k]) * (raw - r[k]) / (r[k + 1] - r[k])
+
+    def raw_of(self, si: float) -> float:
+        """Scalar :meth:`to_raw`."""
+        return float(self.to_raw(si))
 
     def raw_span(self) -> tuple[float, float]:
         return self.raw[0], self.raw[-1]
@@ -311,7 +332,7 @@ class InputChannel:
 
     def to_si(self, raw: float) -> float:
         """SI value of one raw code (NaN outside a table)."""
-        return float(self.calibration.to_si(raw))
+        return self.calibration.si_of(raw)
 
     def fault(self, raw: float, value: float) -> str | None:
         """Why a reading is not to be trusted, or None."""
@@ -343,14 +364,14 @@ class OutputChannel:
             raise ValueError(f"{self.name}: command {si!r} is not a finite number")
         if self.limits is not None:
             si = min(max(si, self.limits[0]), self.limits[1])
-        raw = float(self.calibration.to_raw(si))
+        raw = self.calibration.raw_of(si)
         if not math.isfinite(raw):
             raise ValueError(f"{self.name}: {si!r} {UNITS[self.name]} is outside the output table")
         return int(min(max(round(raw), self.raw_range[0]), self.raw_range[1]))
 
     def to_si(self, raw: int) -> float:
         """The SI value a raw code commands."""
-        return float(self.calibration.to_si(raw))
+        return self.calibration.si_of(raw)
 
     def safe_code(self) -> int:
         """The code of the safe state: ``safe_raw``, else the code of 0 (A or u)."""

@@ -256,6 +256,21 @@ class DaqDriver:
         self._log("info", f"DAQ reconnected: {self.info.description}")
 
     def _run(self) -> None:
+        try:
+            self._sample_loop()
+        except BaseException as exc:  # noqa: BLE001 (a bug must not leave a current on)
+            with self._drive_lock:
+                self.daq.safe()
+            self.state = "failed"
+            self.stats.last_error = f"sampling thread failed: {type(exc).__name__}: {exc}"
+            try:
+                self._log("error", f"DAQ sampling stopped by an internal error, outputs safe: "
+                                   f"{type(exc).__name__}: {exc}")
+            except Exception:  # noqa: BLE001
+                pass
+            raise
+
+    def _sample_loop(self) -> None:
         self._last_good = time.monotonic()
         self._last_seq = None
         while not self._stop.is_set():

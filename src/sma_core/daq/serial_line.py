@@ -18,6 +18,8 @@ fails at open, it does not steal samples).
 
 from __future__ import annotations
 
+import os
+import select
 import threading
 import time
 from typing import Mapping
@@ -49,6 +51,7 @@ class SerialBackend(Backend):
         self.timeout = float(cmap.device["timeout"])
         self.handshake_timeout = float(handshake_timeout)
         self._ser: serial.Serial | None = None
+        self._fd: int | None = None
         self._buf = bytearray()
         self._write_lock = threading.Lock()
         self._hello: sp.Hello | None = None
@@ -94,13 +97,24 @@ class SerialBackend(Backend):
                 self._buf.clear()
                 raise ProtocolError(f"{self.port}: {sp.MAX_LINE}+ bytes without a newline "
                                     f"({junk!r}...)", "garbage")
-            if time.monotonic() >= deadline:
+            now = time.monotonic()
+            if now >= deadline:
                 raise DeviceTimeout(f"{self.port}: no complete frame within {self.timeout:g} s")
             try:
-                waiting = ser.in_waiting
-                data = ser.read(waiting if waiting else 1)
-            except (serial.SerialException, OSError, TypeError) as exc:
-                # TypeError: pyserial's read on a port closed under it by another thread.
+                if self._fd is not None:
+                    # POSIX: wait and read on the descriptor pyserial opened and configured
+                    # (a third of the CPU of Serial.read at 500 frames/s).
+                    ready, _, _ = select.select([self._fd], [], [], deadline - now)
+                    if not ready:
+                        continue
+                    data = os.read(self._fd, 4096)
+                    if not data:
+                        raise DeviceUnavailable(f"{self.port}: the device hung up")
+                else:
+                    waiting = ser.in_waiting
+                    data = ser.read(waiting if waiting else 1)
+            except (serial.SerialException, OSError, TypeError, ValueError) as exc:
+                # TypeError/ValueError: a port closed under the read by another thread.
                 raise DeviceUnavailable(f"{self.port}: read failed: {exc}") from exc
             self._buf += data
 
@@ -141,6 +155,10 @@ class SerialBackend(Backend):
         except (serial.SerialException, OSError, ValueError) as exc:
             self._ser = None
             raise DeviceUnavailable(f"{self.port}: cannot open: {exc}") from exc
+        try:
+            self._fd = self._ser.fileno() if os.name == "posix" else None
+        except (AttributeError, serial.SerialException):
+            self._fd = None
         self._buf.clear()
         self._seq = self._t_us = None
         try:
@@ -239,6 +257,7 @@ class SerialBackend(Backend):
 
     def close(self) -> None:
         ser, self._ser = self._ser, None
+        self._fd = None
         self._hello = None
         if ser is None:
             return

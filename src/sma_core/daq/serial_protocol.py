@@ -21,8 +21,7 @@ import re
 
 VERSION = 1
 MAX_LINE = 200
-_FIELD = re.compile(rb"^[A-Za-z0-9_.:+\-]*$")
-_TYPE = re.compile(rb"^[A-Z]{1,8}$")
+_BODY = re.compile(rb"^[A-Z]{1,8}(?:,[A-Za-z0-9_.:+\-]*)*$")
 _HEX4 = re.compile(rb"^[0-9A-F]{4}$")
 
 #: Status bits of a sample frame.
@@ -71,9 +70,9 @@ def decode(line: bytes) -> Frame:
     body, crc = line[:star], line[star + 1:]
     if not _HEX4.match(crc):
         raise FrameError(f"malformed checksum {crc[:8]!r}", "garbage")
-    parts = body.split(b",")
-    if not _TYPE.match(parts[0]) or not all(_FIELD.match(p) for p in parts[1:]):
+    if not _BODY.match(body):
         raise FrameError(f"not a frame: {line[:40]!r}", "garbage")
+    parts = body.split(b",")
     if int(crc, 16) != crc16(body):
         raise FrameError(f"checksum {crc.decode()} does not match {crc16(body):04X} "
                          f"in {line[:40]!r}", "checksum")
