@@ -510,10 +510,12 @@ class PlantNode(Node):
         bits = s['safety']
         if bits == self._logged_bits:
             return
-        if bits:
-            log = self.get_logger().warning if bits == SafetyBits.STALE_COMMAND \
-                else self.get_logger().error
-            log(f't={s["t"]:.3f} s: currents cut ({describe(bits)}): ' + '; '.join(s['reasons']))
+        text = f't={s["t"]:.3f} s: currents cut ({describe(bits)}): ' + '; '.join(s['reasons'])
+        # rclpy ties one severity to each logging call site: one call per severity.
+        if bits == SafetyBits.STALE_COMMAND:
+            self.get_logger().warning(text)
+        elif bits:
+            self.get_logger().error(text)
         else:
             self.get_logger().info(f't={s["t"]:.3f} s: drive enabled')
         self._logged_bits = bits
