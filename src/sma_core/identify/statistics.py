@@ -113,15 +113,5 @@ def cross_correlation(e: np.ndarray, u: np.ndarray, max_lag: int, confidence: fl
             "independent": bool(outside.sum() <= (1.0 - confidence) * outside.size + 1)}
 
 
-def fit_percent(y: np.ndarray, yhat: np.ndarray) -> float:
-    """100 (1 - ||y - yhat|| / ||y - mean(y)||), as MATLAB's ``compare`` (NaN for constant y)."""
-    y = np.asarray(y, dtype=float)
-    yhat = np.asarray(yhat, dtype=float)
-    den = float(np.linalg.norm(y - np.mean(y)))
-    if den == 0.0:
-        return float("nan")
-    return float(100.0 * (1.0 - np.linalg.norm(y - yhat) / den))
-
-
-__all__ = ["autocorrelation", "bic", "cross_correlation", "effective_samples", "fit_percent",
+__all__ = ["autocorrelation", "bic", "cross_correlation", "effective_samples",
            "integrated_time", "whiteness"]

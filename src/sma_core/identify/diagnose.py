@@ -1,0 +1,327 @@
+"""Which physical effect is missing: refit with each candidate, score, rank, verdict.
+
+For every candidate effect (``sma_core.effects.CANDIDATES`` not already in the
+model, plus any the user gives) the model is refitted with the effect added:
+all the baseline's free parameters and the effect's own, started from the
+baseline's optimum with the effect at its null value (where every parameter
+has one: the refit starts exactly at the baseline) and at its default. The
+same refit of the baseline alone (the *control*) is the reference, so a gain
+that only finishes the baseline's convergence is credited to nobody.
+
+Each candidate is scored on the held-out segment:
+
+* ``fit_percent`` per channel and the gain over the control;
+* ``delta_bic`` (:class:`sma_core.identify.scoring.Scorer`: effective sample
+  counts, one reference for all models; < 0: worth its parameters);
+* its **signature**: whether the control's error has the shape the effect
+  says it explains (``Effect.signature``): its link of the causal chain fails
+  in the link tests (:mod:`sma_core.identify.localise`), and the error of its
+  channels gathers in its regimes (concentration > 1) and falls most there
+  when it is added.
+
+Rank: by ``delta_bic``. Verdict: the best candidate when its ``delta_bic`` is
+below :data:`BIC_VERDICT` (very strong evidence on Kass & Raftery's scale) and
+it raises the held-out fit; ``null`` otherwise: a record the baseline explains
+to the noise is given no effect. Confidence: ``high`` when the signature is
+present and the runner-up is :data:`BIC_MARGIN` or more behind, ``medium``
+when one of the two holds, ``low`` otherwise. Candidates within
+:data:`BIC_MARGIN` of the best are named as not told apart by this record.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..effects import CANDIDATES, Effect, EffectLike, resolve_effect
+from ..model import Model
+from .compare import Comparison, compare
+from .fit import FitResult, _Objective, _transform
+from .localise import Localisation, where_it_fails
+from .parallel import Pool, model_spec, worker_data
+from .problem import Data
+from .scoring import Scorer
+from .transform import Transform
+
+#: delta BIC below which a candidate is the verdict (very strong evidence).
+BIC_VERDICT = -10.0
+#: delta BIC gap that separates the best candidate from the runner-up.
+BIC_MARGIN = 10.0
+#: Residual evaluations of a joint candidate refit (each also costs a Jacobian).
+CANDIDATE_NFEV = 15
+#: Residual evaluations of a screening refit (the candidate's own parameters only).
+SCREEN_NFEV = 10
+#: Candidates refitted jointly with the baseline after the screening.
+FULL_REFITS = 3
+
+Progress = Callable[[str], None]
+
+
+@dataclasses.dataclass
+class Candidate:
+    """One candidate effect, refitted and scored (see the module docstring)."""
+
+    effect: str
+    model: Model
+    start: str
+    fit_percent: dict[str, float]
+    fit_gain: dict[str, float]
+    bic: float
+    delta_bic: float
+    k: int
+    cost: float
+    signature: dict
+    evidence: str
+    rank: int = 0
+    seconds: float = 0.0
+    refit: str = ""
+
+    @property
+    def mean_gain(self) -> float:
+        v = [g for g in self.fit_gain.values() if math.isfinite(g)]
+        return float(np.mean(v)) if v else math.nan
+
+
+@dataclasses.dataclass
+class Diagnosis:
+    """Baseline (the control refit), where it fails, ranked candidates, verdict."""
+
+    baseline: Model
+    baseline_fit: FitResult
+    comparison: Comparison
+    localisation: Localisation
+    scorer: Scorer
+    bic: float
+    k: int
+    candidates: list[Candidate]
+    verdict: dict
+    seconds: float
+
+    def candidate(self, name: str) -> Candidate:
+        for c in self.candidates:
+            if c.effect == name:
+                return c
+        raise KeyError(f"no candidate {name!r}; candidates: {[c.effect for c in self.candidates]}")
+
+
+def _refit_task(spec, free, channels, z0, max_nfev):
+    tf = _transform(spec, free)
+    if not free:
+        r = worker_data().residuals(tf.model, channels)
+        return z0, 0.5 * float(r @ r), 1
+    obj = _Objective(worker_data(), tf, channels, False, None)
+    res = obj.solve(z0, max_nfev)
+    return res.x, float(res.cost), int(obj.nfev)
+
+
+class _Runner:
+    """Runs refits ``(start model, free names, max_nfev)`` in the pool or in this process."""
+
+    def __init__(self, data: Data, channels, pool: Pool | None):
+        self.data, self.channels, self.pool = data, channels, pool
+
+    def run(self, jobs) -> list[tuple[Model, float, float]]:
+        specs = [model_spec(m) for m, _, _ in jobs]
+        tfs = [Transform(m, free) for m, free, _ in jobs]
+        t0 = time.perf_counter()
+        if self.pool is not None and self.pool.parallel and all(s is not None for s in specs):
+            items = [(spec, tuple(free), self.channels, tf.coordinates(), n)
+                     for spec, tf, (m, free, n) in zip(specs, tfs, jobs)]
+            outs = self.pool.map(_refit_task, items)
+            per = (time.perf_counter() - t0) / max(len(jobs), 1)
+            return [(tf.to_model(z), cost, per) for tf, (z, cost, _) in zip(tfs, outs)]
+        out = []
+        for tf, (m, free, n) in zip(tfs, jobs):
+            ts = time.perf_counter()
+            if not free:
+                r = self.data.residuals(m, self.channels)
+                out.append((m, 0.5 * float(r @ r), time.perf_counter() - ts))
+                continue
+            obj = _Objective(self.data, tf, self.channels, False, None)
+            res = obj.solve(tf.coordinates(), n)
+            out.append((tf.to_model(res.x), float(res.cost), time.perf_counter() - ts))
+        return out
+
+
+def _starts(effect: Effect) -> list[tuple[str, dict]]:
+    """Where a candidate's screening starts: its null values when every parameter has one (the
+    refit then starts exactly at the baseline), and its defaults (a null value can be a local
+    trap while the baseline is held: the baseline's parameters have absorbed part of the effect)."""
+    params = type(effect).parameters
+    out = []
+    if params and all(p.null is not None for p in params):
+        out.append(("null", {f"{effect.name}.{p.name}": p.null for p in params}))
+    out.append(("default", {f"{effect.name}.{p.name}": p.default for p in params}))
+    return out
+
+
+def signature_check(effect: Effect, loc: Localisation, control: Comparison,
+                    cand: Comparison) -> dict:
+    """Is the control's error shaped as the effect's signature says? (see the module docstring)."""
+    sig = type(effect).signature
+    chans = [c for c in sig.channels if c in control.channels]
+    link_ok = None
+    if loc.faulty or loc.links:
+        link_ok = sig.link in loc.faulty if sig.link != "sensor" else None
+    concentrations = [loc.concentration(c, r) for c in chans for r in sig.regimes]
+    concentrations = [x for x in concentrations if x is not None and math.isfinite(x)]
+    conc = float(np.mean(concentrations)) if concentrations else math.nan
+    # where adding the effect lowers the error: share of the reduction inside the signature regimes
+    rss_c, rss_k = control.rss(), cand.rss()
+    rel = {c: 1.0 - rss_k[c] / rss_c[c] if rss_c[c] > 0 else 0.0 for c in control.channels}
+    chan_ok = bool(chans) and max(rel[c] for c in chans) >= 0.5 * max(max(rel.values()), 1e-12)
+    shares = []
+    for c in chans:
+        drop = control.residual(c) ** 2 - cand.residual(c) ** 2
+        total = float(np.sum(drop))
+        if total <= 0:
+            continue
+        for r in sig.regimes:
+            m = np.concatenate([mk[r][c][p.segment("held-out")]
+                                for p, mk in zip(control.data.pieces, loc.masks)])
+            if m.mean() > 0:
+                shares.append((float(np.sum(drop[m])) / total) / float(m.mean()))
+    gain_conc = float(np.mean(shares)) if shares else math.nan
+    present = (link_ok is not False) and chan_ok and (
+        (math.isfinite(conc) and conc > 1.0) or (math.isfinite(gain_conc) and gain_conc > 1.0))
+    return {"link": sig.link, "link_fails": link_ok, "channels": chans, "regimes": list(sig.regimes),
+            "error_concentration": conc, "gain_concentration": gain_conc,
+            "relative_error_drop": rel, "channels_match": chan_ok, "present": bool(present),
+            "text": sig.text}
+
+
+def _evidence(name: str, cand: Candidate, control_fit: dict[str, float]) -> str:
+    best = max(cand.fit_gain, key=lambda c: cand.fit_gain[c] if math.isfinite(cand.fit_gain[c]) else -1e9)
+    s = cand.signature
+    parts = [f"adding {name} moves the held-out fit of {best} from {control_fit[best]:.2f} % to "
+             f"{cand.fit_percent[best]:.2f} %; delta BIC {cand.delta_bic:+.1f}"]
+    if math.isfinite(s["error_concentration"]) and s["regimes"]:
+        parts.append(f"the baseline's {'/'.join(s['channels']) or 'output'} error is "
+                     f"{s['error_concentration']:.2f}x concentrated in "
+                     f"{'/'.join(s['regimes'])} (signature: {s['link']} link)")
+    parts.append("signature present" if s["present"] else "signature not present")
+    return "; ".join(parts) + "."
+
+
+def diagnose(data: Data, baseline: FitResult, *, candidates: Sequence[EffectLike] | None = None,
+             extra: Sequence[EffectLike] = (), pool: Pool | None = None,
+             progress: Progress | None = None, max_nfev: int = CANDIDATE_NFEV) -> Diagnosis:
+    """Refit with each candidate effect added and name the missing one (module docstring).
+
+    Parameters
+    ----------
+    data : the record (fit / held-out segments).
+    baseline : the fit of the current model (its effects stay; candidates are added to it).
+    candidates : effects to try (default every one of ``CANDIDATES`` not in the model).
+    extra : more effects to try (a user's own classes or ``"file.py:Class"``).
+    pool : a Pool holding the same record: candidates are refitted in parallel.
+    progress : called with one line per finished candidate.
+    """
+    t0 = time.perf_counter()
+    say = progress or (lambda _m: None)
+    base = baseline.model
+    if candidates is None:
+        candidates = [c for c in CANDIDATES if c.name not in base.effect_names]
+    effects = [resolve_effect(c) for c in list(candidates) + list(extra)]
+    seen = set(base.effect_names)
+    effects = [e for e in effects if not (e.name in seen or seen.add(e.name))]
+    held = [n for n in baseline.free if not baseline.identifiable.get(n, True)]
+    free0 = tuple(n for n in baseline.free if n not in held)
+    channels = data.channels
+    runner = _Runner(data, channels, pool)
+
+    # 1. screening: each candidate's own parameters only, the baseline held
+    screen = []
+    for e in effects:
+        for label, vals in _starts(e):
+            m = base.with_effects([e]).with_parameters(vals)
+            own = tuple(n for n in m.names if n.startswith(e.name + "."))
+            screen.append((e, label, m, own))
+    say(f"diagnosis: screening {len(effects)} candidate(s) (their own parameters, baseline held)")
+    outs = runner.run([(m, own, SCREEN_NFEV) for e, label, m, own in screen])
+    screened = {}
+    for (e, label, m, own), (m_fit, cost, secs) in zip(screen, outs):
+        prev = screened.get(e.name)
+        if prev is None or cost < prev[4]:
+            screened[e.name] = (e, label, m_fit, own, cost, secs + (prev[5] if prev else 0.0),
+                                "own parameters, baseline held")
+    # 2. joint refit of the most promising and of the baseline alone (the control)
+    order = sorted(screened, key=lambda n: screened[n][4])[:FULL_REFITS]
+    say(f"diagnosis: joint refit of {', '.join(order)} and of the baseline alone (control)")
+    jobs = [(base, free0, max_nfev)]
+    for name in order:
+        e, label, m_fit, own, cost, secs, _ = screened[name]
+        jobs.append((m_fit, free0 + own, max_nfev))
+    outs = runner.run(jobs)
+    control_model, control_cost, _ = outs[0]
+    results = dict(screened)
+    for name, (m_fit, cost, secs) in zip(order, outs[1:]):
+        e, label, _, own, cost0, secs0, _ = screened[name]
+        if cost <= cost0:
+            results[name] = (e, label, m_fit, free0 + own, cost, secs0 + secs,
+                             "joint: baseline and own parameters")
+    if control_cost > baseline.cost:
+        control_model = base
+    control = compare(data, control_model)
+    loc = where_it_fails(data, control_model, control)
+    scorer = Scorer(control)
+    k0 = len(baseline.free)
+    bic0 = scorer.bic(control, k0)
+    control_fit = control.fit_percent
+
+    cands: list[Candidate] = []
+    for name, (e, label, m, free, cost, secs, how) in results.items():
+        comp = compare(data, m)
+        fp = comp.fit_percent
+        k = k0 + len(type(e).parameters)
+        b = scorer.bic(comp, k)
+        sig = signature_check(e, loc, control, comp)
+        cand = Candidate(effect=name, model=m, start=label, fit_percent=fp,
+                         fit_gain={c: fp[c] - control_fit[c] for c in fp}, bic=b,
+                         delta_bic=b - bic0, k=k, cost=cost, signature=sig, evidence="",
+                         seconds=secs, refit=how)
+        cand.evidence = _evidence(name, cand, control_fit)
+        cands.append(cand)
+        say(f"  {name}: delta BIC {cand.delta_bic:+.1f}, mean fit gain {cand.mean_gain:+.2f} %")
+    cands.sort(key=lambda c: c.delta_bic)
+    for i, c in enumerate(cands, start=1):
+        c.rank = i
+    verdict = _verdict(cands)
+    return Diagnosis(baseline=control_model, baseline_fit=baseline, comparison=control,
+                     localisation=loc, scorer=scorer, bic=bic0, k=k0, candidates=cands,
+                     verdict=verdict, seconds=time.perf_counter() - t0)
+
+
+def _verdict(cands: list[Candidate]) -> dict:
+    if not cands:
+        return {"missing_effect": None, "confidence": "high", "reason": "no candidate to try"}
+    best = cands[0]
+    worth = best.delta_bic < BIC_VERDICT and best.mean_gain > 0
+    if not worth:
+        return {"missing_effect": None, "confidence": "high" if best.delta_bic > 0 else "medium",
+                "reason": (f"no candidate is worth its parameters: the best, {best.effect}, has "
+                           f"delta BIC {best.delta_bic:+.1f} (a verdict needs < {BIC_VERDICT:g}) "
+                           f"and mean held-out fit gain {best.mean_gain:+.2f} %"),
+                "indistinguishable_from": []}
+    runner = cands[1] if len(cands) > 1 else None
+    margin = (runner.delta_bic - best.delta_bic) if runner is not None else math.inf
+    close = [c.effect for c in cands[1:] if c.delta_bic < BIC_VERDICT
+             and c.delta_bic - best.delta_bic < BIC_MARGIN]
+    sig = best.signature["present"]
+    score = int(sig) + int(margin >= BIC_MARGIN)
+    confidence = {2: "high", 1: "medium", 0: "low"}[score]
+    reason = (f"{best.effect}: delta BIC {best.delta_bic:+.1f}, mean held-out fit gain "
+              f"{best.mean_gain:+.2f} %, signature {'present' if sig else 'absent'}; runner-up "
+              + (f"{runner.effect} {margin:.1f} behind" if runner is not None else "none"))
+    if close:
+        reason += f"; not told apart from {', '.join(close)} by this record"
+    return {"missing_effect": best.effect, "confidence": confidence, "reason": reason,
+            "delta_bic": best.delta_bic, "margin": margin if math.isfinite(margin) else None,
+            "indistinguishable_from": close}
+
+
+__all__ = ["BIC_MARGIN", "BIC_VERDICT", "Candidate", "Diagnosis", "diagnose", "signature_check"]
