@@ -151,7 +151,7 @@ def test_services_start_stop_csv_and_fit(start_executable, ros_env, tmp_path):
     bag = Path(lines["path"])
     assert bag.parent == out_dir and (bag / "metadata.yaml").exists()
     from sma_core.record import read_csv
-    rec = read_csv(lines["csv_path"])
+    rec = read_csv(lines["csv_path"], on_gap="split")
     assert len(rec) == int(lines["samples"])
     assert np.array_equal(rec["sequence"], np.arange(len(rec)))
     assert lines["stop_again"] == "False"

@@ -18,7 +18,8 @@ Services (sma_msgs/srv):
   ``sma_core.identify.api.diagnose`` and publish the result on
   ``/sma/identification/summary`` (sma_msgs/FitSummary, transient local, so a
   late subscriber gets the last one). Answers "not available" when that
-  function is not installed.
+  function is not installed. Served by a second node (``recorder_fit``) spun
+  in its own thread, so a long fit never stalls the subscriptions.
 
 SIGINT and SIGTERM stop the recording and finalise the bag before the process
 exits. A SIGKILL leaves the bag without metadata.yaml; the chunks closed before
@@ -39,8 +40,7 @@ import rclpy
 import rclpy.logging
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
@@ -99,7 +99,6 @@ class _Recording:
         self.queue: queue.Queue = queue.Queue(maxsize=queue_size)
         self.received = {t: 0 for t in topics}
         self.dropped = {t: 0 for t in topics}
-        self.lost_middleware = {t: 0 for t in topics}
         self.sequence_gaps = 0
         self.last_sequence: int | None = None
         self.max_queue = 0
@@ -166,7 +165,7 @@ class _Recording:
         parts = [f"{t} {self.writer.counts.get(t, 0)}" for t in self.received if self.received[t]]
         return (f"{self.written} messages in {dt:.1f} s ({', '.join(parts) or 'none yet'}); "
                 f"dropped {sum(self.dropped.values())}, lost upstream "
-                f"{self.sequence_gaps + sum(self.lost_middleware.values())}, "
+                f"{self.sequence_gaps}, "
                 f"queue max {self.max_queue}")
 
 
@@ -183,16 +182,8 @@ class RecorderNode(Node):
         self._subs = {}
         self._sub_reliability = {}
         self._topics = {}
-        self._sub_group = ReentrantCallbackGroup()
-        self._service_group = MutuallyExclusiveCallbackGroup()
-        self._fit_group = MutuallyExclusiveCallbackGroup()
 
-        from sma_msgs.msg import FitSummary
-        from sma_msgs.srv import FitRecording, StartRecording, StopRecording
-        self._FitSummary = FitSummary
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self._summary_pub = self.create_publisher(FitSummary, "/sma/identification/summary", latched)
+        from sma_msgs.srv import StartRecording, StopRecording
 
         for entry in self.get_parameter("topics").value:
             name, typ = _parse_topic(entry)
@@ -200,14 +191,10 @@ class RecorderNode(Node):
         for name in self._topics:
             self._subscribe(name, self._choose_reliability(name))
 
-        self.create_service(StartRecording, "~/start", self._srv_start,
-                            callback_group=self._service_group)
-        self.create_service(StopRecording, "~/stop", self._srv_stop,
-                            callback_group=self._service_group)
-        self.create_service(FitRecording, "~/fit", self._srv_fit, callback_group=self._fit_group)
-        self.create_timer(1.0, self._adapt_qos, callback_group=self._service_group)
-        self.create_timer(self.get_parameter("stats_period").value, self._log_stats,
-                          callback_group=self._service_group)
+        self.create_service(StartRecording, "~/start", self._srv_start)
+        self.create_service(StopRecording, "~/stop", self._srv_stop)
+        self.create_timer(1.0, self._adapt_qos)
+        self.create_timer(self.get_parameter("stats_period").value, self._log_stats)
         self.get_logger().info(f"subscribed to {', '.join(self._topics)}")
         if self.get_parameter("autostart").value:
             ok, message, _ = self.start(self.get_parameter("bag_path").value)
@@ -236,8 +223,9 @@ class RecorderNode(Node):
         self.declare_parameter("queue_size", 100000, desc(
             "messages the writer queue holds before dropping (and counting) new ones",
             integer_range=[IntegerRange(from_value=100, to_value=10_000_000, step=1)]))
-        self.declare_parameter("qos_depth", 1000, desc(
-            "history depth of the subscriptions (messages kept while the callback is behind)",
+        self.declare_parameter("qos_depth", 10000, desc(
+            "history depth of the subscriptions: messages the middleware keeps while the "
+            "callback is behind (10000 = 20 s at 500 Hz; a loaded machine stalled it 2.8 s)",
             read_only=True,
             integer_range=[IntegerRange(from_value=1, to_value=100_000, step=1)]))
         self.declare_parameter("qos_reliability", "auto", desc(
@@ -307,20 +295,12 @@ class RecorderNode(Node):
                 if self._recording is not None:
                     self._recording.offer(topic, stamp, data)
 
-        def on_lost(info, topic=topic):
-            with self._lock:
-                if self._recording is not None:
-                    self._recording.lost_middleware[topic] += info.total_count_change
-            self.get_logger().warning(f"{topic}: middleware reports {info.total_count_change} "
-                                      "message(s) lost")
-        try:
-            events = SubscriptionEventCallbacks(message_lost=on_lost)
-            self._subs[topic] = self.create_subscription(
-                cls, topic, on_message, qos, raw=True, callback_group=self._sub_group,
-                event_callbacks=events)
-        except Exception:  # an RMW without the message-lost event
-            self._subs[topic] = self.create_subscription(
-                cls, topic, on_message, qos, raw=True, callback_group=self._sub_group)
+        # No QoS event handlers: each would add a waitable that the executor
+        # rebuilds into its wait set on every message (measured: the largest
+        # cost at 500 Hz). Losses are counted by the Sample sequence instead.
+        self._subs[topic] = self.create_subscription(
+            cls, topic, on_message, qos, raw=True,
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
         self._sub_reliability[topic] = reliability
 
     def _adapt_qos(self) -> None:
@@ -383,7 +363,7 @@ class RecorderNode(Node):
         self._last_bag = rec.path
         out = {"success": rec.error is None, "path": str(rec.path), "csv_path": "",
                "messages": rec.written, "dropped": sum(rec.dropped.values()),
-               "lost_upstream": rec.sequence_gaps + sum(rec.lost_middleware.values())}
+               "lost_upstream": rec.sequence_gaps}
         message = f"finalised {rec.path}: {rec.summary()}"
         if rec.error:
             message += f"; writer error: {rec.error}"
@@ -407,6 +387,20 @@ class RecorderNode(Node):
         if rec is not None:
             self.get_logger().info(f"recording {rec.path}: {rec.summary()}")
 
+    @property
+    def lock(self) -> threading.Lock:
+        return self._lock
+
+    @property
+    def recording(self):
+        """The recording in progress, or None."""
+        return self._recording
+
+    @property
+    def last_bag(self) -> Path | None:
+        """The last finished recording."""
+        return self._last_bag
+
     def finish(self) -> None:
         """Finalise any recording (shutdown path: logs without /rosout)."""
         if self._recording is not None:
@@ -424,13 +418,28 @@ class RecorderNode(Node):
             setattr(response, k, v)
         return response
 
+class FitServer(Node):
+    """The ``fit`` service of the recorder, in a node and thread of its own so
+    that a fit lasting minutes never holds up the recorder's subscriptions."""
+
+    def __init__(self, recorder: "RecorderNode", **kwargs):
+        super().__init__(f"{recorder.get_name()}_fit", namespace=recorder.get_namespace(), **kwargs)
+        from sma_msgs.msg import FitSummary
+        from sma_msgs.srv import FitRecording
+        self._recorder = recorder
+        self._FitSummary = FitSummary
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._summary_pub = self.create_publisher(FitSummary, "/sma/identification/summary", latched)
+        self.create_service(FitRecording, f"{recorder.get_fully_qualified_name()}/fit", self._srv_fit)
+
     def _srv_fit(self, request, response):
-        path = request.path or (str(self._last_bag) if self._last_bag else "")
+        path = request.path or (str(self._recorder.last_bag) if self._recorder.last_bag else "")
         if not path:
             response.success, response.message = False, "nothing recorded yet and no path given"
             return response
-        with self._lock:
-            if self._recording is not None and Path(path) == self._recording.path:
+        with self._recorder.lock:
+            if self._recorder.recording is not None and Path(path) == self._recorder.recording.path:
                 response.success = False
                 response.message = f"{path} is still being recorded: call ~/stop first"
                 return response
@@ -442,7 +451,7 @@ class RecorderNode(Node):
                                 f"is not installed ({exc})")
             return response
         out_dir = Path(request.out_dir or f"{path.rstrip('/')}_fit")
-        rig = request.rig or self.get_parameter("rig_file").value or None
+        rig = request.rig or self._recorder.get_parameter("rig_file").value or None
         try:
             from sma_core.record import load_record
             record = load_record([path], on_gap="split", rig=rig)
@@ -457,6 +466,7 @@ class RecorderNode(Node):
         response.success, response.report_path = True, str(out_dir)
         response.message = f"report in {out_dir}"
         return response
+
 
 
 def _report_of(result, out_dir: Path) -> dict:
@@ -495,10 +505,16 @@ def _summary_message(FitSummary, report: dict, record: str, out_dir: Path, stamp
 
 def main(args=None) -> None:
     rclpy.init(args=args)
-    node = None
+    node = fit_node = fit_executor = fit_thread = None
     try:
         node = RecorderNode()
-        executor = MultiThreadedExecutor(num_threads=3)
+        fit_node = FitServer(node)
+        fit_executor = SingleThreadedExecutor()
+        fit_executor.add_node(fit_node)
+        fit_thread = threading.Thread(target=_spin_quietly, args=(fit_executor,),
+                                      name="fit-service")
+        fit_thread.start()
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -506,8 +522,20 @@ def main(args=None) -> None:
     finally:
         if node is not None:
             node.finish()
-            node.destroy_node()
         rclpy.try_shutdown()
+        if fit_thread is not None:
+            fit_executor.shutdown(timeout_sec=5.0)
+            fit_thread.join()
+        for n in (fit_node, node):
+            if n is not None:
+                n.destroy_node()
+
+
+def _spin_quietly(executor) -> None:
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
 
 
 if __name__ == "__main__":
