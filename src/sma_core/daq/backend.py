@@ -121,8 +121,13 @@ class Backend(abc.ABC):
         """Set the drive outputs (raw codes by output name; ``enable`` is 0/1)."""
 
     @abc.abstractmethod
-    def safe(self) -> None:
-        """Drive both currents off (safe codes, driver disabled). Raises DeviceError if it cannot."""
+    def safe(self, confirm: bool = True) -> None:
+        """Drive both currents off (safe codes, driver disabled). Raises DeviceError if it cannot.
+
+        ``confirm=False``: send the safe command without waiting for the device to
+        acknowledge it (on a link that just timed out or garbled an answer, waiting
+        would only cost the timeout; the device's own watchdog is the backstop).
+        """
 
     @abc.abstractmethod
     def close(self) -> None:

@@ -24,7 +24,8 @@ from typing import Mapping
 
 from ..rig import Rig
 from . import serial_protocol as sp
-from .backend import Backend, DeviceError, DeviceInfo, ProtocolError, SensorFault
+from .backend import (Backend, DeviceError, DeviceInfo, DeviceTimeout, DeviceUnavailable,
+                      ProtocolError, SensorFault)
 from .channels import ChannelMap
 
 
@@ -37,6 +38,13 @@ def make_backend(cmap: ChannelMap) -> Backend:
         from .serial_line import SerialBackend
         return SerialBackend(cmap)
     raise ValueError(f"{cmap.source}: unknown backend {cmap.backend!r}")
+
+
+def confirmable(exc: DeviceError) -> bool:
+    """Whether the link still carries answers after ``exc`` (a safe command can be confirmed)."""
+    if isinstance(exc, (DeviceTimeout, DeviceUnavailable)):
+        return False
+    return not (isinstance(exc, ProtocolError) and exc.kind in ("garbage", "checksum"))
 
 
 class DeviceClock:
@@ -175,9 +183,9 @@ class Daq:
         try:
             raw = self.backend.read()
             return self._convert(raw)
-        except DeviceError:
+        except DeviceError as exc:
             detected = time.monotonic()
-            self.safe()
+            self.safe(confirm=confirmable(exc))
             self.last_safe_latency = time.monotonic() - detected
             raise
 
@@ -262,10 +270,11 @@ class Daq:
         self.backend.write(self.safe_outputs)
         self.outputs_safe = True
 
-    def safe(self) -> bool:
-        """Drive both currents off now. True if the device took it; never raises."""
+    def safe(self, confirm: bool = True) -> bool:
+        """Drive both currents off now. True if the device took it (or, with
+        ``confirm=False``, if the command was sent); never raises."""
         try:
-            self.backend.safe()
+            self.backend.safe(confirm)
         except DeviceError:
             return False
         except Exception:  # noqa: BLE001 (a dead connection may raise anything)

@@ -44,7 +44,7 @@ from ..rig import Rig
 from ..safety import DriveSafety, SafetyBits, SafetyLimits
 from .backend import DeviceError, DeviceTimeout, DeviceUnavailable, ProtocolError, SensorFault
 from .channels import ChannelMap
-from .device import Backoff, Daq, Measurement
+from .device import Backoff, Daq, Measurement, confirmable
 from .stats import DaqStats
 
 
@@ -223,7 +223,7 @@ class DaqDriver:
             self._disconnect(kind)
 
     def _disconnect(self, why: str) -> None:
-        self.daq.safe()
+        self.daq.safe(confirm=False)
         self.daq.close()
         if self.connected:
             self.stats.disconnects += 1
@@ -290,7 +290,7 @@ class DaqDriver:
                     break
             except DeviceError as exc:
                 detected = time.monotonic()
-                self.daq.safe()
+                self.daq.safe(confirm=confirmable(exc))
                 self.daq.last_safe_latency = time.monotonic() - detected
                 self._error(exc)
         with self._drive_lock:

@@ -759,6 +759,91 @@ class HilBench:
         return {"ok": False, "error": f"unknown cmd {cmd!r}; cmds: state, fault, quit"}
 
 
+class BenchProcess:
+    """``sma-hil-bench`` as a child process, driven through its stdin/stdout protocol.
+
+    The device on its own process (as a real one is on its own hardware), for
+    tests and benchmarks::
+
+        with BenchProcess(modbus_map="bench_modbus", serial_map="bench_serial",
+                          serial_path=tmp / "tty") as b:
+            b.modbus_port, b.serial_path
+            b.fault("serial", "garbage", n=5)
+            b.state("serial")["i_a"]
+    """
+
+    def __init__(self, *, modbus_map: str | None = None, serial_map: str | None = None,
+                 serial_path: str | os.PathLike | None = None, rig: str | os.PathLike | None = None,
+                 seed: int = 0, watchdog: float = 0.1, env: Mapping[str, str] | None = None,
+                 timeout: float = 60.0):
+        import subprocess
+        cmd = [sys.executable, "-m", "sma_core.daq.hil_bench", "--seed", str(seed),
+               "--watchdog", str(watchdog)]
+        if modbus_map:
+            cmd += ["--modbus-map", str(modbus_map)]
+        if serial_map:
+            cmd += ["--serial-map", str(serial_map)]
+        if serial_path:
+            cmd += ["--serial-path", str(serial_path)]
+        if rig:
+            cmd += ["--rig", str(rig)]
+        environ = dict(os.environ if env is None else env)
+        environ.setdefault("PYTHONPATH", str(Path(__file__).resolve().parents[2]))
+        self._lock = threading.Lock()
+        self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     text=True, env=environ, start_new_session=True)
+        ready = self._readline(timeout)
+        if ready.get("event") != "ready":
+            self.close()
+            raise RuntimeError(f"sma-hil-bench did not start: {ready}")
+        self.ready = ready
+        self.modbus_port = ready.get("modbus", {}).get("port")
+        self.serial_path = ready.get("serial", {}).get("path")
+
+    def _readline(self, timeout: float) -> dict:
+        r, _, _ = select.select([self.proc.stdout], [], [], timeout)
+        line = self.proc.stdout.readline() if r else ""
+        if not line:
+            raise RuntimeError(f"sma-hil-bench gave no answer within {timeout} s "
+                               f"(exit code {self.proc.poll()})")
+        return json.loads(line)
+
+    def request(self, **req) -> dict:
+        with self._lock:
+            self.proc.stdin.write(json.dumps(req) + "\n")
+            self.proc.stdin.flush()
+            reply = self._readline(30.0)
+        if not reply.get("ok"):
+            raise RuntimeError(f"sma-hil-bench refused {req}: {reply.get('error')}")
+        return reply
+
+    def fault(self, backend: str, fault: str, **kw) -> float:
+        """Inject a fault; returns the bench's monotonic time of injection."""
+        return self.request(cmd="fault", backend=backend, fault=fault, **kw)["t"]
+
+    def state(self, backend: str) -> dict:
+        return self.request(cmd="state")["state"][backend]
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            with contextlib.suppress(Exception):
+                self.request(cmd="quit")
+            try:
+                self.proc.wait(5.0)
+            except Exception:  # noqa: BLE001
+                self.proc.kill()
+                self.proc.wait(5.0)
+        for f in (self.proc.stdin, self.proc.stdout):
+            with contextlib.suppress(Exception):
+                f.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
 def _map_arg(value: str | None) -> ChannelMap | None:
     if value is None:
         return None
@@ -807,7 +892,7 @@ def main(argv=None) -> int:
     return 0
 
 
-__all__ = ["BenchPlant", "HilBench", "ModbusBench", "SerialBench", "main"]
+__all__ = ["BenchPlant", "BenchProcess", "HilBench", "ModbusBench", "SerialBench", "main"]
 
 if __name__ == "__main__":
     sys.exit(main())

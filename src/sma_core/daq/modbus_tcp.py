@@ -105,12 +105,16 @@ class ModbusBackend(Backend):
         return c is not None and c.connected
 
     # ------------------------------------------------------------------ I/O
-    def _call(self, what: str, fn, *args, **kwargs):
+    def _call(self, what: str, fn, *args, no_response: bool = False, **kwargs):
         client = self._client
-        if client is None:
+        if client is None or not client.connected:
+            # Never let pymodbus reconnect inside a request: reconnection is the caller's
+            # (with back-off), and a connect attempt must not stall a sample period.
             raise DeviceUnavailable(f"modbus {self.host}:{self.port}: not connected")
         try:
-            rr = fn(*args, device_id=self.unit, **kwargs)
+            rr = fn(*args, device_id=self.unit, no_response_expected=no_response, **kwargs)
+            if no_response:
+                return None
         except ConnectionException as exc:
             raise DeviceUnavailable(f"modbus {self.host}:{self.port}: {what}: {exc}") from exc
         except ModbusIOException as exc:
@@ -239,18 +243,26 @@ class ModbusBackend(Backend):
                     self._call("write enable", client.write_coil, en.address, level)
                     self._enable_level = level
 
-    def safe(self) -> None:
+    def safe(self, confirm: bool = True) -> None:
         outputs = {name: ch.safe_code() for name, ch in self.cmap.outputs.items()}
         with self._lock:
             client = self._client
-            en = self.cmap.enable
-            if en is not None:
-                # Disable first: the driver is off even if the register write below fails.
-                self._enable_level = bool(en.code(False))
-                self._call("write enable", client.write_coil, en.address, self._enable_level)
+            if client is None:
+                raise DeviceUnavailable(f"modbus {self.host}:{self.port}: not connected")
+            # The current commands to 0 A first (the cut itself), then the enable line off.
             for start, count in self._out_runs:
                 codes = [outputs[self._out_by_address[a]] & 0xFFFF for a in range(start, start + count)]
-                self._call(f"write safe outputs at {start}", client.write_registers, start, codes)
+                self._call(f"write safe outputs at {start}", client.write_registers, start, codes,
+                           no_response=not confirm)
+            en = self.cmap.enable
+            if en is not None:
+                self._enable_level = bool(en.code(False))
+                self._call("write enable", client.write_coil, en.address, self._enable_level,
+                           no_response=not confirm)
+            if not confirm:
+                # Answers to these (if any) would be read as answers to later requests.
+                self._enable_level = None
+                self.close()
 
     def close(self) -> None:
         client, self._client = self._client, None

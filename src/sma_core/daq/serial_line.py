@@ -252,7 +252,8 @@ class SerialBackend(Backend):
         self._cseq = (self._cseq + 1) % (1 << 32)
         self._send(sp.command(self._cseq, codes))
 
-    def safe(self) -> None:
+    def safe(self, confirm: bool = True) -> None:
+        # Never waits: the OK,SAFE answer interleaves with the sample stream.
         self._send(sp.encode("SAFE"))
 
     def close(self) -> None:
