@@ -7,8 +7,10 @@ Effect instance; an unknown name is an error listing the known ones.
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import importlib.util
+import sys
 from pathlib import Path
 from typing import Iterable, Union
 
@@ -47,9 +49,19 @@ def _load_user_class(spec: str) -> type[Effect]:
         path = Path(target)
         if not path.is_file():
             raise UnknownEffectError(f"effect {spec!r}: file {path} does not exist")
-        mod_spec = importlib.util.spec_from_file_location(f"sma_user_effect_{path.stem}", path)
-        module = importlib.util.module_from_spec(mod_spec)
-        mod_spec.loader.exec_module(module)
+        # A unique, registered module name: numba's disk cache finds hooks by module name.
+        digest = hashlib.sha256(str(path.resolve()).encode()).hexdigest()[:10]
+        mod_name = f"sma_user_effect_{path.stem}_{digest}"
+        module = sys.modules.get(mod_name)
+        if module is None:
+            mod_spec = importlib.util.spec_from_file_location(mod_name, path)
+            module = importlib.util.module_from_spec(mod_spec)
+            sys.modules[mod_name] = module
+            try:
+                mod_spec.loader.exec_module(module)
+            except BaseException:
+                del sys.modules[mod_name]
+                raise
     else:
         try:
             module = importlib.import_module(target)
