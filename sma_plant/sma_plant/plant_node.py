@@ -117,7 +117,7 @@ def _descriptor(description, *, floating=None, integer=None, read_only=False,
 
 
 def parse_assignments(entries, what='effect_parameters'):
-    """``["name=value", ...]`` -> {name: float}; an entry that is not ``name=number`` is an error."""
+    """``["name=value", ...]`` -> {name: float}; an entry not ``name=number`` is an error."""
     values = {}
     for entry in entries:
         name, sep, text = entry.partition('=')
@@ -485,7 +485,7 @@ class PlantNode(Node):
                 and self._sample_pub.get_subscription_count() > 0)
 
     def _wait_for_peers(self):
-        """Lockstep: hold sim time until a controller (command publisher, sample reader) is there."""
+        """Lockstep: hold sim time until a controller (command writer, sample reader) is there."""
         if self._peers_matched():
             return
         self.get_logger().info(f'lockstep: sim time held until a node publishes on '
