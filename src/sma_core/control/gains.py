@@ -18,8 +18,15 @@ The paper's printed gains and why the defaults differ (docs/control.md):
   below the model error of th''' it must dominate. ``phi`` is read as the
   width of the boundary layer in the error's units (sat(s / (lambda^2 phi))).
 * Torque FL ``K1 = 1000`` and SMC ``K_SM = 16 N m/s, phi = 5e-4 N m``: the
-  relative-degree-1 law neglects the mechanical lag c/k_tot (eq. 34); with it,
-  a loop gain above ~1/(c/k_tot) + k_tot... is unstable; see docs/control.md.
+  relative-degree-1 law neglects the mechanical lag c/k_tot (eq. 33 is
+  quasi-static); with that lag a loop gain much above ~50 1/s makes the
+  command chatter between the rails (a relay limit cycle: bounded by the
+  drive, not divergent), and the tracking error grows. The defaults keep the
+  loop linear at the paper's test amplitude.
+
+Every default was chosen on the default rig (``rigs/default.yaml`` and
+``rigs/torque.yaml``) with the bench's sensor noise, by the cut-off and the
+RMS error at 0.2 and 0.6 Hz (docs/control.md gives the scan).
 """
 
 from __future__ import annotations
@@ -76,13 +83,13 @@ GAINS: Mapping[str, GainSpec] = {g.name: g for g in (
              "SMC position: pole of the sliding surface s = e'' + 2 lambda e' + lambda^2 e", 500.0),
     GainSpec("position.smc.k_sm", 4000.0, 0.0, 1e9, "rad/s^3",
              "SMC position: switching gain K_SM", 16.0),
-    GainSpec("position.smc.phi", math.radians(0.5), 1e-9, 1.0, "rad",
+    GainSpec("position.smc.phi", math.radians(2.0), 1e-9, 1.0, "rad",
              "SMC position: boundary layer, as an angle: sat(s / (lambda^2 phi))", math.radians(2.0)),
-    GainSpec("torque.fl.K1", 20.0, 0.0, 1e6, "1/s",
+    GainSpec("torque.fl.K1", 50.0, 0.0, 1e6, "1/s",
              "FL torque: gain on the torque error (eq. 34)", 1000.0),
-    GainSpec("torque.smc.k_sm", 0.2, 0.0, 1e3, "N*m/s",
+    GainSpec("torque.smc.k_sm", 0.1, 0.0, 1e3, "N*m/s",
              "SMC torque: switching gain K_SM", 16.0),
-    GainSpec("torque.smc.phi", 0.01, 1e-9, 1.0, "N*m",
+    GainSpec("torque.smc.phi", 0.0025, 1e-9, 1.0, "N*m",
              "SMC torque: boundary layer sat(s / phi), s = T_l - T_ld", 5e-4),
 )}
 
@@ -91,7 +98,7 @@ SETTINGS: Mapping[str, GainSpec] = {g.name: g for g in (
     GainSpec("rate_hz", 500.0, 1.0, 5000.0, "Hz", "control rate (and the rate samples arrive at)", 500.0),
     GainSpec("differentiator_hz", 25.0, 0.1, 1000.0, "Hz",
              "cut-off f_c of the low-pass differentiator of theta (and of the torque)"),
-    GainSpec("deadband", 0.2, 0.0, 20.0, "degC",
+    GainSpec("deadband", 0.6, 0.0, 20.0, "degC",
              "temperature change below which the phase branch is kept (sensor noise)"),
     GainSpec("stale_periods", 10.0, 1.0, 10000.0, "periods",
              "no sample for this many periods puts the output in the safe state"),

@@ -70,8 +70,9 @@ def solve_input(U: float, g: float, h: float, u_last: float = 0.0,
     if u_max <= 0.0:
         raise ValueError(f"solve_input: u_max must be > 0, got {u_max}")
     scale = max(abs(g), abs(h), abs(U))
-    if scale > 1e150:
-        # the roots of h u^2 + g u - U are those of (h u^2 + g u - U)/scale: avoid overflow
+    if scale > 0.0:
+        # the roots of h u^2 + g u - U are those of (h u^2 + g u - U) / scale:
+        # with the largest coefficient 1, g^2 + 4 h U neither overflows nor underflows
         g, h, U = g / scale, h / scale, U / scale
     disc = g * g + 4.0 * h * U
     if disc < 0.0:
@@ -90,7 +91,7 @@ def solve_input(U: float, g: float, h: float, u_last: float = 0.0,
                 return InputSolution(min(max(u, -u_max), u_max), True, False)
         else:
             # roots +-sqrt(U/h) (U/h >= 0 here): the one nearest the last command
-            u, exact = math.copysign(math.sqrt(U / h), u_last), True
+            u, exact = math.copysign(math.sqrt(max(U / h, 0.0)), u_last), True
     else:
         u = 2.0 * U / (g + math.copysign(math.sqrt(disc), g))  # eq. 24
         exact = True

@@ -6,8 +6,11 @@ one :class:`sma_core.phase.PhaseTracker` per wire. Sensor noise would flip the
 sign of dT/dt at every sample and with it the branch; the tracker's
 ``deadband`` (degC) ignores changes smaller than it when deciding that sign,
 so a reversal is taken only once the temperature has moved by more than the
-deadband. With noise of standard deviation sigma a deadband of about 4 sigma
-keeps noise-driven reversals rare. The transformation temperatures are the
+deadband. Noise of standard deviation sigma needs a deadband of about 6 sigma:
+the reference temperature is set at a noisy high, so a false reversal needs a
+drop of the deadband from it (0.6 degC for the bench's 0.1 degC thermocouple
+noise: no false reversal in a 2000-sample heating ramp, where 0.3 degC gives
+several). A real reversal is then taken 0.6 degC late (7 ms at full heating). The transformation temperatures are the
 controller's model's (``A_s``, ``A_f``, ``M_s``, ``M_f``).
 """
 
@@ -38,7 +41,7 @@ class PhaseEstimator:
     deadband : degC, >= 0 (see the module docstring).
     """
 
-    def __init__(self, model: Model, deadband: float = 0.2):
+    def __init__(self, model: Model, deadband: float = 0.6):
         if not (math.isfinite(deadband) and deadband >= 0.0):
             raise ValueError(f"phase estimator: deadband must be >= 0 degC, got {deadband}")
         self.temperatures = (model["A_s"], model["A_f"], model["M_s"], model["M_f"])
