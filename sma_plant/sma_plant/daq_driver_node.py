@@ -386,8 +386,20 @@ class DaqDriverNode(LifecycleNode):
             self.get_logger().info('drive enabled')
         self._logged_bits = bits
 
+    def publish_shutdown(self):
+        """After the cut: a last sample (currents 0, DEVICE_FAULT) and 'drive off: shut down'."""
+        drv, pubs = self.driver, self._pubs
+        last = drv.last_sample if drv is not None else None
+        if pubs is not None and last is not None:
+            final = dataclasses.replace(
+                last, sequence=last.sequence + 1, t_sample=time.monotonic(), current_a=0.0,
+                current_b=0.0, u=float('nan'), safety=last.safety | int(SafetyBits.DEVICE_FAULT))
+            drv.last_sample = final
+            self._publish_sample(final)
+        self._publish_diagnostics(message='drive off: shut down')
+
     # ------------------------------------------------------------ diagnostics
-    def _publish_diagnostics(self):
+    def _publish_diagnostics(self, message=None):
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
         name = self.get_name()
@@ -443,6 +455,12 @@ class DaqDriverNode(LifecycleNode):
             timing.message = f'publishing {rate:.1f} Hz'
         timing.values = [KeyValue(key=k, value=str(v)) for k, v in (
             ('rate_target_hz', f'{target:g}'), ('rate_achieved_hz', f'{rate:.2f}'),
+            ('speed_vs_real_time', '1.000'), ('real_time', 'true'),
+            # The contract's names: a late tick is a sample published more than one period
+            # after it was due; lateness is the delay from the sample instant to publication.
+            ('late_ticks', st['late']),
+            ('lateness_p99_ms', f'{1e3 * lat["p99"]:.3f}'),
+            ('lateness_max_ms', f'{1e3 * lat["max"]:.3f}'),
             ('samples', st['samples']), ('dropped_samples', st['dropped']),
             ('sequence_gaps', st['gaps']), ('late_samples', st['late']),
             ('repeated_device_samples', st['repeated']),
@@ -463,6 +481,8 @@ class DaqDriverNode(LifecycleNode):
         else:
             drive.level = DiagnosticStatus.OK
             drive.message = 'drive enabled'
+        if message:
+            drive.message = message
         lim = drv.safety.limits
         drive.values = [KeyValue(key=k, value=str(v)) for k, v in (
             ('safety', bits), ('safety_bits', describe(bits)),
@@ -533,9 +553,10 @@ def main(args=None):
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
     finally:
-        # Outputs safe first, whatever the state.
+        # Outputs safe first, whatever the state; then tell the subscribers.
         if node.driver is not None:
             node.driver.shutdown()
+            node.publish_shutdown()
         node.get_logger().info('stopped: outputs safe, device closed')
         executor.shutdown(timeout_sec=2.0)
         node.destroy_node()

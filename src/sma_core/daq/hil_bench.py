@@ -69,11 +69,13 @@ class BenchPlant:
 
     def __init__(self, cmap: ChannelMap, model: Model | None = None, *, seed: int | None = 0,
                  watchdog: float = 0.1, noise: bool = True, theta0: float = 0.0):
-        from ..simulate import Stepper
+        from ..simulate import Stepper, steady_temperature
         self.cmap = cmap
         self.model = model if model is not None else Model()
         self.rig: Rig = self.model.rig_with_values()
-        self.stepper = Stepper(self.model, theta0=theta0)
+        # As the simulated plant starts: wires at the steady state of the bias current (eq. 5).
+        t_bias = float(steady_temperature(self.model, self.rig.i_bias))
+        self.stepper = Stepper(self.model, theta0=theta0, T0=(t_bias, t_bias))
         self.sensors = Sensors(seed=seed, noise=noise, quantise=False,
                                load_cell="torque" in cmap.inputs)
         self.watchdog = float(watchdog)
