@@ -267,34 +267,126 @@ def _open_bag(path: Path, topics: set[str]):
 
 # --- reading ------------------------------------------------------------------
 
+_PRIMITIVES = {"bool": "u1", "byte": "u1", "char": "u1", "int8": "i1", "uint8": "u1",
+               "int16": "i2", "uint16": "u2", "int32": "i4", "uint32": "u4",
+               "int64": "i8", "uint64": "u8", "float32": "f4", "float64": "f8"}
+_CHUNK = 65536
+
+
+def _flat_layout(store, msgtype: str):
+    """(header first, [(field, numpy type)]) when ``msgtype`` is a std_msgs/Header
+    followed by primitive scalars only (as sma_msgs/Sample), else None."""
+    fields = store.fielddefs[msgtype][1]
+    if not fields or fields[0][1] != (2, "std_msgs/msg/Header"):
+        return None
+    out = []
+    for name, (node, spec) in fields[1:]:
+        if int(node) != 1 or spec[0] not in _PRIMITIVES:
+            return None
+        out.append((name, _PRIMITIVES[spec[0]]))
+    return out
+
+
+def _decode_flat(raws: list[bytes], layout) -> dict[str, np.ndarray] | None:
+    """Decode equal-length little-endian CDR messages of a flat layout in one go.
+
+    CDR (XCDR1): 4-byte encapsulation, then Header.stamp (int32 sec, uint32
+    nanosec), frame_id (uint32 length incl. NUL, bytes), then each scalar
+    aligned to its size relative to the end of the encapsulation. None when
+    the messages do not all share one length, endianness and frame_id length."""
+    first = raws[0]
+    size = len(first)
+    if size < 16 or first[1] != 0x01 or any(len(r) != size for r in raws):
+        return None
+    buf = np.frombuffer(b"".join(raws), dtype=np.uint8).reshape(len(raws), size)
+    if np.any(buf[:, 1] != 0x01):
+        return None
+    strlen = buf[:, 12:16].copy().view("<u4").ravel()
+    if np.any(strlen != strlen[0]):
+        return None
+    out = {"sec": buf[:, 4:8].copy().view("<i4").ravel(),
+           "nanosec": buf[:, 8:12].copy().view("<u4").ravel()}
+    pos = 16 + int(strlen[0]) - 4                 # offset relative to the payload
+    for name, code in layout:
+        width = int(code[1])
+        pos = (pos + width - 1) // width * width
+        start = 4 + pos
+        if start + width > size:
+            return None
+        out[name] = buf[:, start:start + width].copy().view("<" + code).ravel()
+        pos += width
+    if 4 + pos > size or size - (4 + pos) > 3:    # trailing bytes beyond CDR padding
+        return None
+    return out
+
+
 def _collect(messages, store, types, sample_topic, source):
-    """Deserialize: (stamps ns, log times ns, Sample scalar fields, command stamps, command u)."""
+    """Deserialize: (stamps ns, log times ns, Sample scalar fields, command stamps, command u).
+
+    Samples are decoded a chunk at a time: in one vectorised pass when the
+    message is a Header plus scalars (checked against rosbags' deserializer on
+    each chunk's first and last message), else one by one."""
     sample_type = types[sample_topic]
-    stamps, log_ns, fields, cmd_t, cmd_u = [], [], {}, [], []
-    scalar_names = None
-    for k, (topic, ts, raw) in enumerate(messages):
+    layout = _flat_layout(store, sample_type)
+    scalar_names = [n for n, (node, spec) in store.fielddefs[sample_type][1][1:]
+                    if int(node) == 1 and spec[0] in _PRIMITIVES]
+    stamp_parts, log_parts, field_parts = [], [], {n: [] for n in scalar_names}
+    cmd_t, cmd_u = [], []
+    raws, logs, first_index = [], [], 0
+
+    def deserialize(raw, typ, k):
         try:
-            msg = store.deserialize_cdr(raw, types[topic])
+            return store.deserialize_cdr(raw, typ)
         except Exception as exc:
-            raise RecordError(f"message on {topic} not deserializable as {types[topic]}: {exc}",
-                              file=source, index=k) from None
-        if topic == sample_topic:
-            if scalar_names is None:
-                declared = [f[0] for f in store.fielddefs[sample_type][1]]
-                scalar_names = [n for n in declared if n != "header"
-                                and isinstance(getattr(msg, n), (int, float, np.number))
-                                and not isinstance(getattr(msg, n), bool)]
-                fields = {n: [] for n in scalar_names}
-            st = msg.header.stamp
-            stamps.append(st.sec * 1_000_000_000 + st.nanosec)
-            log_ns.append(ts)
+            raise RecordError(f"message not deserializable as {typ}: {exc}", file=source,
+                              index=k) from None
+
+    def flush():
+        nonlocal raws, logs, first_index
+        if not raws:
+            return
+        cols = _decode_flat(raws, layout) if layout is not None else None
+        if cols is not None:
+            for j in (0, len(raws) - 1):
+                msg = deserialize(raws[j], sample_type, first_index + j)
+                if (msg.header.stamp.sec != cols["sec"][j]
+                        or msg.header.stamp.nanosec != cols["nanosec"][j]
+                        or any(not _same_value(getattr(msg, n), cols[n][j]) for n in scalar_names)):
+                    cols = None
+                    break
+        if cols is None:
+            msgs = [deserialize(r, sample_type, first_index + j) for j, r in enumerate(raws)]
+            cols = {"sec": np.array([m.header.stamp.sec for m in msgs], dtype=np.int64),
+                    "nanosec": np.array([m.header.stamp.nanosec for m in msgs], dtype=np.int64)}
             for n in scalar_names:
-                fields[n].append(getattr(msg, n))
+                cols[n] = np.array([getattr(m, n) for m in msgs])
+        stamp_parts.append(cols["sec"].astype(np.int64) * 1_000_000_000
+                           + cols["nanosec"].astype(np.int64))
+        log_parts.append(np.asarray(logs, dtype=np.int64))
+        for n in scalar_names:
+            field_parts[n].append(cols[n])
+        first_index += len(raws)
+        raws, logs = [], []
+
+    for k, (topic, ts, raw) in enumerate(messages):
+        if topic == sample_topic:
+            raws.append(bytes(raw))
+            logs.append(ts)
+            if len(raws) >= _CHUNK:
+                flush()
         else:
+            msg = deserialize(raw, types[topic], k)
             st = msg.header.stamp
             cmd_t.append(st.sec * 1_000_000_000 + st.nanosec)
             cmd_u.append(float(getattr(msg, "u", math.nan)))
-    return stamps, log_ns, fields, cmd_t, cmd_u
+    flush()
+    cat = (lambda parts, dt=None: np.concatenate(parts) if parts else np.empty(0, dtype=dt))
+    fields = {n: cat(v) for n, v in field_parts.items()}
+    return cat(stamp_parts, np.int64), cat(log_parts, np.int64), fields, cmd_t, cmd_u
+
+
+def _same_value(a, b) -> bool:
+    return (a == b) or (isinstance(a, float) and math.isnan(a) and math.isnan(float(b)))
 
 
 def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
@@ -362,7 +454,7 @@ def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
             continue
         if nonfinite.any():
             k = int(np.flatnonzero(nonfinite)[0])
-            raise RecordError(f"{fname} = {a[k]!r} in {int(nonfinite.sum())} of {a.size} samples "
+            raise RecordError(f"{fname} = {float(a[k])!r} in {int(nonfinite.sum())} of {a.size} samples "
                               "(a channel must be finite in every sample, or NaN in all when the "
                               "bench does not have it)", file=source, index=k, column=ch)
         channels[ch] = a

@@ -200,8 +200,8 @@ class Record:
             d = np.diff(t[seg.start:seg.stop])
             if d.size and not np.all(d > 0):
                 k = seg.start + int(np.flatnonzero(~(d > 0))[0]) + 1
-                raise RecordError(f"time not strictly increasing: t = {t[k]!r} s after "
-                                  f"{t[k - 1]!r} s", file=seg.source, column="t", index=k)
+                raise RecordError(f"time not strictly increasing: t = {float(t[k])!r} s after "
+                                  f"{float(t[k - 1])!r} s", file=seg.source, column="t", index=k)
             pos = seg.stop
         if pos != n:
             raise RecordError(f"segments cover {pos} of {n} samples", file=source)
