@@ -325,3 +325,61 @@ def test_killed_writer_leaves_complete_chunks_readable(tmp_path):
     assert np.array_equal(rec["theta"], t[:survived])
     assert n - 501 <= survived < n, f"{survived} of {n} survived; at most the last 1 s chunk may be lost"
     assert bag_message_counts(bag) == {"/sma/sample": survived}
+
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(frame_id=st.text(alphabet="abcdefghij_/", max_size=13),
+       values=st.lists(st.tuples(st.floats(allow_nan=False, allow_infinity=False, width=64),
+                                 st.floats(), st.integers(0, 255)), min_size=2, max_size=30),
+       start=st.integers(0, 2**40))
+def test_property_vectorised_decode_equals_rosbags(tmp_path_factory, frame_id, values, start):
+    """Whatever the frame_id length (it moves every later field's alignment),
+    the loader's values equal rosbags' own deserialization of each message."""
+    from rosbags.rosbag2 import Reader
+    store = smabag.suite_typestore()
+    types = store.types
+    bag = tmp_path_factory.mktemp("prop") / "bag"
+    with BagWriter(bag, chunk_seconds=0) as w:
+        w.add_topic("/sma/sample", "sma_msgs/msg/Sample")
+        for k, (x, req, safety) in enumerate(values):
+            ns = T0 + k * 2_000_000
+            msg = types["sma_msgs/msg/Sample"](
+                header=types["std_msgs/msg/Header"](
+                    stamp=types["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
+                    frame_id=frame_id),
+                sequence=start + k, theta=x, torque=-x, temperature_a=x, temperature_b=2.0,
+                current_a=0.3, current_b=0.5, u=x, u_requested=req, safety=safety)
+            w.write("/sma/sample", ns, store.serialize_cdr(msg, "sma_msgs/msg/Sample"))
+    rec = read_bag(bag)
+    with Reader(bag) as r:
+        msgs = [store.deserialize_cdr(raw, "sma_msgs/msg/Sample") for _, _, raw in r.messages()]
+    assert np.array_equal(rec["theta"], [m.theta for m in msgs])
+    assert np.array_equal(rec["torque"], [m.torque for m in msgs])
+    assert np.array_equal(rec["u_requested"], [m.u_requested for m in msgs], equal_nan=True)
+    assert np.array_equal(rec["safety"], [m.safety for m in msgs])
+    assert np.array_equal(rec["sequence"], [m.sequence for m in msgs])
+
+
+def test_vectorised_decode_is_taken_for_every_frame_id_length():
+    store = smabag.suite_typestore()
+    types = store.types
+    layout = smabag._flat_layout(store, "sma_msgs/msg/Sample")
+    assert layout is not None
+    for n in range(13):
+        raws = []
+        for k in range(3):
+            msg = types["sma_msgs/msg/Sample"](
+                header=types["std_msgs/msg/Header"](
+                    stamp=types["builtin_interfaces/msg/Time"](sec=5 + k, nanosec=7), frame_id="f" * n),
+                sequence=2**40 + k, theta=0.25 * k, torque=1.5, temperature_a=30.0, temperature_b=31.0,
+                current_a=0.3, current_b=0.5, u=-1.0, u_requested=math.nan, safety=9)
+            raws.append(bytes(store.serialize_cdr(msg, "sma_msgs/msg/Sample")))
+        cols = smabag._decode_flat(raws, layout)
+        assert cols is not None, n
+        assert list(cols["sequence"]) == [2**40, 2**40 + 1, 2**40 + 2]
+        assert list(cols["theta"]) == [0.0, 0.25, 0.5] and list(cols["safety"]) == [9, 9, 9]
+        assert list(cols["sec"]) == [5, 6, 7] and math.isnan(cols["u_requested"][0])
