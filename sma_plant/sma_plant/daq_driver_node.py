@@ -438,6 +438,7 @@ class DaqDriverNode(LifecycleNode):
              or 'none'),
             ('safe_events', st['safe_events']),
             ('safe_latency_max_ms', f'{1e3 * st["safe_latency_max"]:.3f}'),
+            ('safe_confirmed_max_ms', f'{1e3 * st["safe_confirmed_max"]:.3f}'),
             ('device_watchdog_samples', st['device_watchdog']),
             ('last_error', st['last_error'] or 'none'))]
         target = 1.0 / drv.stats.period

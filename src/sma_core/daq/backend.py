@@ -104,6 +104,8 @@ class Backend(abc.ABC):
 
     #: Name used in diagnostics and channel maps ("modbus", "serial").
     kind: str = ""
+    #: time.monotonic() when the last safe command was handed to the link (None: never).
+    last_safe_sent: float | None = None
 
     @abc.abstractmethod
     def open(self, rate: float) -> DeviceInfo:

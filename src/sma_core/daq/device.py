@@ -156,6 +156,7 @@ class Daq:
         self.repeated = 0
         self.device_watchdog = 0
         self.last_safe_latency: float | None = None
+        self.last_safe_confirmed = math.nan
         self.outputs_safe = True
 
     # ------------------------------------------------------------ lifecycle
@@ -184,9 +185,7 @@ class Daq:
             raw = self.backend.read()
             return self._convert(raw)
         except DeviceError as exc:
-            detected = time.monotonic()
-            self.safe(confirm=confirmable(exc))
-            self.last_safe_latency = time.monotonic() - detected
+            self.safe_after(time.monotonic(), confirmable(exc))
             raise
 
     def _convert(self, raw) -> Measurement:
@@ -269,6 +268,21 @@ class Daq:
         """Write the safe codes as a normal output update (keeps a device watchdog fed)."""
         self.backend.write(self.safe_outputs)
         self.outputs_safe = True
+
+    def safe_after(self, detected: float, confirm: bool) -> bool:
+        """Safe outputs for a fault detected at ``detected`` (monotonic s).
+
+        Records ``last_safe_latency``: from detection to the safe command handed
+        to the link (what the host controls; the device acts on arrival), and
+        ``last_safe_confirmed``: to the device's acknowledgement (NaN: none).
+        """
+        self.backend.last_safe_sent = None
+        took = self.safe(confirm)
+        done = time.monotonic()
+        sent = self.backend.last_safe_sent
+        self.last_safe_latency = (sent if sent is not None else done) - detected
+        self.last_safe_confirmed = done - detected if (took and confirm) else math.nan
+        return took
 
     def safe(self, confirm: bool = True) -> bool:
         """Drive both currents off now. True if the device took it (or, with

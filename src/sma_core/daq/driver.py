@@ -208,7 +208,7 @@ class DaqDriver:
         self.stats.error(kind, str(exc), getattr(exc, "channel", None) if kind in
                          ("range", "stuck", "status") else None)
         if self.daq.last_safe_latency is not None:
-            self.stats.safe(self.daq.last_safe_latency)
+            self.stats.safe(self.daq.last_safe_latency, self.daq.last_safe_confirmed)
             self.daq.last_safe_latency = None
         self._hold = self.recovery_samples
         now = time.monotonic()
@@ -289,9 +289,7 @@ class DaqDriver:
                 if not self._tick(m):
                     break
             except DeviceError as exc:
-                detected = time.monotonic()
-                self.daq.safe(confirm=confirmable(exc))
-                self.daq.last_safe_latency = time.monotonic() - detected
+                self.daq.safe_after(time.monotonic(), confirmable(exc))
                 self._error(exc)
         with self._drive_lock:
             self.daq.safe()

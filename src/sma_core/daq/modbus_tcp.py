@@ -29,6 +29,7 @@ write for that long and it drives its outputs safe by itself).
 from __future__ import annotations
 
 import logging
+import socket
 import threading
 import time
 from typing import Mapping
@@ -85,6 +86,7 @@ class ModbusBackend(Backend):
         self._dev_seq: int | None = None
         self._dev_t: int | None = None
         self._enable_level: bool | None = None
+        self.last_safe_sent: float | None = None
         # What to read each tick.
         addrs = []
         for ch in cmap.inputs.values():
@@ -244,25 +246,83 @@ class ModbusBackend(Backend):
                     self._enable_level = level
 
     def safe(self, confirm: bool = True) -> None:
+        """Both currents off: the safe codes of every output, then the enable line off.
+
+        The requests go out back to back without waiting between them (so the cut
+        is on the wire within microseconds of the call, ``last_safe_sent``); with
+        ``confirm`` their answers are then read and checked. Without it (the link
+        just timed out or garbled an answer) nothing is awaited, input pending on
+        the socket is discarded first (a close with unread data would reset the
+        connection and could drop the cut), and the connection is closed after
+        the requests have been handed to TCP.
+        """
         outputs = {name: ch.safe_code() for name, ch in self.cmap.outputs.items()}
         with self._lock:
             client = self._client
-            if client is None:
+            if client is None or not client.connected:
                 raise DeviceUnavailable(f"modbus {self.host}:{self.port}: not connected")
-            # The current commands to 0 A first (the cut itself), then the enable line off.
+            if not confirm:
+                self._discard_input(client)
+            sent = 0
             for start, count in self._out_runs:
                 codes = [outputs[self._out_by_address[a]] & 0xFFFF for a in range(start, start + count)]
                 self._call(f"write safe outputs at {start}", client.write_registers, start, codes,
-                           no_response=not confirm)
+                           no_response=True)
+                sent += 1
             en = self.cmap.enable
             if en is not None:
                 self._enable_level = bool(en.code(False))
                 self._call("write enable", client.write_coil, en.address, self._enable_level,
-                           no_response=not confirm)
-            if not confirm:
-                # Answers to these (if any) would be read as answers to later requests.
-                self._enable_level = None
-                self.close()
+                           no_response=True)
+                sent += 1
+            self.last_safe_sent = time.monotonic()
+            if confirm:
+                self._read_answers(client, sent, "safe outputs")
+                return
+            self._enable_level = None
+            sock = getattr(client, "socket", None)
+            if sock is not None:
+                try:
+                    sock.shutdown(socket.SHUT_WR)
+                except OSError:
+                    pass
+            self.close()
+
+    def _discard_input(self, client) -> None:
+        sock = getattr(client, "socket", None)
+        if sock is None:
+            return
+        sock.setblocking(False)
+        try:
+            while sock.recv(4096):
+                pass
+        except (BlockingIOError, InterruptedError):
+            pass
+        except OSError:
+            pass
+
+    def _read_answers(self, client, n: int, what: str) -> None:
+        """Read ``n`` Modbus TCP answers (MBAP framed) to requests sent without waiting."""
+        for _ in range(n):
+            try:
+                head = client.recv(7)
+                if len(head) < 7:
+                    raise DeviceTimeout(f"modbus {self.host}:{self.port}: {what}: no answer within "
+                                        f"{self.timeout:g} s")
+                length = int.from_bytes(head[4:6], "big")
+                if not 2 <= length <= 254:
+                    raise ProtocolError(f"modbus {self.host}:{self.port}: {what}: bad MBAP length "
+                                        f"{length}", "garbage")
+                body = client.recv(length - 1)
+            except ConnectionException as exc:
+                raise DeviceUnavailable(f"modbus {self.host}:{self.port}: {what}: {exc}") from exc
+            except OSError as exc:
+                raise DeviceUnavailable(f"modbus {self.host}:{self.port}: {what}: {exc}") from exc
+            if len(body) < length - 1:
+                raise DeviceTimeout(f"modbus {self.host}:{self.port}: {what}: answer cut short")
+            if body[0] & 0x80:
+                raise ProtocolError(f"modbus {self.host}:{self.port}: {what}: exception response "
+                                    f"(code {body[1] if len(body) > 1 else '?'})", "exception")
 
     def close(self) -> None:
         client, self._client = self._client, None

@@ -62,6 +62,7 @@ class SerialBackend(Backend):
         self._out_names: list[str] = []
         self.period = 0.0
         self.ignored_frames = 0
+        self.last_safe_sent: float | None = None
 
     # ------------------------------------------------------------------ I/O
     @property
@@ -255,6 +256,7 @@ class SerialBackend(Backend):
     def safe(self, confirm: bool = True) -> None:
         # Never waits: the OK,SAFE answer interleaves with the sample stream.
         self._send(sp.encode("SAFE"))
+        self.last_safe_sent = time.monotonic()
 
     def close(self) -> None:
         ser, self._ser = self._ser, None

@@ -60,6 +60,7 @@ class DaqStats:
         self.connect_failures = 0
         self.safe_events = 0
         self.safe_latency_max = 0.0
+        self.safe_confirmed_max = 0.0
         self.device_watchdog = 0
         self.over_temperature_samples = 0
         self.over_temperature_events = 0
@@ -96,10 +97,13 @@ class DaqStats:
             self.sensor_faults[channel] = self.sensor_faults.get(channel, 0) + 1
         self.last_error = message
 
-    def safe(self, latency: float) -> None:
-        """The outputs were driven safe ``latency`` s after the fault was detected."""
+    def safe(self, latency: float, confirmed: float = math.nan) -> None:
+        """A fault's safe command was sent ``latency`` s after detection (acknowledged
+        ``confirmed`` s after it; NaN when the link could not answer)."""
         self.safe_events += 1
         self.safe_latency_max = max(self.safe_latency_max, latency)
+        if confirmed == confirmed:
+            self.safe_confirmed_max = max(self.safe_confirmed_max, confirmed)
 
     def rate(self) -> float:
         """Samples per second over the last second or so (NaN with fewer than 2 samples)."""
@@ -128,7 +132,8 @@ class DaqStats:
             "errors": dict(self.errors), "sensor_faults": dict(self.sensor_faults),
             "disconnects": self.disconnects, "reconnects": self.reconnects,
             "connect_failures": self.connect_failures, "safe_events": self.safe_events,
-            "safe_latency_max": self.safe_latency_max, "device_watchdog": self.device_watchdog,
+            "safe_latency_max": self.safe_latency_max,
+            "safe_confirmed_max": self.safe_confirmed_max, "device_watchdog": self.device_watchdog,
             "over_temperature_samples": self.over_temperature_samples,
             "over_temperature_events": self.over_temperature_events,
             "cut_samples": self.cut_samples, "latency": self.latency(),
