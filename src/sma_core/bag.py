@@ -401,6 +401,10 @@ def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
     sample. Other scalar fields (sequence, u_requested, safety, ...) and the
     bag's receive time ``t_log`` (s, same origin) are extra columns. Commands
     on ``command_topic`` go to ``meta["command"]`` (``t``, ``u`` arrays).
+    ``u`` NaN only where a safety bit is set (the drive cut, per
+    docs/driver-contract.md) leaves the measured currents as the input: ``u``
+    moves to the extra column ``u_applied`` (noted in ``meta["notes"]``); NaN
+    ``u`` with ``safety == 0`` is an error.
     Samples missing by ``sequence`` are counted in ``meta["lost_samples"]``
     (with a RecordWarning); stamps not increasing are an error; gaps longer than
     10 sample periods are refused or split (``on_gap``) as for CSV.
@@ -443,7 +447,7 @@ def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
                           f"{stamp[k - 1]} ns)", file=source, index=k, column="t")
     t0 = int(stamp[0])
     t = (stamp - t0) * 1e-9
-    channels, absent = {}, []
+    channels, absent, moved, notes = {}, [], {}, []
     for ch, fname in SAMPLE_FIELDS.items():
         if fname not in fields:
             continue
@@ -452,6 +456,14 @@ def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
         if nonfinite.all():
             absent.append(ch)
             continue
+        if ch == "u" and nonfinite.any() and _drive_cut_only(fields, nonfinite):
+            # docs/driver-contract.md: u is NaN while the drive is cut (safety
+            # != 0), when the measured currents (0 A) say what was applied.
+            moved["u_applied"] = a
+            notes.append(f"u is NaN in {int(nonfinite.sum())} samples where the drive was cut "
+                         "(safety != 0): the input is the measured currents i_a, i_b; u is kept "
+                         "as the extra column u_applied")
+            continue
         if nonfinite.any():
             k = int(np.flatnonzero(nonfinite)[0])
             raise RecordError(f"{fname} = {float(a[k])!r} in {int(nonfinite.sum())} of {a.size} samples "
@@ -459,8 +471,9 @@ def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
                               "bench does not have it)", file=source, index=k, column=ch)
         channels[ch] = a
     extra = {n: np.asarray(v) for n, v in fields.items() if n not in SAMPLE_FIELDS.values()}
+    extra.update(moved)
     extra["t_log"] = (np.asarray(log_ns, dtype=np.int64) - t0) * 1e-9
-    meta = {"format": "rosbag2", "t0_ns": t0, "absent_channels": absent,
+    meta = {"format": "rosbag2", "t0_ns": t0, "absent_channels": absent, "notes": notes,
             "complete": info["complete"],
             "finalised": path.is_dir() and (path / "metadata.yaml").exists(),
             "sample_type": sample_type, "command": {
@@ -486,6 +499,17 @@ def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
     except RecordError:
         raise
     return Record(t, channels, extra, segments=segments, sources=[source], rig=rig, meta=meta)
+
+
+def _drive_cut_only(fields: dict, nonfinite: np.ndarray) -> bool:
+    """True when every non-finite u falls on a sample with a safety bit set and
+    both measured currents are finite in every sample."""
+    if "safety" not in fields or "current_a" not in fields or "current_b" not in fields:
+        return False
+    safety = np.asarray(fields["safety"])
+    return bool(np.all(safety[nonfinite] != 0)
+                and np.all(np.isfinite(np.asarray(fields["current_a"], dtype=np.float64)))
+                and np.all(np.isfinite(np.asarray(fields["current_b"], dtype=np.float64))))
 
 
 def bag_message_counts(path: str | os.PathLike) -> dict[str, int]:
@@ -638,7 +662,8 @@ def write_bag(record: Record, path: str | os.PathLike, *, storage: str = "mcap",
               t0_ns: int | None = None) -> Path:
     """Write a Record as a bag of sma_msgs/Sample on /sma/sample (e.g. to replay
     a CSV with ``ros2 bag play``). Channels the record lacks are NaN; extra
-    columns named like Sample fields (sequence, u_requested, safety) are used."""
+    columns named like Sample fields (sequence, u_requested, safety) and
+    ``u_applied`` (u of a bag with drive cuts) are used."""
     store = suite_typestore()
     Sample = store.types[SAMPLE_TYPE]
     Header = store.types["std_msgs/msg/Header"]
@@ -651,6 +676,8 @@ def write_bag(record: Record, path: str | os.PathLike, *, storage: str = "mcap",
     n = len(record)
     nan = np.full(n, math.nan)
     col = {f: (record[ch] if record.has(ch) else nan) for ch, f in SAMPLE_FIELDS.items()}
+    if not record.has("u") and "u_applied" in record.extra:
+        col["u"] = record["u_applied"]
     seq = record["sequence"] if "sequence" in record.extra else np.arange(n)
     ureq = record["u_requested"] if "u_requested" in record.extra else col["u"]
     safety = record["safety"] if "safety" in record.extra else np.zeros(n)

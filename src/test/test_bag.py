@@ -31,11 +31,20 @@ STOCK_DEFINITION = (SAMPLE_MSG + "\n" + SEP + "MSG: std_msgs/Header\n"
 T0 = 1_700_000_000_000_000_000
 
 
-def _sample_dict(k, ns, torque=math.nan):
+def _sample_dict(k, ns, torque=math.nan, cut=False):
+    """A Sample as a dict; ``cut``: the drive cut by a safety bit (contract: u NaN, 0 A)."""
     return {"header": {"stamp": {"sec": ns // 10**9, "nanosec": ns % 10**9}, "frame_id": "sma_shaft"},
             "sequence": k, "theta": 1e-3 * k, "torque": torque, "temperature_a": 30.0 + 1e-3 * k,
-            "temperature_b": 31.0, "current_a": 0.45, "current_b": 0.35, "u": 0.5,
-            "u_requested": 0.5, "safety": 0}
+            "temperature_b": 31.0, "current_a": 0.0 if cut else 0.45,
+            "current_b": 0.0 if cut else 0.35, "u": math.nan if cut else 0.5,
+            "u_requested": 0.5, "safety": 1 if cut else 0}
+
+
+def _sample_with(seq, ns, torque, cut, safety):
+    d = _sample_dict(seq, ns, torque, cut)
+    if safety is not None:
+        d["safety"] = safety
+    return d
 
 
 def _jazzy_metadata(path, n, storage="mcap", file_name=None, digest=""):
@@ -108,7 +117,7 @@ QOS_YAML = textwrap.dedent("""\
 
 
 def _stock_mcap_bag(tmp_path, n=300, torque=lambda k: math.nan, stamps=None, seqs=None,
-                    rosbag2_channels=True):
+                    rosbag2_channels=True, cut=lambda k: False, safety=None):
     """A bag as Jazzy's ``ros2 bag record`` writes it (rosbag2_channels: channel
     metadata with QoS and type hash, as rosbag2_storage_mcap does), or an MCAP
     of another tool (mcap_ros2's writer: no channel metadata) with a metadata.yaml."""
@@ -130,7 +139,7 @@ def _stock_mcap_bag(tmp_path, n=300, torque=lambda k: math.nan, stamps=None, seq
             ns = T0 + k * 2_000_000 if stamps is None else stamps[k]
             seq = k if seqs is None else seqs[k]
             w.add_message(cid, log_time=T0 + k * 2_000_000 + 150_000, publish_time=ns, sequence=k,
-                          data=encode(_sample_dict(seq, ns, torque(k))))
+                          data=encode(_sample_with(seq, ns, torque(k), cut(k), safety)))
         w.finish()
     _jazzy_metadata(bag, n, file_name=name, digest=digest)
     return bag
@@ -170,6 +179,22 @@ def test_partial_nan_channel_is_an_error_with_its_sample(tmp_path):
     with pytest.raises(RecordError) as err:
         read_bag(bag)
     assert (err.value.file, err.value.index, err.value.column) == (str(bag), 123, "torque")
+
+
+def test_drive_cut_leaves_currents_as_input(tmp_path):
+    """Contract: u is NaN while a safety bit cuts the drive (currents 0 A)."""
+    bag = _stock_mcap_bag(tmp_path, n=200, cut=lambda k: k < 40 or 120 <= k < 130)
+    rec = read_bag(bag)
+    assert len(rec) == 200, "no sample dropped"
+    assert not rec.has("u") and rec.has("i_a") and rec.has("i_b")
+    assert np.isnan(rec["u_applied"][:40]).all() and np.all(rec["u_applied"][40:120] == 0.5)
+    assert np.all(rec["i_a"][:40] == 0.0) and np.all(rec["i_a"][40:120] == 0.45)
+    assert "currents" in rec.inputs() and "drive was cut" in rec.meta["notes"][0]
+    (tmp_path / "b").mkdir()
+    bad = _stock_mcap_bag(tmp_path / "b", n=100, cut=lambda k: k == 50, safety=0)
+    with pytest.raises(RecordError) as err:
+        read_bag(bad)
+    assert (err.value.index, err.value.column) == (50, "u")
 
 
 def test_stamps_backwards_and_sequence_gaps(tmp_path):
