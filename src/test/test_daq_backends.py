@@ -172,8 +172,10 @@ def test_serial_version_handshake(tmp_path, reply, match, kind):
             SerialBackend(cm, handshake_timeout=0.5).open(100.0)
         assert e.value.kind == kind
     finally:
-        os.close(slave)
+        os.close(slave)  # the fake device's read gets EIO and it returns
+        t.join(timeout=5.0)
         os.close(master)
+    assert not t.is_alive()
 
 
 def test_serial_silent_device_times_out(tmp_path):

@@ -248,9 +248,9 @@ class ModbusBackend(Backend):
     def safe(self, confirm: bool = True) -> None:
         """Both currents off: the safe codes of every output, then the enable line off.
 
-        The requests go out back to back without waiting between them (so the cut
-        is on the wire within microseconds of the call, ``last_safe_sent``); with
-        ``confirm`` their answers are then read and checked. Without it (the link
+        The requests are pre-encoded and written straight to the socket, the cut
+        first (on the wire within microseconds of the call, ``last_safe_sent``);
+        with ``confirm`` each answer is read and checked. Without it (the link
         just timed out or garbled an answer) nothing is awaited, input pending on
         the socket is discarded first (a close with unread data would reset the
         connection and could drop the cut), and the connection is closed after
@@ -263,21 +263,28 @@ class ModbusBackend(Backend):
                 raise DeviceUnavailable(f"modbus {self.host}:{self.port}: not connected")
             if not confirm:
                 self._discard_input(client)
-            sent = 0
-            for start, count in self._out_runs:
-                codes = [outputs[self._out_by_address[a]] & 0xFFFF for a in range(start, start + count)]
-                self._call(f"write safe outputs at {start}", client.write_registers, start, codes,
-                           no_response=True)
-                sent += 1
-            en = self.cmap.enable
-            if en is not None:
-                self._enable_level = bool(en.code(False))
-                self._call("write enable", client.write_coil, en.address, self._enable_level,
-                           no_response=True)
-                sent += 1
-            self.last_safe_sent = time.monotonic()
+            sock = getattr(client, "socket", None)
+            if sock is None:
+                raise DeviceUnavailable(f"modbus {self.host}:{self.port}: not connected")
+            frames = self._safe_frames(outputs)
+            if self.cmap.enable is not None:
+                self._enable_level = bool(self.cmap.enable.code(False))
+            # Pre-encoded requests, one send each: the first (every current output to its
+            # 0 A code) is the cut and is on the wire at once. Many Modbus TCP devices (and
+            # pymodbus's server) take one request at a time, so the next goes after the
+            # answer when confirming, and is sent blind otherwise.
+            for k, frame in enumerate(frames):
+                try:
+                    sock.setblocking(True)
+                    sock.sendall(frame)
+                except OSError as exc:
+                    self.close()
+                    raise DeviceUnavailable(f"modbus {self.host}:{self.port}: safe: {exc}") from exc
+                if k == 0:
+                    self.last_safe_sent = time.monotonic()
+                if confirm:
+                    self._read_answers(client, 1, "safe outputs")
             if confirm:
-                self._read_answers(client, sent, "safe outputs")
                 return
             self._enable_level = None
             sock = getattr(client, "socket", None)
@@ -287,6 +294,28 @@ class ModbusBackend(Backend):
                 except OSError:
                     pass
             self.close()
+
+    def _safe_frames(self, outputs) -> list[bytes]:
+        """Modbus TCP requests of the safe state: FC16 per output run, then FC5 enable off.
+
+        Transaction ids 0xFF00.. (pymodbus counts up from 1; the answers are read, or
+        the connection closed, before pymodbus sends again, so they never meet).
+        """
+        frames = []
+        pdus = []
+        for start, count in self._out_runs:
+            codes = [outputs[self._out_by_address[a]] & 0xFFFF for a in range(start, start + count)]
+            pdus.append(bytes([0x10]) + start.to_bytes(2, "big") + count.to_bytes(2, "big")
+                        + bytes([2 * count]) + b"".join(c.to_bytes(2, "big") for c in codes))
+        en = self.cmap.enable
+        if en is not None:
+            level = bool(en.code(False))
+            pdus.append(bytes([0x05]) + en.address.to_bytes(2, "big")
+                        + (b"\xff\x00" if level else b"\x00\x00"))
+        for k, pdu in enumerate(pdus):
+            frames.append((0xFF00 + k).to_bytes(2, "big") + b"\x00\x00"
+                          + (len(pdu) + 1).to_bytes(2, "big") + bytes([self.unit]) + pdu)
+        return frames
 
     def _discard_input(self, client) -> None:
         sock = getattr(client, "socket", None)
