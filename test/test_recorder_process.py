@@ -196,3 +196,39 @@ print(f'stop_again={s2.success}')
 f = call(FitRecording, '/recorder/fit', FitRecording.Request(), timeout=600)
 print(f'fit_success={f.success}'); print(f'fit_message={f.message}')
 """
+
+
+def test_records_the_simulated_plant_in_closed_loop(start_executable, tmp_path):
+    """plant (500 Hz) + sine_recorder (commands, and its own copy of every
+    sample) + recorder: the bag holds a gap-free run of the plant's sequence
+    numbers, every sample the sine_recorder got is in it with the same values,
+    the commands are in it, and it loads into a Record."""
+    from sma_core.bag import read_bag
+    bag = tmp_path / "bag_plant"
+    rec_proc = _start_recorder(start_executable, bag)
+    plant = start_executable("sma_plant", "plant")
+    npz = tmp_path / "sine.npz"
+    sine = start_executable("sma_plant", "sine_recorder", "--ros-args", "-p", "duration:=8.0",
+                            "-p", f"out:={npz}", "-p", "amplitude:=3.0", "-p", "frequency:=0.5")
+    assert sine.wait(120) == 0, sine.read_log()
+    plant.stop()
+    assert _signal_and_wait(rec_proc, signal.SIGINT) == 0
+    rec = read_bag(bag, on_gap="split")
+    seq = np.asarray(rec["sequence"], dtype=np.int64)
+    assert np.array_equal(seq, np.arange(seq[0], seq[0] + len(seq))), "a sample of the plant is missing"
+    assert len(rec.segments) == 1, "plant stamps are exactly periodic: no gap"
+    assert rec.sample_period == pytest.approx(1 / RATE, rel=1e-6)
+    got = np.load(npz)
+    assert got["sequence"].size >= 0.95 * 8.0 * RATE
+    k = np.searchsorted(seq, got["sequence"])
+    assert np.array_equal(seq[k], got["sequence"])
+    assert np.array_equal(rec["theta"][k], got["theta"])
+    assert np.array_equal(rec["i_a"][k], got["current_a"])
+    # sine_recorder answers the latest waiting sample, stamped with its stamp:
+    # every recorded command's stamp is one of the recorded samples' stamps.
+    cmd_t = rec.meta["command"]["t"]
+    assert cmd_t.size > 8.0
+    inside = cmd_t[(cmd_t >= rec.t[0]) & (cmd_t <= rec.t[-1])]
+    assert inside.size > 0.9 * cmd_t.size
+    assert np.all(np.min(np.abs(inside[:, None] - rec.t[None, :]), axis=1) < 1e-9)
+    assert rec.has("T_a") and "currents" in rec.inputs()
