@@ -18,7 +18,13 @@ the heat balance. Each link's error is given as its **excess over the noise**,
 ``excess = sqrt(max(u^2 - n^2, 0))`` with ``u = 1 - fit%/100`` the
 normalised error and ``n = sigma_noise / std(y)`` the part measurement noise
 alone leaves (``sigma_noise`` from :func:`sma_core.identify.problem.noise_level`),
-so 0 means "as good as the sensor allows".
+so 0 means "as good as the sensor allows". The temperature-driven test has a
+floor of its own: measured temperatures are noisy and low-passed, and the
+phase law's branch memory responds to every small reversal. That floor is
+measured on the model itself (:func:`forcing_floor`: the model's own
+temperatures, with noise of the measured level added and low-passed alike,
+drive it; its angle is compared with its free-run angle) and removed from the
+downstream excess the same way as the noise.
 
 **Regimes.** The held-out error of each channel is split by the operating
 regimes of :mod:`sma_core.identify.regimes`: per regime and channel, the share
@@ -86,6 +92,34 @@ class Localisation:
             if row["channel"] == channel and row["region"] == regime:
                 return row["concentration"]
         return math.nan
+
+
+def forcing_floor(data: Data, model: Model, comp: Comparison, seed: int = 0) -> dict[str, float]:
+    """Excess error of the temperature-driven test caused by noise and smoothing alone, per channel.
+
+    The model's own free-run temperatures plus Gaussian noise of the measured
+    level (:attr:`Data.noise`), low-passed as the measured ones are, drive the
+    model; its angle (and torque) is compared with its free-run output on the
+    held-out segment.
+    """
+    from .problem import PREDICTS, smooth
+    rng = np.random.default_rng(seed)
+    ys: dict[str, list] = {}
+    yh: dict[str, list] = {}
+    for p, tr in zip(data.pieces, comp.trajectories):
+        temps = []
+        for w, c in (("T_a", "T_a_meas"), ("T_b", "T_b_meas")):
+            noisy = tr[c] + data.noise.get(w, 0.0) * rng.standard_normal(p.t.size)
+            temps.append(smooth(noisy, p.rate))
+        fake = dataclasses.replace(p, T_smooth=(temps[0], temps[1]))
+        forced = data.simulate(model, fake, forced=True)
+        sl = p.segment("held-out")
+        for c in comp.channels:
+            if c in ("theta", "torque"):
+                ys.setdefault(c, []).append(tr[PREDICTS[c]][sl])
+                yh.setdefault(c, []).append(forced[PREDICTS[c]][sl])
+    return {c: max(0.0, 1.0 - fit_percent(np.concatenate(ys[c]), np.concatenate(yh[c])) / 100.0)
+            for c in ys}
 
 
 def _held(piece, mask):
@@ -177,11 +211,15 @@ def where_it_fails(data: Data, model: Model, comparison: Comparison | None = Non
     if data.has_temperatures and mech:
         forced = compare(data, model, forced=True)
         ff = forced.fit_percent
-        downstream = float(np.mean([excess(ff[c], data.noise[c], scale_held[c]) for c in mech]))
+        floor = forcing_floor(data, model, comp)
+        raw = [excess(ff[c], data.noise[c], scale_held[c]) for c in mech]
+        downstream = float(np.mean([math.sqrt(max(x * x - floor[c] ** 2, 0.0))
+                                    for x, c in zip(raw, mech)]))
         links.append({"link": "temperature -> phase -> tension -> angle",
                       "test": "angle and torque of a simulation driven by the measured "
                               "(low-passed) temperatures",
-                      "fit_percent": {c: ff[c] for c in mech}, "excess_error": downstream})
+                      "fit_percent": {c: ff[c] for c in mech}, "excess_error": downstream,
+                      "forcing_floor": floor})
     if mech:
         links.append({"link": "current -> ... -> angle (whole chain)",
                       "test": "free-run angle and torque",

@@ -39,7 +39,7 @@ RESIDUAL_RATE = 50.0
 #: Largest internal step of the fit's simulations, s (RK4; 2 ms is within 1e-5 rad of 1 ms).
 FIT_DT_MAX = 2e-3
 #: Cut-off of the zero-phase low-pass applied to measured temperatures that drive link tests, Hz.
-TEMPERATURE_SMOOTHING_HZ = 2.0
+TEMPERATURE_SMOOTHING_HZ = 5.0
 #: A channel whose standard deviation is below this many noise levels carries no signal.
 MIN_SIGNAL_TO_NOISE = 3.0
 #: Samples of the line whose intercept gives the initial wire temperatures.

@@ -1,0 +1,147 @@
+"""The seam the CLI and the recorder node call: a record in, a report directory out.
+
+``diagnose(record, out_dir, rig=None, progress=None)`` fits the baseline (or
+the given effects), shows where it fails, names the missing effect, adds it,
+refits and diagnoses again (the ladder), and writes ``out_dir/report.json``
+(shared/spec/data-format.md), the PNGs and ``report.html``; it returns the
+report dict. ``fit(record, out_dir, effects=...)`` fits a chosen model and
+writes the same report for it (its diagnosis included unless
+``diagnosis=False``). Wire test records (isobaric cycles) go to
+:mod:`sma_core.identify.wire_test`.
+
+Everything the user gave is checked before any work starts (the record, the
+rig file, the effect names, the free parameter names), so bad input fails in
+a second with a message naming what is wrong, and nothing is written. The
+report directory is written atomically (:func:`sma_core.identify.report.write_report`).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+from typing import Callable, Sequence
+
+from ..effects import EffectLike, resolve_effects
+from ..model import Model
+from ..record import Record, WireExperiment, load_record
+from ..rig import Rig, load_rig
+from .ladder import climb
+from .parallel import Pool
+from .problem import Data
+from .report import build_report, write_report
+
+Progress = Callable[[str], None]
+
+
+def _rig(rig, record) -> Rig:
+    if rig is None:
+        rig = getattr(record, "rig", None)
+    if rig is None:
+        return Rig()
+    if isinstance(rig, Rig):
+        return rig
+    return load_rig(rig)
+
+
+def _record(record, rig):
+    if isinstance(record, (Record, WireExperiment)):
+        return record
+    if isinstance(record, (str, os.PathLike)):
+        return load_record([record], rig=rig)
+    return load_record(list(record), rig=rig)
+
+
+def _name(record) -> str:
+    srcs = list(getattr(record, "sources", ()) or [])
+    if not srcs:
+        return "<record>"
+    names = [Path(s).name or str(s) for s in srcs]
+    return names[0] if len(names) == 1 else f"{names[0]} (+{len(names) - 1} more)"
+
+
+def _timed(progress: Progress | None) -> Progress:
+    t0 = time.perf_counter()
+
+    def say(msg: str) -> None:
+        if progress is not None:
+            progress(f"[{time.perf_counter() - t0:7.1f} s] {msg}")
+    return say
+
+
+def _check_out(out_dir) -> Path:
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"--out {out} exists and is not a directory")
+    if out.exists() and any(out.iterdir()) and not (out / "report.json").exists():
+        raise FileExistsError(f"--out {out} is a non-empty directory without a report.json: "
+                              "refusing to replace it")
+    return out
+
+
+def run(record, out_dir, rig=None, progress: Progress | None = None, *,
+        effects: Sequence[EffectLike] = (), extra_candidates: Sequence[EffectLike] = (),
+        free: Sequence[str] | None = None, max_steps: int = 2, fraction: float = 0.7,
+        workers: int | None = None, mode: str = "diagnose") -> dict:
+    """Fit, diagnose and climb (``max_steps`` additions; 0: diagnose the given model only);
+    ``max_steps < 0``: fit only, no diagnosis. Writes the report; returns it."""
+    t0 = time.perf_counter()
+    say = _timed(progress)
+    out = _check_out(out_dir)
+    rig_obj = _rig(rig, record if isinstance(record, (Record, WireExperiment)) else None)
+    rec = _record(record, rig_obj)
+    resolve_effects(list(effects) + list(extra_candidates))
+    if isinstance(rec, WireExperiment):
+        from .wire_test import wire_report
+        return wire_report(rec, out, effects=effects, progress=say, fraction=fraction)
+    if rig is None and rec.rig is not None:
+        rig_obj = rec.rig if isinstance(rec.rig, Rig) else load_rig(rec.rig)
+    model = Model(rig_obj, list(effects))
+    if free is not None:
+        for n in free:
+            model.index(n)
+    data = Data(rec, fraction)
+    say(f"record {_name(rec)}: {len(rec)} samples, {len(data.pieces)} segment(s), channels "
+        f"{', '.join(data.channels)}" + (f" (not used: {', '.join(data.skipped)})" if data.skipped else ""))
+    with Pool(rec, fraction, data.channels, workers=workers) as pool:
+        if max_steps < 0:
+            from .fit import fit as fit_model
+            from .compare import compare
+            from .ladder import Ladder, free_for
+            result = fit_model(data, model, free_for(model, free), pool=pool, progress=say)
+            ladder = Ladder([])
+            ladder.add(result, compare(data, result.model), None)
+        else:
+            ladder = climb(data, model, free=free, max_steps=max_steps, extra=extra_candidates,
+                           pool=pool, progress=say)
+    report = build_report(ladder, data, _name(rec), seconds=time.perf_counter() - t0, mode=mode)
+    say("writing the report")
+    write_report(out, report, ladder)
+    say(f"report in {out}")
+    return report
+
+
+def diagnose(record, out_dir, rig=None, progress: Progress | None = None, **kw) -> dict:
+    """Fit the baseline, show where it fails, name the missing effect, add it, diagnose again.
+
+    ``record``: a :class:`~sma_core.record.Record`, a wire experiment, a path
+    (CSV, bag directory, wire test file) or a list of paths forming one
+    experiment. ``rig``: a :class:`~sma_core.rig.Rig` or a rig YAML path
+    (default: the record's, else the documented defaults). ``progress``:
+    called with one line at a time. Keywords: ``effects`` (start model),
+    ``extra_candidates`` (user effects to try), ``free``, ``max_steps``
+    (default 2), ``fraction`` (fit share, default 0.7), ``workers``.
+    Returns the report dict (also written to ``out_dir/report.json``).
+    """
+    return run(record, out_dir, rig, progress, **kw)
+
+
+def fit(record, out_dir, rig=None, progress: Progress | None = None, *,
+        effects: Sequence[EffectLike] = (), diagnosis: bool = True, **kw) -> dict:
+    """Fit the model with ``effects`` and write the same report for it (its diagnosis too,
+    without adding anything, unless ``diagnosis=False``)."""
+    return run(record, out_dir, rig, progress, effects=effects,
+               max_steps=0 if diagnosis else -1, mode="fit", **kw)
+
+
+__all__ = ["diagnose", "fit", "run"]

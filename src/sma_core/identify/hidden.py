@@ -1,0 +1,102 @@
+"""Hidden-effect experiments: the simulated bench with effects the fitter is not told about.
+
+Each experiment is a bench (a :class:`sma_core.model.Model`: baseline
+parameters moved away from the paper's, which is where the fitter starts, plus
+hidden effects at magnitudes of their own, not their defaults) and a seed (the
+excitation and the sensor noise). :func:`hidden_record` plays it and returns
+only the record and the rig: what a user of a real bench has.
+
+The magnitudes are physical and chosen so that the effect shows in a minute
+of :func:`sma_core.identify.excitation.random_steps` excitation. Two benches
+differ from the default rig on purpose: ``wire_slack`` needs a wire that goes
+slack inside the angle range, so its bench has a 1.2 % pre-strain (slack past
+0.4 rad instead of 0.67 rad); ``stress_dependent_transformation`` shifts the
+transformation temperatures by ``shift (stress - E_a eps0)``, and with the
+kernel's reference stress ``E_a eps0`` = 1.5 GPa, far above any stress the
+wire reaches, its bench's nominal band is set low so that the band the wire
+sees at its working stress is the usual one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..model import Model
+from ..record import Record
+from ..rig import Rig
+from .synthetic import simulated_record
+
+#: Baseline of every hidden-effect bench: the paper's values moved (the fitter starts at the paper's).
+BENCH_BASELINE = {"A_s": 70.0, "A_f": 130.0, "M_s": 100.0, "M_f": 35.0, "C": 0.25, "c": 0.015}
+
+
+@dataclasses.dataclass(frozen=True)
+class HiddenExperiment:
+    """A bench with hidden effects; ``effects``: effect id -> its parameter values."""
+
+    name: str
+    effects: dict
+    seed: int
+    baseline: dict = dataclasses.field(default_factory=dict)
+    rig: dict = dataclasses.field(default_factory=dict)
+
+    def model(self) -> Model:
+        rig = Rig().replace(**self.rig) if self.rig else Rig()
+        values = dict(BENCH_BASELINE, **self.baseline)
+        for eff, params in self.effects.items():
+            values.update({f"{eff}.{k}": v for k, v in params.items()})
+        return Model(rig, list(self.effects), values)
+
+
+def _band_shifted(shift: float, working_stress: float = 300e6) -> dict:
+    """Nominal band that puts the wire's band at BENCH_BASELINE at ``working_stress`` (Pa)."""
+    offset = shift * (Rig().E_a * Rig().prestrain - working_stress) * 1e-6
+    return {k: BENCH_BASELINE[k] - offset for k in ("A_s", "A_f", "M_s", "M_f")}
+
+
+#: One experiment per candidate effect, plus a clean bench. Seeds differ.
+EXPERIMENTS: dict[str, HiddenExperiment] = {e.name: e for e in (
+    HiddenExperiment("clean", {}, seed=11),
+    HiddenExperiment("latent_heat", {"latent_heat": {"delta_H": 20e3}}, seed=12),
+    HiddenExperiment("stress_dependent_transformation",
+                     {"stress_dependent_transformation": {"shift": 0.03}}, seed=13,
+                     baseline=_band_shifted(0.03)),
+    HiddenExperiment("martensite_stiffness", {"martensite_stiffness": {"modulus_ratio": 0.25}},
+                     seed=14),
+    HiddenExperiment("phase_dependent_resistance",
+                     {"phase_dependent_resistance": {"martensite_change": -0.12}}, seed=15),
+    HiddenExperiment("tablet_dynamics", {"tablet_dynamics": {"capacity": 1.0, "conductance": 1.0}},
+                     seed=16),
+    HiddenExperiment("convection_temperature_dependence",
+                     {"convection_temperature_dependence": {"coefficient": 40.0}}, seed=17),
+    HiddenExperiment("coulomb_friction", {"coulomb_friction": {"torque": 3e-3}}, seed=18),
+    HiddenExperiment("temperature_sensor_lag", {"temperature_sensor_lag": {"time_constant": 0.2}},
+                     seed=19),
+    HiddenExperiment("wire_slack", {"wire_slack": {}}, seed=20, rig={"prestrain": 0.012}),
+    HiddenExperiment("sensor_offset", {"sensor_offset": {"theta_offset": 0.02, "theta_gain": 0.03}},
+                     seed=21),
+    HiddenExperiment("thermal_expansion",
+                     {"thermal_expansion": {"alpha_austenite": 15e-6, "alpha_martensite": 8e-6}},
+                     seed=22),
+    HiddenExperiment("tension_saturation", {"tension_saturation": {"plateau_stress": 500e6}},
+                     seed=23),
+    HiddenExperiment("latent_heat+coulomb_friction",
+                     {"latent_heat": {"delta_H": 22e3}, "coulomb_friction": {"torque": 3e-3}},
+                     seed=24),
+)}
+
+
+def hidden_record(experiment: HiddenExperiment | str, duration: float = 60.0,
+                  rate: float = 500.0) -> Record:
+    """The record of a hidden-effect experiment (the bench's rig attached, its effects not)."""
+    exp = EXPERIMENTS[experiment] if isinstance(experiment, str) else experiment
+    model = exp.model()
+    rec = simulated_record(model, duration=duration, rate=rate, seed=exp.seed,
+                           source=f"bench-seed{exp.seed}")
+    rec.meta.pop("effects", None)
+    return rec
+
+
+__all__ = ["BENCH_BASELINE", "EXPERIMENTS", "HiddenExperiment", "hidden_record"]

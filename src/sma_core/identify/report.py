@@ -1,0 +1,195 @@
+"""The diagnosis report: ``report.json`` (schema of shared/spec/data-format.md), PNGs, one HTML page.
+
+:func:`build_report` turns a :class:`~sma_core.identify.ladder.Ladder` (rung 0
+carries the diagnosis of the start model) into the report dict: the spec's
+keys (``record``, ``baseline``, ``where_it_fails``, ``candidates``,
+``verdict``) and more (``segments``: which data were fitted and which held
+out; ``links``; ``residual_tests``; ``ladder``; ``bic_method``; parameter
+uncertainty and identifiability warnings). :func:`write_report` writes the
+JSON, the figures of :mod:`sma_core.identify.plots` and ``report.html``
+(:mod:`sma_core.identify.html`) into a directory **atomically**: everything
+goes to a temporary sibling directory first, which replaces ``out_dir`` only
+when complete, so a failure leaves either the old report or none, never half
+of one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .compare import compare
+from .diagnose import BIC_VERDICT
+from .ladder import Ladder
+from .localise import EXCESS_OK
+from .problem import OUTPUTS, Data
+from . import plots
+
+REPORT_VERSION = 1
+
+
+def clean(x: Any) -> Any:
+    """JSON-safe copy: numpy scalars/arrays to Python, NaN and inf to None."""
+    if isinstance(x, dict):
+        return {str(k): clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [clean(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return clean(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if math.isfinite(v) else None
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.bool_,)):
+        return bool(x)
+    return x
+
+
+def _fit_dict(fits: dict[str, float]) -> dict[str, float | None]:
+    """Every output channel of the spec, None where the record has none."""
+    return {c: fits.get(c) for c in OUTPUTS}
+
+
+def build_report(ladder: Ladder, data: Data, record_name: str, *, seconds: float | None = None,
+                 mode: str = "diagnose") -> dict:
+    """The report dict of a climbed ladder (see the module docstring)."""
+    r0 = ladder.rungs[0]
+    dg = r0.diagnosis
+    base_fit = r0.fit
+    comp = dg.comparison if dg is not None else r0.comparison
+    base_model = dg.baseline if dg is not None else base_fit.model
+    free = base_fit.free
+    rep: dict = {
+        "report_version": REPORT_VERSION,
+        "mode": mode,
+        "record": record_name,
+        "segments": data.describe_segments(),
+        "channels": list(data.channels),
+        "channels_not_used": dict(data.skipped),
+        "noise_level": dict(data.noise),
+        "baseline": {
+            "effects": list(base_model.effect_names),
+            "parameters": {n: base_model[n] for n in free},
+            "fit_percent": _fit_dict(comp.fit_percent),
+            "fit_percent_fit_segment": _fit_dict(comp.fit_percent_fit),
+            "bic": dg.bic if dg is not None else r0.bic,
+            "k": len(free),
+            "uncertainty": {n: {"value": base_fit.model[n], "std": base_fit.std.get(n),
+                                "unit": base_fit.model.spec(n).unit,
+                                "identifiable": base_fit.identifiable.get(n)} for n in free},
+            "warnings": list(base_fit.warnings),
+            "rig": base_model.rig_with_values().to_mapping(),
+            "fit_stages": base_fit.stages,
+            "fit_seconds": base_fit.seconds,
+        },
+    }
+    if dg is not None:
+        loc = dg.localisation
+        rows = sorted(loc.regimes, key=lambda r: -(r["share_of_error"] - r["share_of_time"]))
+        rep["where_it_fails"] = rows
+        rep["links"] = loc.links
+        rep["faulty_links"] = loc.faulty
+        rep["summary"] = loc.summary
+        rep["residual_tests"] = loc.residual_tests
+        rep["candidates"] = [{
+            "effect": c.effect, "rank": c.rank, "fit_percent": _fit_dict(c.fit_percent),
+            "fit_gain": c.fit_gain, "delta_bic": c.delta_bic, "bic": c.bic, "k": c.k,
+            "evidence": c.evidence, "signature_present": c.signature["present"],
+            "signature": c.signature, "refit": c.refit, "start": c.start,
+            "parameters": {n: c.model[n] for n in c.model.names if n.startswith(c.effect + ".")},
+        } for c in dg.candidates]
+        rep["verdict"] = dict(dg.verdict)
+        rep["bic_method"] = dict(dg.scorer.describe(), verdict_threshold=BIC_VERDICT)
+        rep["diagnosis_seconds"] = dg.seconds
+    else:
+        rep["where_it_fails"], rep["candidates"] = [], []
+        rep["verdict"] = {"missing_effect": None, "confidence": "low",
+                          "reason": "no diagnosis was run (fit only)"}
+    rep["ladder"] = ladder.to_list()
+    for step, rung in zip(rep["ladder"], ladder.rungs):
+        step["fit_percent"] = _fit_dict(step["fit_percent"])
+        step["warnings"] = list(rung.fit.warnings)
+    if seconds is not None:
+        rep["seconds"] = seconds
+    return clean(rep)
+
+
+def _figures(directory: Path, ladder: Ladder, report: dict) -> list[str]:
+    names = []
+    r0 = ladder.rungs[0]
+    dg = r0.diagnosis
+    base = dg.comparison if dg is not None else r0.comparison
+    improved, label = None, ""
+    if len(ladder.rungs) > 1:
+        improved, label = ladder.rungs[-1].comparison, "+ " + ", ".join(
+            r.added for r in ladder.rungs[1:])
+    elif dg is not None and dg.verdict.get("missing_effect"):
+        name = dg.verdict["missing_effect"]
+        improved, label = compare(base.data, dg.candidate(name).model), f"+ {name}"
+    for k in range(len(base.data.pieces)):
+        fname = "compare.png" if k == 0 else f"compare_{k}.png"
+        plots.plot_compare(directory / fname, base, improved, label, piece=k)
+        names.append(fname)
+        if k >= 3:
+            break
+    if dg is not None:
+        loc = dg.localisation
+        if loc.links:
+            plots.plot_links(directory / "links.png", loc.links, EXCESS_OK)
+            names.append("links.png")
+        plots.plot_regimes(directory / "regimes.png", loc.regimes, base.channels)
+        plots.plot_residuals(directory / "residuals.png", loc.residual_tests)
+        plots.plot_candidates(directory / "candidates.png", report["candidates"], BIC_VERDICT)
+        names += ["regimes.png", "residuals.png", "candidates.png"]
+    plots.plot_ladder(directory / "ladder.png", report["ladder"])
+    names.append("ladder.png")
+    return names
+
+
+def write_report(out_dir: str | os.PathLike, report: dict, ladder: Ladder | None = None,
+                 extra_figures: Callable[[Path], list[str]] | None = None) -> Path:
+    """Write report.json, the PNGs and report.html into ``out_dir`` atomically.
+
+    ``out_dir`` may not exist yet, be empty, or hold an earlier report (it has
+    a report.json); anything else is refused, to never delete a user's files.
+    """
+    out = Path(out_dir)
+    if out.exists():
+        if not out.is_dir():
+            raise FileExistsError(f"{out} exists and is not a directory")
+        if any(out.iterdir()) and not (out / "report.json").exists():
+            raise FileExistsError(f"{out} is a non-empty directory without a report.json: "
+                                  "refusing to replace it; choose another --out")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    try:
+        figures = _figures(tmp, ladder, report) if ladder is not None else []
+        if extra_figures is not None:
+            figures += extra_figures(tmp)
+        report = dict(report, figures=figures)
+        (tmp / "report.json").write_text(json.dumps(clean(report), indent=2, allow_nan=False))
+        from .html import render_html
+        (tmp / "report.html").write_text(render_html(report, tmp))
+        old = None
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
+            os.rmdir(old)
+            os.rename(out, old)
+        os.rename(tmp, out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
+
+
+__all__ = ["REPORT_VERSION", "build_report", "clean", "write_report"]
