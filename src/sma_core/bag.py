@@ -25,11 +25,11 @@ import os
 import sqlite3
 import warnings
 from pathlib import Path
-from typing import Iterator, Mapping, NamedTuple
+from typing import Mapping, NamedTuple
 
 import numpy as np
 
-from sma_core.record import (CHANNELS, ON_GAP, Record, RecordError, RecordWarning,
+from sma_core.record import (ON_GAP, Record, RecordError, RecordWarning,
                              _split_at_gaps)
 
 SAMPLE_TOPIC = "/sma/sample"
@@ -494,10 +494,7 @@ def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
     for k in ("truncation",):
         if k in info:
             meta[k] = info[k]
-    try:
-        segments = _split_at_gaps(t, None, source, on_gap)
-    except RecordError:
-        raise
+    segments = _split_at_gaps(t, None, source, on_gap)
     return Record(t, channels, extra, segments=segments, sources=[source], rig=rig, meta=meta)
 
 

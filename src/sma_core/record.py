@@ -586,12 +586,12 @@ def _check_record_header(file: str):
     return check
 
 
-def _extra_column(cells: list[str], lines, name, file) -> np.ndarray:
+def _extra_column(cells: list[str]) -> np.ndarray:
     """An extra column: float64 when every cell is a number (NaN allowed), else strings."""
     match = _NUMBER.fullmatch
     if all(match(s) is not None for s in cells):
         return np.array(cells, dtype=np.float64)
-    return np.array([s for s in cells], dtype=object)
+    return np.array(cells, dtype=object)
 
 
 def find_gaps(t: np.ndarray, period: float | None = None) -> np.ndarray:
@@ -627,7 +627,7 @@ def read_csv(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None) -> Re
         if n == "t" or n in CHANNELS:
             cols[n] = _parse_numbers(cells[n], lines, n, file, finite=True)
         else:
-            cols[n] = _extra_column(cells[n], lines, n, file)
+            cols[n] = _extra_column(cells[n])
         cells[n] = None
     t = cols["t"]
     d = np.diff(t)
@@ -642,7 +642,7 @@ def read_csv(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None) -> Re
                                meta={"format": "csv"})
 
 
-def _split_at_gaps(t, lines, source, on_gap, what="line") -> list[Segment]:
+def _split_at_gaps(t, lines, source, on_gap) -> list[Segment]:
     gaps = find_gaps(t)
     period = float(np.median(np.diff(t))) if t.size > 1 else math.nan
     if gaps.size and on_gap == "refuse":
@@ -795,7 +795,7 @@ def read_wire_test_file(path: str | os.PathLike) -> WireTest:
         n = next(n for n in names if n in options)
         out[q] = _readonly(_parse_numbers(cells.pop(n), lines, n, file, finite=True))
     for n, c in cells.items():
-        extra[n] = _readonly(_extra_column(c, lines, n, file))
+        extra[n] = _readonly(_extra_column(c))
     return WireTest(out["T"], out["strain"], out["stress"], file, extra, int(lines[0]))
 
 
