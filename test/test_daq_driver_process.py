@@ -186,8 +186,10 @@ def test_device_pulled_away_over_dds(start_executable, client, tmp_path, backend
                                      kind):
     with BenchProcess(**{f'{backend}_map': f'bench_{backend}'}, serial_path=tmp_path / 'tty') as bench:
         device = bench.modbus_port if backend == 'modbus' else bench.serial_path
+        # A bench driver's configuration on a shared machine: the sampling thread at a
+        # real-time priority, so the cut after a fault does not wait for a time slice.
         node = start_driver(start_executable, backend, device, 'reconnect_after:=0.3',
-                            'backoff_max:=0.3')
+                            'backoff_max:=0.3', 'realtime_priority:=20')
         node.wait_for_log(ACTIVE, timeout=90)
         client.until(lambda got: got and got[-1].safety == 0, 20.0, 'drive enabled', u=1.0)
         assert bench.state(backend)['i_a'] > 0.4
@@ -200,6 +202,7 @@ def test_device_pulled_away_over_dds(start_executable, client, tmp_path, backend
                      kind in client.status('connection')[2]['errors'], 5.0,
                      f'{kind} on /diagnostics', u=1.0)
         level, message, values = client.status('connection')
+        assert values['realtime'] == 'true'
         assert int(values['safe_events']) >= 1
         assert float(values['safe_latency_max_ms']) < 2.0
         if remove is not None:

@@ -171,6 +171,11 @@ class DaqDriverNode(LifecycleNode):
             'First reconnection delay, s; doubles on each failure.', floating=(0.001, 60.0))).value
         p['backoff_max'] = self.declare_parameter('backoff_max', 2.0, _descriptor(
             'Longest reconnection delay, s.', floating=(0.001, 600.0))).value
+        p['realtime_priority'] = self.declare_parameter('realtime_priority', 0, _descriptor(
+            'SCHED_FIFO priority of the sampling thread (1..99; 0 = normal scheduling). On a '
+            'busy machine it keeps a sample, or the cut after a fault, from waiting for a '
+            'time slice. Needs CAP_SYS_NICE or an rtprio limit; refused = logged, normal.',
+            integer=(0, 99), read_only=True)).value
         p['publish_mirrors'] = self.declare_parameter('publish_mirrors', True, _descriptor(
             'Publish the standard-message mirrors besides /sma/sample. May change live.')).value
         p['diagnostics_period'] = self.declare_parameter('diagnostics_period', 1.0, _descriptor(
@@ -239,7 +244,7 @@ class DaqDriverNode(LifecycleNode):
             cmap, self._publish_sample, rate=p['rate_hz'], rig=rig, limits=self._limits(),
             recovery_samples=p['recovery_samples'], reconnect_after=p['reconnect_after'],
             backoff=Backoff(p['backoff_initial'], p['backoff_max']), log=self._log,
-            poll_commands=self._take_commands)
+            realtime_priority=p['realtime_priority'], poll_commands=self._take_commands)
         try:
             description = self.driver.configure()
         except DeviceError as error:
@@ -431,7 +436,8 @@ class DaqDriverNode(LifecycleNode):
             conn.message += f'; last error: {st["last_error"]}'
         conn.values = [KeyValue(key=k, value=str(v)) for k, v in (
             ('connected', str(drv.connected).lower()), ('state', drv.state),
-            ('backend', self.cmap.backend), ('disconnects', st['disconnects']),
+            ('backend', self.cmap.backend), ('realtime', str(drv.realtime).lower()),
+            ('disconnects', st['disconnects']),
             ('reconnects', st['reconnects']), ('connect_failures', st['connect_failures']),
             ('errors', ', '.join(f'{k}={v}' for k, v in errors.items()) or 'none'),
             ('sensor_faults', ', '.join(f'{k}={v}' for k, v in st['sensor_faults'].items())

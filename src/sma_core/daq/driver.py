@@ -36,6 +36,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import math
+import os
 import threading
 import time
 from typing import Callable
@@ -96,6 +97,12 @@ class DaqDriver:
     log : callable(level, message), level in "info", "warn", "error"; errors are
         throttled to one line per second with a count of those suppressed.
     daq : Daq, optional (default: built from ``cmap``).
+    realtime_priority : int
+        0 (default): the sampling thread runs at normal priority. 1..99: it asks
+        Linux for SCHED_FIFO at that priority (needs CAP_SYS_NICE or an rtprio
+        limit, e.g. ``@realtime - rtprio 99`` in /etc/security/limits.conf), so a
+        busy machine cannot delay a sample, or the cut after a fault, by a
+        scheduler time slice; refused: logged, and the thread runs normally.
     poll_commands : callable() -> iterable of float, optional
         Called at each tick for the commands received since the last one (a node
         taking them straight from its subscription); default: those handed to
@@ -106,7 +113,7 @@ class DaqDriver:
                  rate: float = 500.0, rig: Rig | None = None, limits: SafetyLimits | None = None,
                  recovery_samples: int = 50, reconnect_after: float = 0.5,
                  backoff: Backoff | None = None, log: Callable[[str, str], None] | None = None,
-                 daq: Daq | None = None,
+                 daq: Daq | None = None, realtime_priority: int = 0,
                  poll_commands: Callable[[], "list[float]"] | None = None):
         if not (math.isfinite(rate) and rate > 0):
             raise ValueError(f"rate must be a positive number of Hz, got {rate!r}")
@@ -117,6 +124,10 @@ class DaqDriver:
         self.safety = DriveSafety(self.rig, limits)
         self.publish = publish
         self._poll_commands = poll_commands
+        if not 0 <= int(realtime_priority) <= 99:
+            raise ValueError(f"realtime_priority must be in 0..99, got {realtime_priority!r}")
+        self.realtime_priority = int(realtime_priority)
+        self.realtime = False
         self.commands_received = 0
         self.commands_refused = 0
         self.recovery_samples = int(recovery_samples)
@@ -255,7 +266,19 @@ class DaqDriver:
         self._last_seq = None
         self._log("info", f"DAQ reconnected: {self.info.description}")
 
+    def _set_priority(self) -> None:
+        if not self.realtime_priority:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.realtime_priority))
+            self.realtime = True
+            self._log("info", f"sampling thread at SCHED_FIFO priority {self.realtime_priority}")
+        except (OSError, AttributeError) as exc:
+            self._log("warn", f"realtime_priority {self.realtime_priority} refused ({exc}); "
+                              "sampling at normal priority")
+
     def _run(self) -> None:
+        self._set_priority()
         try:
             self._sample_loop()
         except BaseException as exc:  # noqa: BLE001 (a bug must not leave a current on)
