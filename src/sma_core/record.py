@@ -61,8 +61,10 @@ ON_GAP = ("refuse", "split")
 
 # A number as the spec's CSV writes it: decimal, optional exponent, or the
 # tokens nan / inf. Stricter than float() on purpose: "1_0" or "0x1" are refused.
-_NUMBER = re.compile(r"\s*[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)\s*",
-                     re.IGNORECASE)
+_NUM = r"[ \t]*[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)[ \t]*"
+_NUMBER = re.compile(_NUM, re.IGNORECASE)
+# A whole column joined by newlines: one C-level match checks every cell.
+_NUMBERS = re.compile(f"(?:{_NUM}\n)*{_NUM}", re.IGNORECASE)
 
 _CHUNK_ROWS = 65536
 
@@ -450,6 +452,14 @@ def concat(records: Sequence[Record], *, rig=None) -> Record:
 
 # --- CSV ----------------------------------------------------------------------
 
+def _formatted(a: np.ndarray) -> list[str]:
+    """Cells of a column: floats in their shortest round-trip form (repr)."""
+    a = np.asarray(a)
+    if a.dtype.kind == "f":
+        return list(map(repr, a.astype(np.float64).tolist()))
+    return list(map(str, a.tolist()))
+
+
 def write_csv(record: Record, path: str | os.PathLike) -> Path:
     """Write ``record`` as the spec's CSV: ``t``, channels, extras; shortest
     round-trip decimal form of each float. Written to a temporary file in the
@@ -465,20 +475,14 @@ def write_csv(record: Record, path: str | os.PathLike) -> Path:
                           "of one experiment?); write each piece (record.pieces())", file=path)
     cols = record.to_columns()
     names = list(cols)
-    formatted = []
-    for name in names:
-        a = np.asarray(cols[name])
-        if a.dtype.kind == "f":
-            formatted.append([repr(float(x)) for x in a])
-        else:
-            formatted.append([str(x) for x in a])
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "w", newline="") as f:
             w = csv.writer(f, lineterminator="\n")
             w.writerow(names)
-            w.writerows(zip(*formatted))
+            for a in range(0, len(record), _CHUNK_ROWS):
+                w.writerows(zip(*(_formatted(cols[n][a:a + _CHUNK_ROWS]) for n in names)))
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -494,11 +498,12 @@ def write_csv(record: Record, path: str | os.PathLike) -> Path:
 def _parse_numbers(cells: list[str], lines: np.ndarray, column: str, file: str,
                    finite: bool) -> np.ndarray:
     """Cells of one column as float64; RecordError at the first bad cell."""
-    match = _NUMBER.fullmatch
-    for k, s in enumerate(cells):
-        if match(s) is None:
-            what = "empty cell" if not s.strip() else f"not a number: {s!r}"
-            raise RecordError(what, file=file, line=int(lines[k]), column=column)
+    if not _all_numbers(cells):
+        match = _NUMBER.fullmatch
+        for k, s in enumerate(cells):
+            if match(s) is None:
+                what = "empty cell" if not s.strip() else f"not a number: {s!r}"
+                raise RecordError(what, file=file, line=int(lines[k]), column=column)
     a = np.array(cells, dtype=np.float64)
     if finite:
         bad = np.flatnonzero(~np.isfinite(a))
@@ -509,13 +514,20 @@ def _parse_numbers(cells: list[str], lines: np.ndarray, column: str, file: str,
     return a
 
 
-def _read_table(path: Path, split_rows, header_names_check) -> tuple[list[str], dict, np.ndarray]:
-    """Read a one-header table in chunks: (names, {name: [chunks of cells]}, lines)."""
+def _read_table(path: Path, split_rows, header_names_check, convert):
+    """Read a one-header table: (names, {name: array}, line numbers).
+
+    Rows are gathered ``_CHUNK_ROWS`` at a time and handed to
+    ``convert(names, {name: [cells]}, lines) -> {name: array or list}`` so that a
+    huge file never holds all its cells as strings at once."""
     file = str(path)
     try:
         f = open(path, "r", encoding="utf-8-sig", newline="")
     except OSError as exc:
         raise RecordError(f"cannot read: {exc.strerror}", file=file) from exc
+    parts: list[dict] = []
+    line_parts: list[np.ndarray] = []
+    last_line = None
     with f:
         try:
             rows = split_rows(f)
@@ -525,10 +537,19 @@ def _read_table(path: Path, split_rows, header_names_check) -> tuple[list[str], 
                 raise RecordError("empty file: no header line", file=file, line=1) from None
             names = [h.strip() for h in header]
             header_names_check(names, header_line)
-            cells = {n: [] for n in names}
+            ncol = len(names)
+            cells = [[] for _ in names]
             lines: list[int] = []
             blank_at = None
-            ncol = len(names)
+
+            def flush():
+                nonlocal cells, lines
+                if lines:
+                    ln = np.asarray(lines, dtype=np.int64)
+                    parts.append(convert(names, dict(zip(names, cells)), ln))
+                    line_parts.append(ln)
+                cells, lines = [[] for _ in names], []
+
             for row, line in rows:
                 if not row or (len(row) == 1 and not row[0].strip()):
                     if blank_at is None:
@@ -540,17 +561,20 @@ def _read_table(path: Path, split_rows, header_names_check) -> tuple[list[str], 
                     hint = " (truncated line?)" if len(row) < ncol else ""
                     raise RecordError(f"{len(row)} cells, the header has {ncol}{hint}",
                                       file=file, line=line,
-                                      column=names[min(len(row), ncol - 1)] if len(row) < ncol else None)
-                for n, c in zip(names, row):
-                    cells[n].append(c)
+                                      column=names[len(row)] if len(row) < ncol else None)
+                for column, c in zip(cells, row):
+                    column.append(c)
                 lines.append(line)
+                last_line = line
+                if len(lines) >= _CHUNK_ROWS:
+                    flush()
+            flush()
         except UnicodeDecodeError as exc:
             raise RecordError(f"not a text file in UTF-8: {exc.reason} at byte {exc.start}",
                               file=file) from None
         except csv.Error as exc:
-            raise RecordError(f"not readable as CSV: {exc}", file=file,
-                              line=getattr(rows, "line_num", None)) from None
-    if not lines:
+            raise RecordError(f"not readable as CSV: {exc}", file=file) from None
+    if not parts:
         raise RecordError("header only: no data rows", file=file, line=2)
     with open(path, "rb") as fb:
         fb.seek(0, os.SEEK_END)
@@ -558,10 +582,17 @@ def _read_table(path: Path, split_rows, header_names_check) -> tuple[list[str], 
         fb.seek(max(size - 1, 0))
         last = fb.read(1)
     if last not in (b"\n", b"\r") and blank_at is None:
-        warnings.warn(f"{file}: line {lines[-1]} (the last) has no line end: if the file was "
+        warnings.warn(f"{file}: line {last_line} (the last) has no line end: if the file was "
                       "cut while being written, its last values may be incomplete",
                       RecordWarning, stacklevel=3)
-    return names, cells, np.asarray(lines, dtype=np.int64)
+    out = {}
+    for n in names:
+        chunks = [p[n] for p in parts]
+        if all(isinstance(c, np.ndarray) for c in chunks):
+            out[n] = np.concatenate(chunks)
+        else:                                      # an extra column of raw cells
+            out[n] = _extra_column([x for c in chunks for x in c])
+    return names, out, np.concatenate(line_parts)
 
 
 def _csv_rows(f):
@@ -586,10 +617,17 @@ def _check_record_header(file: str):
     return check
 
 
+def _all_numbers(cells: list[str]) -> bool:
+    """True when every cell is a number of the CSV grammar (one regex pass)."""
+    joined = "\n".join(cells)
+    if joined.count("\n") != len(cells) - 1:      # a quoted cell held a line break
+        return all(_NUMBER.fullmatch(c) is not None for c in cells)
+    return _NUMBERS.fullmatch(joined) is not None
+
+
 def _extra_column(cells: list[str]) -> np.ndarray:
     """An extra column: float64 when every cell is a number (NaN allowed), else strings."""
-    match = _NUMBER.fullmatch
-    if all(match(s) is not None for s in cells):
+    if _all_numbers(cells):
         return np.array(cells, dtype=np.float64)
     return np.array(cells, dtype=object)
 
@@ -621,14 +659,12 @@ def read_csv(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None) -> Re
         raise ValueError(f"on_gap must be one of {ON_GAP}, got {on_gap!r}")
     path = Path(path)
     file = str(path)
-    names, cells, lines = _read_table(path, _csv_rows, _check_record_header(file))
-    cols = {}
-    for n in names:
-        if n == "t" or n in CHANNELS:
-            cols[n] = _parse_numbers(cells[n], lines, n, file, finite=True)
-        else:
-            cols[n] = _extra_column(cells[n])
-        cells[n] = None
+
+    def convert(names, cells, lines):
+        return {n: (_parse_numbers(c, lines, n, file, finite=True) if n == "t" or n in CHANNELS
+                    else c) for n, c in cells.items()}
+
+    names, cols, lines = _read_table(path, _csv_rows, _check_record_header(file), convert)
     t = cols["t"]
     d = np.diff(t)
     bad = np.flatnonzero(~(d > 0))
@@ -789,13 +825,20 @@ def read_wire_test_file(path: str | os.PathLike) -> WireTest:
     path = Path(path)
     file = str(path)
     delim = _sniff_delimiter(path)
-    names, cells, lines = _read_table(path, _wire_rows_factory(delim), _wire_header_check(file))
-    out, extra = {}, {}
-    for q, options in WIRE_COLUMNS.items():
-        n = next(n for n in names if n in options)
-        out[q] = _readonly(_parse_numbers(cells.pop(n), lines, n, file, finite=True))
-    for n, c in cells.items():
-        extra[n] = _readonly(_extra_column(c))
+
+    def wanted_of(names):       # header column -> quantity (the header check ran first)
+        return {next(n for n in names if n in options): q for q, options in WIRE_COLUMNS.items()}
+
+    def convert(names, cells, lines):
+        wanted = wanted_of(names)
+        return {n: (_parse_numbers(c, lines, n, file, finite=True) if n in wanted else c)
+                for n, c in cells.items()}
+
+    names, cols, lines = _read_table(path, _wire_rows_factory(delim), _wire_header_check(file),
+                                     convert)
+    wanted = wanted_of(names)
+    out = {q: _readonly(cols[n]) for n, q in wanted.items()}
+    extra = {n: _readonly(a) for n, a in cols.items() if n not in wanted}
     return WireTest(out["T"], out["strain"], out["stress"], file, extra, int(lines[0]))
 
 
