@@ -63,8 +63,6 @@ ON_GAP = ("refuse", "split")
 # tokens nan / inf. Stricter than float() on purpose: "1_0" or "0x1" are refused.
 _NUM = r"[ \t]*[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)[ \t]*"
 _NUMBER = re.compile(_NUM, re.IGNORECASE)
-# A whole column joined by newlines: one C-level match checks every cell.
-_NUMBERS = re.compile(f"(?:{_NUM}\n)*{_NUM}", re.IGNORECASE)
 
 _CHUNK_ROWS = 65536
 
@@ -618,11 +616,9 @@ def _check_record_header(file: str):
 
 
 def _all_numbers(cells: list[str]) -> bool:
-    """True when every cell is a number of the CSV grammar (one regex pass)."""
-    joined = "\n".join(cells)
-    if joined.count("\n") != len(cells) - 1:      # a quoted cell held a line break
-        return all(_NUMBER.fullmatch(c) is not None for c in cells)
-    return _NUMBERS.fullmatch(joined) is not None
+    """True when every cell is a number of the CSV grammar."""
+    match = _NUMBER.fullmatch
+    return all(match(c) is not None for c in cells)
 
 
 def _extra_column(cells: list[str]) -> np.ndarray:
