@@ -152,9 +152,13 @@ class _Recording:
         """Drain the queue, stop the thread and finalise the bag."""
         self.queue.put(_STOP)
         self.thread.join()
-        self.writer.set_custom_data("sma.dropped", str(sum(self.dropped.values())))
-        self.writer.set_custom_data("sma.sample_sequence_gaps", str(self.sequence_gaps))
-        self.writer.close()
+        try:
+            self.writer.set_custom_data("sma.dropped", str(sum(self.dropped.values())))
+            self.writer.set_custom_data("sma.sample_sequence_gaps", str(self.sequence_gaps))
+            self.writer.close()
+        except Exception as exc:  # e.g. disk full: say so, keep what is on disk
+            self.error = self.error or f"closing the bag: {type(exc).__name__}: {exc}"
+            self.logger.error(f"bag {self.path} not finalised: {self.error}")
 
     @property
     def written(self) -> int:

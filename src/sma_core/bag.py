@@ -29,8 +29,8 @@ from typing import Mapping, NamedTuple
 
 import numpy as np
 
-from sma_core.record import (ON_GAP, Record, RecordError, RecordWarning,
-                             _split_at_gaps)
+from sma_core.record import (GAP_PERIODS, ON_GAP, Record, RecordError, RecordWarning, Segment,
+                             find_gaps)
 
 SAMPLE_TOPIC = "/sma/sample"
 COMMAND_TOPIC = "/sma/command"
@@ -440,6 +440,10 @@ def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
     stamp = np.asarray(stamps, dtype=np.int64)
     d = np.diff(stamp)
     bad = np.flatnonzero(d <= 0)
+    if bad.size and "sequence" in fields:
+        # A driver restart (its sequence back to 0) may restart a sim-time clock too.
+        seq = np.asarray(fields["sequence"], dtype=np.int64)
+        bad = bad[seq[bad + 1] != 0]
     if bad.size:
         k = int(bad[0]) + 1
         how = "repeats" if d[k - 1] == 0 else "goes backwards from"
@@ -479,14 +483,20 @@ def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
             "sample_type": sample_type, "command": {
                 "t": (np.asarray(cmd_t, dtype=np.int64) - t0) * 1e-9 if cmd_t else np.empty(0),
                 "u": np.asarray(cmd_u, dtype=np.float64)}}
+    restarts: list[int] = []
     if "sequence" in extra:
         seq = np.asarray(extra["sequence"], dtype=np.int64)
         ds = np.diff(seq)
-        if np.any(ds <= 0):
-            k = int(np.flatnonzero(ds <= 0)[0]) + 1
-            raise RecordError(f"sequence {seq[k]} after {seq[k - 1]}: duplicated or reordered "
-                              "sample", file=source, index=k, column="sequence")
-        lost = int(np.sum(ds - 1))
+        for k in map(int, np.flatnonzero(ds <= 0) + 1):
+            if seq[k] != 0:
+                raise RecordError(f"sequence {seq[k]} after {seq[k - 1]}: duplicated or reordered "
+                                  "sample", file=source, index=k, column="sequence")
+            restarts.append(k)     # the driver restarted: its counter starts at 0 again
+        if restarts:
+            notes.append(f"the driver restarted {len(restarts)} time(s) (sequence back to 0 at "
+                         f"sample(s) {restarts}): each run is its own segment")
+        steps = np.delete(ds, np.asarray(restarts, dtype=np.int64) - 1)
+        lost = int(np.sum(steps - 1))
         meta["lost_samples"] = lost
         if lost:
             warnings.warn(f"{source}: {lost} sample(s) missing by sequence number (lost between "
@@ -494,8 +504,29 @@ def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
     for k in ("truncation",):
         if k in info:
             meta[k] = info[k]
-    segments = _split_at_gaps(t, None, source, on_gap)
+    segments = _segments(t, restarts, source, on_gap)
     return Record(t, channels, extra, segments=segments, sources=[source], rig=rig, meta=meta)
+
+
+def _segments(t: np.ndarray, restarts: list[int], source: str, on_gap: str) -> list[Segment]:
+    """Segments of a bag's samples: one per driver run, each split (or refused) at gaps."""
+    period = float(np.median(np.diff(t)))
+    bounds = [0, *restarts, t.size]
+    out = []
+    for a, b in zip(bounds, bounds[1:]):
+        gaps = [a + int(k) for k in find_gaps(t[a:b], period)]
+        if gaps and on_gap == "refuse":
+            k = gaps[0]
+            raise RecordError(
+                f"gap of {t[k] - t[k - 1]:.6g} s before this sample (longer than {GAP_PERIODS:g} "
+                f"sample periods of {period:.6g} s); load with on_gap='split' to use the pieces as "
+                "segments", file=source, index=k, column="t")
+        cuts = [a, *gaps, b]
+        for c, d in zip(cuts, cuts[1:]):
+            note = ("" if c == 0 else "driver restart" if c == a
+                    else f"after a gap of {t[c] - t[c - 1]:.6g} s")
+            out.append(Segment(c, d, source, float(t[c]), float(t[d - 1]), None, note))
+    return out
 
 
 def _drive_cut_only(fields: dict, nonfinite: np.ndarray) -> bool:

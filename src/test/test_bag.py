@@ -408,3 +408,22 @@ def test_vectorised_decode_is_taken_for_every_frame_id_length():
         assert list(cols["sequence"]) == [2**40, 2**40 + 1, 2**40 + 2]
         assert list(cols["theta"]) == [0.0, 0.25, 0.5] and list(cols["safety"]) == [9, 9, 9]
         assert list(cols["sec"]) == [5, 6, 7] and math.isnan(cols["u_requested"][0])
+
+
+@pytest.mark.parametrize("sim_time", [False, True])
+def test_driver_restart_starts_a_new_segment(tmp_path, sim_time):
+    """Sequence back to 0 (the driver restarted): a new segment, not an error;
+    with a sim-time driver its stamps restart too."""
+    n1, n2 = 120, 80
+    stamps = [T0 + k * 2_000_000 for k in range(n1)]
+    stamps += [(T0 if sim_time else T0 + 3 * 10**9) + k * 2_000_000 for k in range(n2)]
+    seqs = list(range(n1)) + list(range(n2))
+    rec = read_bag(_stock_mcap_bag(tmp_path, n=n1 + n2, stamps=stamps, seqs=seqs))
+    assert [len(s) for s in rec.segments] == [n1, n2]
+    assert rec.segments[1].note == "driver restart"
+    assert rec.meta["lost_samples"] == 0 and "restarted 1 time" in rec.meta["notes"][0]
+    seqs[150] = 7
+    (tmp_path / "b").mkdir()
+    with pytest.raises(RecordError) as err:
+        read_bag(_stock_mcap_bag(tmp_path / "b", n=n1 + n2, stamps=stamps, seqs=seqs))
+    assert err.value.index in (150, 151)
