@@ -31,6 +31,7 @@ setup(
     entry_points={
         'console_scripts': [
             # 'executable = sma_control.module:main',  (installed to lib/sma_control/, run with ./sma run)
+            'controller = sma_control.controller_node:main',
         ],
     },
 )

@@ -133,6 +133,41 @@ class Controller:
         self._gains = checked_gains({**self._gains, **values})
         self._load_gains()
 
+    def configure(self, law: str | None = None, mode: str | None = None) -> None:
+        """Switch law and/or mode; refused (ValueError, nothing changes) if invalid.
+
+        The estimators keep their memory; the loop restarts bumplessly at the
+        next measurement (differentiator at rest, last command forgotten).
+        """
+        law = self.law if law is None else law
+        mode = self.mode if mode is None else mode
+        check_mode_law(mode, law)
+        if mode == "torque" and not self.terms.k_load > 0.0:
+            raise ValueError("torque mode needs an elastic load: the model's k_load must be > 0 "
+                             f"N*m/rad (got {self.terms.k_load})")
+        self.law, self.mode = law, mode
+        self._needed = ("theta", "T_a", "T_b") + (("torque",) if mode == "torque" else ())
+        self._resume = True
+        self._load_gains()
+
+    def set_settings(self, values: Mapping[str, float]) -> None:
+        """Change ``differentiator_hz``, ``deadband`` or ``stale_periods`` (``rate_hz`` is fixed);
+        all are checked first, and nothing changes if one is refused."""
+        new = dict(self.settings)
+        for name, value in values.items():
+            if name not in SETTINGS:
+                raise ValueError(f"unknown controller setting {name!r}; settings are {', '.join(SETTINGS)}")
+            new[name] = SETTINGS[name].check(value)
+        if new["rate_hz"] != self.settings["rate_hz"]:
+            raise ValueError("rate_hz cannot change while the controller runs")
+        diff = self.diff
+        if new["differentiator_hz"] != self.settings["differentiator_hz"]:
+            diff = LowPassDifferentiator(new["differentiator_hz"], new["rate_hz"])
+            self._resume = True
+        self.settings = new
+        self.diff = diff
+        self.phase.set_deadband(new["deadband"])
+
     def _load_gains(self) -> None:
         g = self._gains
         if self.mode == "position" and self.law == "fl":
@@ -145,6 +180,19 @@ class Controller:
             self._k = (g["torque.smc.k_sm"], g["torque.smc.phi"])
 
     # -- the loop -----------------------------------------------------------
+    def warm_up(self) -> None:
+        """Run every code path once on made-up data, then :meth:`reset`.
+
+        The phase law's kernels are compiled by numba on first use (seconds,
+        or a disk-cache load); a real-time loop calls this before its timer
+        starts so that no period pays for it.
+        """
+        temps = (40.0, 80.0, 120.0, 90.0, 60.0, 100.0, 40.0)
+        for k, T in enumerate(temps):
+            self.observe(Measurement(k * self.period, 0.01 * k, 0.0, T, 160.0 - T))
+            self.command(k * self.period)
+        self.reset()
+
     def reset(self) -> None:
         """Forget every estimate (as at start)."""
         self._last = None

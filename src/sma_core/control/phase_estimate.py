@@ -53,6 +53,13 @@ class PhaseEstimator:
         self._a = PhaseTracker(*self.temperatures, deadband=self.deadband)
         self._b = PhaseTracker(*self.temperatures, deadband=self.deadband)
 
+    def set_deadband(self, deadband: float) -> None:
+        """Change the deadband (degC, >= 0), keeping the branch memory."""
+        if not (math.isfinite(deadband) and deadband >= 0.0):
+            raise ValueError(f"phase estimator: deadband must be >= 0 degC, got {deadband}")
+        self.deadband = float(deadband)
+        self._a.deadband = self._b.deadband = self.deadband
+
     def update(self, T_a: float, T_b: float) -> PhaseEstimate:
         """Feed one pair of measured temperatures (degC)."""
         if not (math.isfinite(T_a) and math.isfinite(T_b)):

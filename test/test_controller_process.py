@@ -1,0 +1,291 @@
+"""The controller node over real DDS: parameters refused with a reason, the safe state on
+stale or invalid samples and the resume, and one frequency point against the in-process bench.
+
+Run with ``./sma test`` (or in a shell prepared with ``eval "$(./sma env)"``); each
+test process has its own ROS domain (test/conftest.py).
+"""
+
+import math
+import re
+import threading
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.msg import ParameterValue
+from rcl_interfaces.srv import GetParameters
+from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.srv import SetParametersAtomically
+from rclpy.clock import Clock
+from rclpy.clock import ClockType
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy
+from rclpy.qos import HistoryPolicy
+from rclpy.qos import QoSProfile
+from rclpy.qos import ReliabilityPolicy
+from sma_msgs.msg import ControllerState
+from sma_msgs.msg import DriveCommand
+from sma_msgs.msg import Sample
+
+pytestmark = pytest.mark.ros
+
+QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                 reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+AMPLITUDE = math.radians(10.0)
+
+
+class Probe:
+    """A node in the test process: records samples, commands and controller states (with the
+    steady time each arrived), publishes samples, and calls the controller's parameter services."""
+
+    def __init__(self, name='probe'):
+        rclpy.init()
+        self.node = rclpy.create_node(name)
+        self.lock = threading.Lock()
+        self.samples, self.commands, self.states = [], [], []
+        self.node.create_subscription(Sample, '/sma/sample', self._keep(self.samples), QOS)
+        self.node.create_subscription(DriveCommand, '/sma/command', self._keep(self.commands), QOS)
+        self.node.create_subscription(ControllerState, '/sma/controller/state',
+                                      self._keep(self.states), QOS)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def _keep(self, store):
+        def callback(msg):
+            with self.lock:
+                store.append((time.monotonic(), msg))
+        return callback
+
+    def snapshot(self, store):
+        with self.lock:
+            return list(store)
+
+    def wait_for(self, predicate, timeout, what):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return
+            time.sleep(0.02)
+        pytest.fail(f'timed out after {timeout} s waiting for {what}')
+
+    def set_parameters(self, atomically=False, **values):
+        """SetParameters (one result per parameter) or SetParametersAtomically (one result)."""
+        srv, name = ((SetParametersAtomically, 'set_parameters_atomically') if atomically
+                     else (SetParameters, 'set_parameters'))
+        client = self.node.create_client(srv, f'/controller/{name}')
+        assert client.wait_for_service(timeout_sec=20.0), 'controller parameter service'
+        request = srv.Request()
+        for key, value in values.items():
+            request.parameters.append(ParameterMsg(name=key, value=_value(value)))
+        future = client.call_async(request)
+        self.wait_for(future.done, 20.0, f'{name} reply')
+        self.node.destroy_client(client)
+        result = future.result()
+        return [result.result] if atomically else result.results
+
+    def get_parameter(self, name):
+        client = self.node.create_client(GetParameters, '/controller/get_parameters')
+        assert client.wait_for_service(timeout_sec=20.0)
+        future = client.call_async(GetParameters.Request(names=[name]))
+        self.wait_for(future.done, 20.0, 'get_parameters reply')
+        self.node.destroy_client(client)
+        v = future.result().values[0]
+        return {ParameterType.PARAMETER_DOUBLE: v.double_value,
+                ParameterType.PARAMETER_STRING: v.string_value}[v.type]
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _value(value):
+    if isinstance(value, str):
+        return ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+    return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value))
+
+
+@pytest.fixture
+def probe():
+    p = Probe()
+    yield p
+    p.close()
+
+
+def test_bad_parameter_values_are_refused_with_their_reason(start_executable, probe):
+    ctrl = start_executable('sma_control', 'controller')
+    ctrl.wait_for_log(r'control at 500 Hz', timeout=60)
+    cases = {
+        'position.fl.K1': (-5.0, r'position\.fl\.K1|range|bound'),
+        'law': ('pid', r'law'),
+        'mode': ('torque', r'k_load'),
+        'reference.kind': ('ramp', r'kind'),
+        'differentiator_hz': (300.0, r'Nyquist'),
+        'rate_hz': (250.0, r'read-only|read only'),
+    }
+    for name, (value, reason) in cases.items():
+        before = probe.get_parameter(name)
+        (result,) = probe.set_parameters(**{name: value})
+        assert not result.successful, name
+        assert result.reason and re.search(reason, result.reason), (name, result.reason)
+        assert probe.get_parameter(name) == before, name
+    (ok,) = probe.set_parameters(**{'position.smc.lambda': 45.0})
+    assert ok.successful and probe.get_parameter('position.smc.lambda') == 45.0
+    # set atomically, one bad value refuses the whole set, with its reason
+    (result,) = probe.set_parameters(atomically=True,
+                                     **{'position.smc.k_sm': 100.0, 'position.smc.phi': -1.0})
+    assert not result.successful and 'position.smc.phi' in result.reason
+    assert probe.get_parameter('position.smc.k_sm') != 100.0
+
+
+def test_a_bad_start_up_value_stops_the_node_with_its_reason(start_executable):
+    ctrl = start_executable('sma_control', 'controller', '--ros-args', '-p', 'law:=pid')
+    assert ctrl.wait(timeout=60) == 2
+    assert 'law' in ctrl.read_log()
+
+
+def _publish_samples(probe, seconds, theta=0.0, T=38.7, rate=500.0):
+    """Samples from the test process for ``seconds`` on the steady clock."""
+    pub = getattr(probe, '_pub', None) or probe.node.create_publisher(Sample, '/sma/sample', QOS)
+    probe._pub = pub
+    msg = Sample()
+    msg.torque = math.nan
+    end = time.monotonic() + seconds
+    k = getattr(probe, '_k', 0)
+    period = 1.0 / rate
+    next_t = time.monotonic()
+    while time.monotonic() < end:
+        msg.sequence = k
+        msg.theta = theta
+        msg.temperature_a = msg.temperature_b = T
+        msg.header.stamp = probe.node.get_clock().now().to_msg()
+        pub.publish(msg)
+        k += 1
+        next_t += period
+        delay = next_t - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+    probe._k = k
+
+
+def test_stale_and_invalid_samples_put_the_output_in_the_safe_state(start_executable, probe):
+    ctrl = start_executable('sma_control', 'controller', '--ros-args', '-p', 'law:=smc',
+                            '-p', 'reference.kind:=sine', '-p', f'reference.amplitude:={AMPLITUDE}')
+    ctrl.wait_for_log(r'control at 500 Hz', timeout=60)
+    probe._pub = probe.node.create_publisher(Sample, '/sma/sample', QOS)
+    probe.wait_for(lambda: probe._pub.get_subscription_count() > 0, 20, 'the controller subscribed')
+    _publish_samples(probe, 1.5)
+    probe.wait_for(lambda: any(not s.safe_state for _, s in probe.snapshot(probe.states)), 10,
+                   'a state with the loop running')
+    stop = time.monotonic()
+    time.sleep(1.0)                                   # the samples stop
+    resume = time.monotonic()
+    _publish_samples(probe, 1.5)
+    time.sleep(0.3)
+    states = probe.snapshot(probe.states)
+    commands = probe.snapshot(probe.commands)
+    during = [s for t, s in states if stop + 0.3 < t < resume]
+    assert during and all(s.safe_state for s in during)
+    assert all('stale' in s.reason for s in during), during[0].reason
+    assert all(math.isnan(s.u) for s in during)
+    # the commands stop (a few in flight at the stop are allowed for, 0.3 s of margin)
+    assert not [c for t, c in commands if stop + 0.3 < t < resume]
+    assert [c for t, c in commands if t < stop], 'commands before the gap'
+    # good data resumes the loop: states not safe and commands again
+    after = [s for t, s in states if t > resume + 0.5]
+    assert after and not any(s.safe_state for s in after)
+    assert [c for t, c in commands if t > resume + 0.5]
+    # an invalid sample (NaN angle) is the safe state too, with the channel in the reason
+    _publish_samples(probe, 0.3, theta=math.nan)
+    probe.wait_for(lambda: any(s.safe_state and 'theta' in s.reason
+                               for _, s in probe.snapshot(probe.states)), 10,
+                   'a safe state naming theta')
+    _publish_samples(probe, 0.5)
+    probe.wait_for(lambda: not probe.snapshot(probe.states)[-1][1].safe_state, 10,
+                   'the loop running again after the NaN samples')
+    log = ctrl.read_log()
+    assert 'safe state: stale' in log and 'resumed' in log
+
+
+def _fundamental_ratio(t, y, f, periods=3.0):
+    stop = t[-1]
+    mask = t >= stop - periods / f
+    w = 2 * np.pi * f * t[mask]
+    M = np.column_stack([np.sin(w), np.cos(w), np.ones_like(w)])
+    (a, b, _), *_ = np.linalg.lstsq(M, y[mask], rcond=None)
+    return math.hypot(a, b) / AMPLITUDE
+
+
+def _in_process_ratio(f):
+    from sma_core.experiments.frequency_response import ControllerSpec, Window, controller_point
+    from sma_core.model import Model
+    return controller_point(Model(), ControllerSpec('smc', 'position'), AMPLITUDE, f,
+                            window=Window(), seed=0).amplitude_ratio
+
+
+FREQUENCY = 1.0  # Hz: near the cut-off, where the loop saturates (the demanding point)
+
+
+def test_lockstep_frequency_point_matches_the_in_process_experiment(start_executable, probe):
+    """Plant (sim time, lockstep) and controller (use_sim_time) over DDS: same ratio as in-process."""
+    from sma_core.experiments.frequency_response import Window
+    duration = Window().duration(FREQUENCY)
+    start_executable('sma_plant', 'plant', '--ros-args', '-p', 'real_time:=false',
+                     '-p', 'seed:=0', '-p', 'lockstep:=true')
+    start_executable('sma_control', 'controller', '--ros-args', '-p', 'use_sim_time:=true',
+                     '-p', 'law:=smc', '-p', 'mode:=position', '-p', 'reference.kind:=sine',
+                     '-p', f'reference.amplitude:={AMPLITUDE}',
+                     '-p', f'reference.frequency:={FREQUENCY}', '-p', 'reference.start:=0.5')
+
+    def sim_time():
+        s = probe.snapshot(probe.samples)
+        return (s[-1][1].header.stamp.sec + s[-1][1].header.stamp.nanosec * 1e-9) if s else -1.0
+    probe.wait_for(lambda: sim_time() >= duration - 1e-3, 240, f'{duration} s of sim time')
+    samples = [m for _, m in probe.snapshot(probe.samples)]
+    t = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in samples])
+    theta = np.array([m.theta for m in samples])
+    keep = t < duration - 1e-9
+    t, theta = t[keep], theta[keep]
+    assert np.all(np.diff(t) > 0) and t.size == round(duration * 500), 'every sample, in order'
+    over_ros = _fundamental_ratio(t, theta, FREQUENCY)
+    in_process = _in_process_ratio(FREQUENCY)
+    assert over_ros == pytest.approx(in_process, rel=0.05)
+    assert 0.5 < over_ros < 1.2   # a working loop, not two equally broken ones
+
+
+@pytest.mark.slow
+def test_real_time_frequency_point_matches_the_in_process_experiment(start_executable, probe):
+    """Plant (real time) and controller (steady-clock timer) over DDS: ratio within 5 %."""
+    from sma_core.experiments.frequency_response import Window
+    w = Window()
+    plant = start_executable('sma_plant', 'plant', '--ros-args', '-p', 'seed:=0')
+    plant.wait_for_log(r'publishing /sma/sample', timeout=60)
+    ctrl = start_executable('sma_control', 'controller', '--ros-args', '-p', 'law:=smc',
+                            '-p', 'reference.kind:=sine', '-p', f'reference.amplitude:={AMPLITUDE}',
+                            '-p', f'reference.frequency:={FREQUENCY}',
+                            '-p', f'reference.start:={w.lead_in}')
+    ctrl.wait_for_log(r'control at 500 Hz', timeout=60)
+    probe.wait_for(lambda: any(not s.safe_state for _, s in probe.snapshot(probe.states)), 30,
+                   'the loop running')
+    begin = time.monotonic()
+    probe.wait_for(lambda: time.monotonic() - begin > w.duration(FREQUENCY) + 1.0, 60, 'the run')
+    states = [(t, s) for t, s in probe.snapshot(probe.states)]
+    # the reference's own time: state stamps; it started when the sine left 0 after start
+    stamps = np.array([s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for _, s in states])
+    ref = np.array([s.reference for _, s in states])
+    measured = np.array([s.measured for _, s in states])
+    safe = np.array([s.safe_state for _, s in states])
+    started = np.flatnonzero(np.abs(ref) > 0)
+    assert started.size, 'the sine reference started'
+    t0 = stamps[started[0]]
+    window = (stamps >= t0 + w.duration(FREQUENCY) - w.lead_in - w.measure_periods / FREQUENCY) \
+        & (stamps < t0 + w.duration(FREQUENCY) - w.lead_in)
+    assert window.sum() > 0.9 * 500 * w.measure_periods / FREQUENCY, 'states at the loop rate'
+    assert not safe[window].any(), 'no safe state while measuring'
+    over_ros = _fundamental_ratio(stamps[window] - t0, measured[window], FREQUENCY)
+    assert over_ros == pytest.approx(_in_process_ratio(FREQUENCY), rel=0.05)
