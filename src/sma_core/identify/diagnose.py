@@ -1,12 +1,20 @@
 """Which physical effect is missing: refit with each candidate, score, rank, verdict.
 
 For every candidate effect (``sma_core.effects.CANDIDATES`` not already in the
-model, plus any the user gives) the model is refitted with the effect added:
-all the baseline's free parameters and the effect's own, started from the
-baseline's optimum with the effect at its null value (where every parameter
-has one: the refit starts exactly at the baseline) and at its default. The
-same refit of the baseline alone (the *control*) is the reference, so a gain
-that only finishes the baseline's convergence is credited to nobody.
+model, plus any the user gives) the model is refitted with the effect added,
+starting from the baseline's optimum, in two steps:
+
+1. *screening*: the effect's own parameters alone (the baseline held), from
+   its null value (where every parameter has one: the model starts exactly at
+   the baseline) and from its default (see :func:`_starts`); the better start
+   is kept;
+2. *joint refit*: the baseline's free parameters (those the record
+   identifies; the others stay at the baseline's value) and the effect's
+   together, from the screened model.
+
+The same joint refit of the baseline alone (the *control*) is the
+reference, so a gain that only finishes the baseline's convergence is
+credited to nobody.
 
 Each candidate is scored on the held-out segment:
 
@@ -54,9 +62,9 @@ BIC_MARGIN = 10.0
 #: Residual evaluations of a joint candidate refit (each also costs a Jacobian).
 CANDIDATE_NFEV = 15
 #: Residual evaluations of a screening refit (the candidate's own parameters only).
-SCREEN_NFEV = 10
-#: Candidates refitted jointly with the baseline after the screening.
-FULL_REFITS = 3
+SCREEN_NFEV = 5
+#: Candidates refitted jointly with the baseline after the screening (None: all).
+FULL_REFITS: int | None = None
 
 Progress = Callable[[str], None]
 
@@ -108,8 +116,8 @@ class Diagnosis:
         raise KeyError(f"no candidate {name!r}; candidates: {[c.effect for c in self.candidates]}")
 
 
-def _refit_task(spec, free, channels, z0, max_nfev):
-    tf = _transform(spec, free)
+def _refit_task(spec, free, anchor, channels, z0, max_nfev):
+    tf = _transform(spec, free, anchor)
     if not free:
         r = worker_data().residuals(tf.model, channels)
         return z0, 0.5 * float(r @ r), 1
@@ -121,15 +129,15 @@ def _refit_task(spec, free, channels, z0, max_nfev):
 class _Runner:
     """Runs refits ``(start model, free names, max_nfev)`` in the pool or in this process."""
 
-    def __init__(self, data: Data, channels, pool: Pool | None):
-        self.data, self.channels, self.pool = data, channels, pool
+    def __init__(self, data: Data, channels, pool: Pool | None, anchor: float | None):
+        self.data, self.channels, self.pool, self.anchor = data, channels, pool, anchor
 
     def run(self, jobs) -> list[tuple[Model, float, float]]:
         specs = [model_spec(m) for m, _, _ in jobs]
-        tfs = [Transform(m, free) for m, free, _ in jobs]
+        tfs = [Transform(m, free, self.anchor) for m, free, _ in jobs]
         t0 = time.perf_counter()
         if self.pool is not None and self.pool.parallel and all(s is not None for s in specs):
-            items = [(spec, tuple(free), self.channels, tf.coordinates(), n)
+            items = [(spec, tuple(free), tf.anchor, self.channels, tf.coordinates(), n)
                      for spec, tf, (m, free, n) in zip(specs, tfs, jobs)]
             outs = self.pool.map(_refit_task, items)
             per = (time.perf_counter() - t0) / max(len(jobs), 1)
@@ -147,15 +155,54 @@ class _Runner:
         return out
 
 
-def _starts(effect: Effect) -> list[tuple[str, dict]]:
-    """Where a candidate's screening starts: its null values when every parameter has one (the
-    refit then starts exactly at the baseline), and its defaults (a null value can be a local
-    trap while the baseline is held: the baseline's parameters have absorbed part of the effect)."""
+def _phase_offset(effect: Effect, values: np.ndarray, stress: float, stress_ref: float) -> float:
+    """How far the effect's phase_temperature hook moves the phase temperature at ``stress`` (degC)."""
+    fn = type(effect).hooks().get("phase_temperature")
+    if fn is None:
+        return 0.0
+    return float(fn(0.0, stress, stress_ref, 0.0, values))
+
+
+def _starts(effect: Effect, base: Model, stress: float) -> list[tuple[str, dict]]:
+    """Where a candidate's refit may start: its null values when every parameter has one (the
+    model then starts exactly at the baseline), and its defaults (a null value can be a local
+    trap: the baseline's parameters have absorbed part of the effect).
+
+    An effect that moves the phase temperature (``phase_temperature`` hook) starts with the
+    band moved by the same amount at the record's median wire ``stress`` (Pa), so that at the
+    working point it starts where the baseline is; when that band leaves its bounds the
+    effect's parameters are moved toward their null values until it fits.
+    """
     params = type(effect).parameters
+    names = [f"{effect.name}.{p.name}" for p in params]
+    null = [p.null for p in params]
+    default = np.array([p.default for p in params])
     out = []
-    if params and all(p.null is not None for p in params):
-        out.append(("null", {f"{effect.name}.{p.name}": p.null for p in params}))
-    out.append(("default", {f"{effect.name}.{p.name}": p.default for p in params}))
+    if params and all(v is not None for v in null):
+        out.append(("null", dict(zip(names, null))))
+    fn = type(effect).hooks().get("phase_temperature")
+    if fn is None or not params:
+        out.append(("default", dict(zip(names, default.tolist()))))
+        return out
+    stress_ref = base["E_a"] * base["prestrain"]
+    has_null = all(v is not None for v in null)
+    frac = 1.0
+    while True:
+        vec = default if frac == 1.0 else np.array(null, float) + frac * (default - np.array(null, float))
+        offset = _phase_offset(effect, vec, stress, stress_ref)
+        band = {k: base[k] + offset for k in ("A_s", "A_f", "M_s", "M_f")}
+        try:
+            base.with_parameters(band)
+        except ValueError:
+            if not has_null or frac < 1e-3:
+                break
+            frac *= 0.5
+            continue
+        label = "default" if frac == 1.0 else f"{frac:.2g} x default"
+        out.append((label + ", band moved to the working stress",
+                    dict(zip(names, vec.tolist()), **band)))
+        return out
+    out.append(("default", dict(zip(names, default.tolist()))))
     return out
 
 
@@ -232,12 +279,17 @@ def diagnose(data: Data, baseline: FitResult, *, candidates: Sequence[EffectLike
     held = [n for n in baseline.free if not baseline.identifiable.get(n, True)]
     free0 = tuple(n for n in baseline.free if n not in held)
     channels = data.channels
-    runner = _Runner(data, channels, pool)
 
-    # 1. screening: each candidate's own parameters only, the baseline held
+    # 1. screening: each candidate's own parameters only, the baseline held, from each start
+    start_comp = compare(data, base)
+    area = np.pi * base["wire_diameter"] ** 2 / 4.0
+    stress = float(np.median(np.concatenate(
+        [np.concatenate([tr["tension_a"][:p.cut], tr["tension_b"][:p.cut]])
+         for p, tr in zip(data.pieces, start_comp.trajectories)]))) / area
+    runner = _Runner(data, channels, pool, stress)
     screen = []
     for e in effects:
-        for label, vals in _starts(e):
+        for label, vals in _starts(e, base, stress):
             m = base.with_effects([e]).with_parameters(vals)
             own = tuple(n for n in m.names if n.startswith(e.name + "."))
             screen.append((e, label, m, own))
@@ -249,7 +301,7 @@ def diagnose(data: Data, baseline: FitResult, *, candidates: Sequence[EffectLike
         if prev is None or cost < prev[4]:
             screened[e.name] = (e, label, m_fit, own, cost, secs + (prev[5] if prev else 0.0),
                                 "own parameters, baseline held")
-    # 2. joint refit of the most promising and of the baseline alone (the control)
+    # 2. joint refit of every candidate from its best start, and of the baseline alone (control)
     order = sorted(screened, key=lambda n: screened[n][4])[:FULL_REFITS]
     say(f"diagnosis: joint refit of {', '.join(order)} and of the baseline alone (control)")
     jobs = [(base, free0, max_nfev)]
@@ -266,7 +318,9 @@ def diagnose(data: Data, baseline: FitResult, *, candidates: Sequence[EffectLike
                              "joint: baseline and own parameters")
     if control_cost > baseline.cost:
         control_model = base
-    control = compare(data, control_model)
+        control = start_comp
+    else:
+        control = compare(data, control_model)
     loc = where_it_fails(data, control_model, control)
     scorer = Scorer(control)
     k0 = len(baseline.free)

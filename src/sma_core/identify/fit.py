@@ -141,24 +141,24 @@ class FitResult:
 _TRANSFORMS: dict = {}
 
 
-def _transform(spec: tuple, free: tuple[str, ...]) -> Transform:
-    key = (repr(spec[0]), spec[1], spec[2], free)
+def _transform(spec: tuple, free: tuple[str, ...], anchor: float | None = None) -> Transform:
+    key = (repr(spec[0]), spec[1], spec[2], free, anchor)
     tf = _TRANSFORMS.get(key)
     if tf is None:
         if len(_TRANSFORMS) > 64:
             _TRANSFORMS.clear()
-        tf = Transform(worker_model(spec), free)
+        tf = Transform(worker_model(spec), free, anchor)
         _TRANSFORMS[key] = tf
     return tf
 
 
-def _residual_task(spec, free, channels, forced, z):
-    tf = _transform(spec, free)
+def _residual_task(spec, free, anchor, channels, forced, z):
+    tf = _transform(spec, free, anchor)
     return worker_data().residuals(tf.to_model(z), channels, forced=forced)
 
 
-def _local_fit_task(spec, free, channels, forced, z0, max_nfev):
-    tf = _transform(spec, free)
+def _local_fit_task(spec, free, anchor, channels, forced, z0, max_nfev):
+    tf = _transform(spec, free, anchor)
     obj = _Objective(worker_data(), tf, channels, forced, None)
     res = obj.solve(z0, max_nfev)
     return res.x, float(res.cost), int(obj.nfev)
@@ -201,8 +201,8 @@ class _Objective:
             points.append(zj)
         if self.pool is not None:
             free = self.tf.free
-            cols = self.pool.map(_residual_task, [(self.spec, free, self.channels, self.forced, p)
-                                                   for p in points])
+            cols = self.pool.map(_residual_task, [(self.spec, free, self.tf.anchor, self.channels,
+                                                    self.forced, p) for p in points])
         else:
             cols = [self.data.residuals(self.tf.to_model(p), self.channels, forced=self.forced)
                     for p in points]
@@ -300,6 +300,8 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
     stages: list[dict] = []
     nfev = 0
     current = model
+    anchor = (data.working_stress(model)
+              if any("phase_temperature" in type(e).hooks() for e in model.effects) else None)
 
     def run_stage(name, names, chans, forced, starts=None):
         nonlocal current, nfev
@@ -307,7 +309,7 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
         if not names or not chans:
             return
         t0 = time.perf_counter()
-        tf = Transform(current, names)
+        tf = Transform(current, names, anchor)
         obj = _Objective(data, tf, chans, forced, pool)
         z0 = tf.coordinates()
         cost0 = 0.5 * float(np.sum(obj.fun(z0) ** 2))
@@ -316,7 +318,8 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
             cand = [z0] + [tf.coordinates(current.with_parameters(s)) for s in starts]
             spec = model_spec(current)
             if pool is not None and pool.parallel and spec is not None:
-                out = pool.map(_local_fit_task, [(spec, names, chans, forced, z, 8) for z in cand])
+                out = pool.map(_local_fit_task, [(spec, names, tf.anchor, chans, forced, z, 8)
+                                                 for z in cand])
             else:
                 out = []
                 for z in cand:
@@ -355,7 +358,7 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
         run_stage("mechanics", mech, mech_channels, forced_ok)
     run_stage("joint", free, channels, False)
     # final Jacobian for the uncertainty
-    tf = Transform(current, free)
+    tf = Transform(current, free, anchor)
     obj = _Objective(data, tf, channels, False, pool)
     z = tf.coordinates()
     r = obj.fun(z)

@@ -219,6 +219,15 @@ class Data:
         """Simulation of every piece over its whole length (fit and held-out segments)."""
         return [self.simulate(model, p, forced=forced, dt_max=dt_max) for p in self.pieces]
 
+    def working_stress(self, model: Model) -> float:
+        """Median wire stress of the model's simulation over the fit segments, Pa."""
+        area = math.pi * model["wire_diameter"] ** 2 / 4.0
+        parts = []
+        for p in self.pieces:
+            tr = self.simulate(model, p, stop=p.cut)
+            parts += [tr["tension_a"], tr["tension_b"]]
+        return float(np.median(np.concatenate(parts))) / area
+
     def residuals(self, model: Model, channels: Sequence[str] | None = None, *,
                   forced: bool = False, segment: str = "fit", decimate: bool = True) -> np.ndarray:
         """Scaled residuals ``(y - yhat) / s_c`` of the segment, stacked piece by piece, channel by

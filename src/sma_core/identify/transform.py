@@ -15,6 +15,17 @@ parameter, chosen so that
 
 A band end that is free while the other is held is bounded so that the
 ordering still holds (e.g. free ``A_s`` below a held ``A_f``).
+
+**Working-stress anchor.** An effect with a ``phase_temperature`` hook (e.g.
+``stress_dependent_transformation``) moves the whole band by an offset that
+depends on its parameters (``shift (stress - stress_ref)``); with the
+kernel's reference stress far from the wire's working stress, a small change
+of the effect's parameter moves the band by tens of degrees and the fit
+crawls along a narrow valley. With ``anchor`` (a wire stress in Pa, the
+record's median) and all four band temperatures free, the band coordinates
+are the band *the wire sees at the anchor stress*, ``A_x,w = A_x - offset``
+with ``offset`` the hooks' phase-temperature change at that stress: the
+effect's parameters then change only how the band moves *with* stress.
 """
 
 from __future__ import annotations
@@ -57,7 +68,7 @@ class Transform:
     free : names of the free parameters (any of ``model.names``).
     """
 
-    def __init__(self, model: Model, free: Sequence[str]):
+    def __init__(self, model: Model, free: Sequence[str], anchor: float | None = None):
         free = list(dict.fromkeys(free))
         for name in free:
             model.index(name)
@@ -65,12 +76,19 @@ class Transform:
         self.free: tuple[str, ...] = tuple(free)
         coords: list[Coordinate] = []
         free_set = set(free)
+        band_names = {n for pair in BANDS for n in pair}
+        phase_effects = [e for e in model.effects if "phase_temperature" in type(e).hooks()]
+        self.anchor = (float(anchor) if anchor is not None and phase_effects
+                       and band_names <= free_set else None)
+        self._phase_effects = phase_effects
         for name in free:
             spec = model.spec(name)
             lo, hi = spec.lower, spec.upper
             pair = next((b for b in BANDS if name in b), None)
             if pair is not None:
                 low_end, high_end = pair
+                if name == low_end and high_end in free_set:
+                    hi = min(hi, model.spec(high_end).upper - MIN_BAND)
                 if name == high_end and low_end in free_set:
                     span = hi - model.spec(low_end).lower
                     coords.append(Coordinate(name, "width", math.log10(MIN_BAND), math.log10(span),
@@ -98,20 +116,41 @@ class Transform:
         return len(self.coords)
 
     # ------------------------------------------------------------------
+    def phase_offset(self, values: dict[str, float]) -> float:
+        """The phase_temperature hooks' change of the phase temperature at the anchor (degC)."""
+        if self.anchor is None:
+            return 0.0
+        stress_ref = self.model["E_a"] * self.model["prestrain"]
+        Tp = 0.0
+        for e in self._phase_effects:
+            vec = np.array([values.get(f"{e.name}.{p.name}", self.model[f"{e.name}.{p.name}"])
+                            for p in type(e).parameters])
+            Tp = float(type(e).phase_temperature(Tp, self.anchor, stress_ref, 0.0, vec))
+        return Tp
+
     def values(self, z: np.ndarray) -> dict[str, float]:
         """Physical values of the free parameters for coordinates ``z``."""
         z = np.clip(np.asarray(z, dtype=float), self.lower, self.upper)
         out: dict[str, float] = {}
         for c, zi in zip(self.coords, z):
-            if c.kind == "linear":
-                out[c.name] = c.ref + c.scale * zi
-            elif c.kind == "log":
-                out[c.name] = 10.0 ** zi
+            if c.kind == "width":
+                continue
+            spec = self.model.spec(c.name)
+            p = c.ref + c.scale * zi if c.kind == "linear" else 10.0 ** zi
+            out[c.name] = min(max(p, spec.lower), spec.upper)
         for c, zi in zip(self.coords, z):
             if c.kind == "width":
                 # A_f = A_s + w_A (M_s = M_f + w_M), held inside the upper end's bounds
-                upper = self.model.spec(c.name).upper
-                out[c.name] = min(out[c.base] + 10.0 ** zi, upper)
+                spec = self.model.spec(c.name)
+                out[c.name] = min(max(out[c.base] + 10.0 ** zi, spec.lower), spec.upper)
+        if self.anchor is not None:
+            # band at the anchor stress -> nominal band: A_x = A_x,w + offset, kept in bounds
+            offset = self.phase_offset(out)
+            for low, high in BANDS:
+                lo_spec, hi_spec = self.model.spec(low), self.model.spec(high)
+                lo = min(max(out[low] + offset, lo_spec.lower), hi_spec.upper - MIN_BAND)
+                hi = min(max(out[high] + offset, lo + MIN_BAND), hi_spec.upper)
+                out[low], out[high] = lo, hi
         return out
 
     def to_model(self, z: np.ndarray) -> Model:
@@ -121,21 +160,34 @@ class Transform:
     def coordinates(self, model: Model | None = None) -> np.ndarray:
         """``z`` of a model's current values (default: the start model), inside the box."""
         m = model if model is not None else self.model
+        offset = 0.0
+        if self.anchor is not None:
+            offset = self.phase_offset({n: m[n] for n in self.free if "." in n})
         z = np.empty(len(self.coords))
         for k, c in enumerate(self.coords):
-            p = m[c.name]
+            p = m[c.name] - (offset if c.name in ("A_s", "A_f", "M_s", "M_f") else 0.0)
             if c.kind == "linear":
                 z[k] = (p - c.ref) / c.scale
             elif c.kind == "log":
                 z[k] = math.log10(max(p, 10.0 ** c.lower))
             else:
-                z[k] = math.log10(max(p - m[c.base], MIN_BAND))
+                z[k] = math.log10(max(m[c.name] - m[c.base], MIN_BAND))
         return np.clip(z, self.lower, self.upper)
 
     def jacobian(self, z: np.ndarray) -> np.ndarray:
         """d p / d z (rows: free parameters in ``free`` order, columns: coordinates)."""
         z = np.clip(np.asarray(z, dtype=float), self.lower, self.upper)
         n = len(self.coords)
+        if self.anchor is not None:
+            base = self.values(z)
+            D = np.zeros((n, n))
+            for j in range(n):
+                h = 1e-6 * max(1.0, abs(z[j]))
+                zj = z.copy()
+                zj[j] = zj[j] + h if zj[j] + h <= self.upper[j] else zj[j] - h
+                vj = self.values(zj)
+                D[:, j] = [(vj[nm] - base[nm]) / (zj[j] - z[j]) for nm in self.free]
+            return D
         D = np.zeros((n, n))
         row = {name: k for k, name in enumerate(self.free)}
         col = {c.name: k for k, c in enumerate(self.coords)}
@@ -147,7 +199,7 @@ class Transform:
                 D[i, k] = math.log(10.0) * 10.0 ** zi
             else:
                 D[i, k] = math.log(10.0) * 10.0 ** zi
-                D[i, col[c.base]] = 1.0
+                D[i, col[c.base]] = self.coords[col[c.base]].scale
         return D
 
 

@@ -1,0 +1,109 @@
+"""sma-identify: compare the model with a record, see where it fails, name the missing effect.
+
+    sma-identify diagnose RECORD... [--rig RIG.yaml] --out DIR
+    sma-identify fit RECORD... [--rig RIG.yaml] --effects a,b --out DIR
+
+A RECORD is one CSV (shared/spec/data-format.md), a rosbag2 directory, or
+several files that form one experiment (wire test files included). Writes
+DIR/report.json, PNG plots and DIR/report.html; progress lines go to stderr.
+Exit status: 0 done, 2 bad input (the message names what is wrong; nothing is
+written), 1 another failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..effects import UnknownEffectError
+from ..record import RecordError
+from ..rig import RigError
+
+
+def _effects(text: str | None) -> list[str]:
+    return [e.strip() for e in text.split(",") if e.strip()] if text else []
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="sma-identify", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter,
+                                epilog="See docs/identification.md for the method.")
+    sub = p.add_subparsers(dest="command", required=True)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("records", nargs="+", metavar="RECORD",
+                        help="CSV file, bag directory or wire test file(s) of one experiment")
+    common.add_argument("--rig", metavar="RIG.yaml", help="the bench's rig file")
+    common.add_argument("--out", required=True, metavar="DIR", help="report directory")
+    common.add_argument("--effects", metavar="a,b", default="",
+                        help="effects in the model to start from (ids or file.py:Class)")
+    common.add_argument("--free", metavar="p,q", default="",
+                        help="parameters to fit (default: A_s,A_f,M_s,M_f,C,J,c and every effect "
+                             "parameter); rig constants such as R or h may be freed too")
+    common.add_argument("--fraction", type=float, default=0.7,
+                        help="share of each segment's duration fitted; the rest is held out "
+                             "(default 0.7)")
+    common.add_argument("--on-gap", choices=("refuse", "split"), default="refuse",
+                        help="a gap longer than 10 sample periods: refuse the record (default) "
+                             "or split it into segments")
+    common.add_argument("--workers", type=int, default=None,
+                        help="processes for the fit (default: every core)")
+    common.add_argument("--quiet", action="store_true", help="no progress lines")
+    d = sub.add_parser("diagnose", parents=[common], help="fit, where it fails, which effect is "
+                       "missing, add it, diagnose again")
+    d.add_argument("--candidates", metavar="x,y", default="",
+                   help="more candidate effects to try (your own: path/file.py:Class)")
+    d.add_argument("--max-steps", type=int, default=2,
+                   help="effects added one after the other at most (default 2)")
+    f = sub.add_parser("fit", parents=[common], help="fit a chosen model and report on it")
+    f.add_argument("--no-diagnosis", action="store_true",
+                   help="only fit and compare (no candidates)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    from ..record import load_record
+    from ..rig import load_rig
+    from ..identify import api
+
+    def progress(msg: str) -> None:
+        if not args.quiet:
+            print(msg, file=sys.stderr, flush=True)
+
+    try:
+        rig = load_rig(args.rig) if args.rig else None
+        record = load_record(args.records, on_gap=args.on_gap, rig=rig)
+        kw = dict(effects=_effects(args.effects), fraction=args.fraction, workers=args.workers,
+                  free=_effects(args.free) or None)
+        if args.command == "diagnose":
+            report = api.diagnose(record, args.out, rig, progress,
+                                  extra_candidates=_effects(args.candidates),
+                                  max_steps=args.max_steps, **kw)
+        else:
+            report = api.fit(record, args.out, rig, progress, diagnosis=not args.no_diagnosis, **kw)
+    except (RecordError, RigError, UnknownEffectError, FileExistsError, KeyError, ValueError,
+            TypeError) as exc:
+        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        print(f"sma-identify: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("sma-identify: interrupted; nothing written", file=sys.stderr)
+        return 130
+    v = report.get("verdict", {})
+    fits = report["baseline"]["fit_percent"]
+    print("held-out fit %: " + ", ".join(f"{c} {x:.2f}" for c, x in fits.items() if x is not None))
+    if report["mode"] != "fit" or report.get("candidates"):
+        print(f"missing effect: {v.get('missing_effect') or 'none'}"
+              + (f" ({v.get('confidence')} confidence)" if v.get("missing_effect") else ""))
+    ladder = report.get("ladder", [])
+    if len(ladder) > 1:
+        print("ladder: " + " -> ".join(
+            ("baseline" if not s["added"] else "+" + s["added"]) + " "
+            + "/".join(f"{x:.2f}" for x in s["fit_percent"].values() if x is not None)
+            for s in ladder))
+    print(f"report: {args.out}/report.html")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
