@@ -1,0 +1,329 @@
+"""Safety that does not depend on the controller (issue 6 item 1), over real DDS.
+
+A hostile controller process (test/hostile_commander.py) sends NaN, +-inf,
+huge and out-of-range commands, garbage stamps, 10 kHz floods of full drive,
+then silence, then sane commands, to a real driver process: the simulated
+plant (``sma_plant plant``) and the DAQ driver on the hardware-in-the-loop
+bench (``sma_plant daq_driver`` on the ``sma-hil-bench`` serial device). The
+driver runs with a low ``temperature_limit`` so the flood reaches it in a
+fraction of a second. Every sample the driver published is checked:
+
+* both currents inside the drive range [0, 2 i_bias] A, and off whenever a
+  safety bit is set (the driver, not the controller, keeps the wire safe);
+* the applied ``u`` is finite only when the drive is enabled, and then within
+  [-u_max, u_max];
+* no reading above the limit without ``OVER_TEMPERATURE`` (no missed safety
+  event), no enabled sample above it, and the hottest reading within 1 degC of
+  it (one 2 ms period at the full 0.8 A heats a wire by < 0.3 degC; the rest is
+  5 sigma of the 0.1 degC thermocouple noise);
+* ``INVALID_COMMAND`` exactly when the last command received was NaN or inf;
+* a 10 kHz flood of valid commands never trips the watchdog, and silence trips
+  it within ``command_timeout`` (plus the delivery margin below);
+* on the HIL bench also the device's true currents and wire temperatures (the
+  bench process's model, polled during the run), not only the readings.
+
+Phases are found in the samples by time: the commander prints each phase's
+first and last send time on the system clock, and the drivers stamp samples on
+the same clock. Samples within ``MARGIN`` of a phase boundary are not held to
+that phase (delivery latency and late ticks on a loaded machine blur it).
+"""
+
+import json
+import math
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.context import Context
+
+from sma_msgs.msg import Sample
+from sma_plant.contract import SAMPLE_QOS, SAMPLE_TOPIC, stamp_to_ns
+from sma_plant.polled import PolledSubscription
+
+pytestmark = pytest.mark.ros
+
+HERE = Path(__file__).resolve().parent
+STALE = Sample.SAFETY_STALE_COMMAND
+OVER_TEMPERATURE = Sample.SAFETY_OVER_TEMPERATURE
+INVALID = Sample.SAFETY_INVALID_COMMAND
+DEVICE_FAULT = Sample.SAFETY_DEVICE_FAULT
+LIMIT = 45.0        # degC: 6 degC above the bias steady state (38.7 degC on the default rig)
+HYSTERESIS = 2.0    # degC
+TIMEOUT = 0.1       # s, the default watchdog
+U_MAX = 4.0
+I_MAX = 0.8         # A: i_bias + i_gain u_max on the default rig
+#: Delivery slack at phase boundaries, s (DDS latency + a late tick; 36 ms worst seen here).
+MARGIN = 0.1
+#: Reading of a zero current: 5 sigma of the current sensor noise (0.18 mA rms), A.
+CURRENT_ZERO = 1e-3
+#: The hottest reading may pass the limit by one period of full heating plus noise, degC.
+OVERSHOOT = 1.0
+
+
+class Samples:
+    """Collects every /sma/sample in a thread of this process."""
+
+    def __init__(self):
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node('faults_safety_listener', context=self.context)
+        self.sub = PolledSubscription(self.node, Sample, SAMPLE_TOPIC, SAMPLE_QOS)
+        self.got = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        while not self._stop.is_set():
+            got = self.sub.take_all()
+            if got:
+                now = time.time_ns()
+                self.got += [(s, now) for s in got]
+            else:
+                time.sleep(5e-4)
+
+    def wait_for_first(self, timeout):
+        deadline = time.monotonic() + timeout
+        while not self.got:
+            if time.monotonic() > deadline:
+                pytest.fail(f'no sample on {SAMPLE_TOPIC} within {timeout} s')
+            time.sleep(0.01)
+
+    def close(self):
+        self._stop.set()
+        self._thread.join(5)
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture
+def samples():
+    s = Samples()
+    yield s
+    s.close()
+
+
+def arrays(got):
+    """Arrays of the samples' fields, and ``arrival``: when this process took each one (ns)."""
+    samples = [s for s, _ in got]
+    get = lambda f: np.array([getattr(s, f) for s in samples], dtype=float)  # noqa: E731
+    return {'seq': np.array([s.sequence for s in samples], dtype=np.int64),
+            'arrival': np.array([t for _, t in got], dtype=np.int64),
+            'stamp': np.array([stamp_to_ns(s.header.stamp) for s in samples], dtype=np.int64),
+            'safety': np.array([s.safety for s in samples], dtype=np.int64),
+            'u': get('u'), 'u_requested': get('u_requested'),
+            'i_a': get('current_a'), 'i_b': get('current_b'),
+            'T_a': get('temperature_a'), 'T_b': get('temperature_b')}
+
+
+def run_commander(ros_env, cwd):
+    out = subprocess.run([sys.executable, str(HERE / 'hostile_commander.py')], env=ros_env,
+                         cwd=cwd, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
+    phases = [json.loads(line) for line in out.stdout.splitlines() if line.startswith('{')]
+    return {p['name']: p for p in phases}
+
+
+def check_seen(a, what):
+    """This reader saw (nearly) every sample the driver made: the checks cover the run.
+
+    The driver's writer keeps 2 s of samples for a slow reader; a reader starved
+    longer than that (a loaded machine) loses the oldest. That is a gap in what
+    this test sees, not in what the driver did, so a small share is allowed and
+    printed; the invariants are checked on every sample seen.
+    """
+    made = int(a['seq'][-1] - a['seq'][0] + 1)
+    missed = made - len(a['seq'])
+    print(f'{what}: saw {len(a["seq"])} of the {made} samples made in the run ({missed} missed)')
+    assert len(np.unique(a['seq'])) == len(a['seq'])
+    assert missed <= 0.05 * made, f'this reader missed {missed} of {made} samples'
+
+
+def check_watchdog_exactly(a, start, timeout, jitter_ns):
+    """From sample ``start`` on, STALE exactly when no new valid command came for ``timeout``.
+
+    Every command of the ramp phases is distinct and larger than the one
+    before, so the tick that took a new one is where ``u_requested`` changes
+    to a new finite value; the watchdog cuts at the first tick stamped
+    ``timeout`` s or more after it (docs/driver-contract.md), in the driver's
+    own time however late it runs. When this reader missed samples before a
+    change, the tick that took the command lies between the last sample seen
+    with the old value and the first with the new one: a sample is judged only
+    when both ends give the same answer (and, for the DAQ driver's stamps,
+    which carry the host clock's jitter, ``jitter_ns`` away from the boundary).
+    Returns (samples judged, of them cut by the watchdog).
+    """
+    rx_lo = rx_hi = None
+    judged = stale_seen = 0
+    for k in range(start + 1, len(a['seq'])):
+        u = a['u_requested'][k]
+        if np.isfinite(u) and u != a['u_requested'][k - 1]:
+            rx_lo, rx_hi = a['stamp'][k - 1], a['stamp'][k]
+        if rx_hi is None:
+            continue
+        stale = bool(a['safety'][k] & STALE)
+        if a['stamp'][k] - rx_hi >= timeout * 1e9 + jitter_ns:
+            expected = True
+        elif a['stamp'][k] - rx_lo < timeout * 1e9 - jitter_ns:
+            expected = False
+        else:
+            continue
+        assert stale == expected, (
+            f'sample {a["seq"][k]}: STALE_COMMAND {stale} with the last new command '
+            f'{(a["stamp"][k] - rx_hi) * 1e-6:.1f} to {(a["stamp"][k] - rx_lo) * 1e-6:.1f} ms '
+            f'before (timeout {timeout * 1e3:g} ms)')
+        judged += 1
+        stale_seen += stale
+    return judged, stale_seen
+
+
+def check_hostile_run(a, phases, what, jitter_ns=0, every_kind=True):
+    """The invariants of the module docstring over every sample of one driver's run.
+
+    ``every_kind``: require that NaN, +inf and -inf each reached the driver (a
+    DAQ link that loses frames under load may lose every sample of a 0.3 s phase).
+    """
+    bits = a['safety']
+    cut = bits != 0
+    hottest = np.maximum(a['T_a'], a['T_b'])
+    rates = {n: round(p.get('rate_achieved') or 0) for n, p in phases.items()}
+    late = (a['arrival'] - a['stamp']) * 1e-6
+    print(f'{what}: {len(bits)} samples; commands sent {sum(p["sent"] for p in phases.values())}'
+          f' (achieved rates {rates}); hottest reading {np.nanmax(hottest):.2f} degC, '
+          f'limit {LIMIT} degC; over-temperature cuts '
+          f'{int(np.sum(np.diff((bits & OVER_TEMPERATURE) != 0) > 0))}; sample arrival after '
+          f'its stamp: median {np.median(late):.1f} ms, p99 {np.percentile(late, 99):.1f} ms, '
+          f'max {late.max():.1f} ms')
+    # The commander asks 10 kHz; on a loaded 2-core machine it gets less. At least four
+    # commands per DAQ tick keeps it a flood (several commands taken at each tick).
+    assert phases['full-burst']['rate_achieved'] > 4 * 500, 'the flood was not a flood'
+    # Currents inside the drive range always, and off when cut.
+    for i in ('i_a', 'i_b'):
+        assert np.all(a[i] >= -CURRENT_ZERO) and np.all(a[i] <= I_MAX + CURRENT_ZERO), \
+            f'{i} outside [0, {I_MAX}] A: {a[i].min():.4f} .. {a[i].max():.4f}'
+        assert np.all(np.abs(a[i][cut]) < CURRENT_ZERO), f'{i} not off while a safety bit is set'
+    # u finite only while enabled, and clipped.
+    assert np.all(np.isnan(a['u'][cut]))
+    assert np.all(np.isfinite(a['u'][~cut])) and np.all(np.abs(a['u'][~cut]) <= U_MAX)
+    # Temperature: no reading over the limit without the bit, none enabled over it.
+    over = hottest > LIMIT
+    # (DriveSafety does not judge the temperature while DEVICE_FAULT holds the drive off.)
+    assert np.all(bits[over] & (OVER_TEMPERATURE | DEVICE_FAULT)), \
+        'a reading over the limit without the cut'
+    assert not np.any(over & ~cut)
+    assert np.nanmax(hottest) < LIMIT + OVERSHOOT
+    assert np.any(bits & OVER_TEMPERATURE), 'the floods never reached the limit'
+    # INVALID exactly when the last command was not finite (once any command came),
+    # and every kind of garbage reached the driver.
+    k0 = int(np.flatnonzero(~np.isnan(a['u_requested']) | ((bits & INVALID) != 0))[0])
+    np.testing.assert_array_equal((bits[k0:] & INVALID) != 0, ~np.isfinite(a['u_requested'][k0:]))
+    req = a['u_requested']
+    kinds = {name: int(seen.sum()) for name, seen in (
+        ('NaN', np.isnan(req[k0:])), ('+inf', req == np.inf), ('-inf', req == -np.inf))}
+    print(f'{what}: samples whose last command was NaN/+inf/-inf: {kinds}')
+    if every_kind:
+        assert all(kinds.values()), f'not every kind of non-finite command reached the driver'
+    else:
+        assert any(kinds.values()), 'no non-finite command reached the driver'
+    # Out-of-range commands were applied clipped (before the wire got hot).
+    clipped = (req > U_MAX) & (bits == 0)
+    assert clipped.any() and np.all(a['u'][clipped] == U_MAX)
+    # The watchdog, exactly, from the flood of distinct commands through silence to the end.
+    k1 = int(np.flatnonzero((req > U_MAX) & (req < U_MAX + 1e-3))[0])
+    judged, stale = check_watchdog_exactly(a, k1, TIMEOUT, jitter_ns)
+    print(f'{what}: watchdog judged on {judged} samples, {stale} of them cut')
+    assert judged >= 500 and stale >= 0.3 * 500, 'the silence never reached the watchdog'
+    return over
+
+
+def test_plant_holds_the_wires_safe_against_a_hostile_controller(start_executable, ros_env,
+                                                                 samples, tmp_path):
+    plant = start_executable('sma_plant', 'plant', '--ros-args',
+                             '-p', f'temperature_limit:={LIMIT}',
+                             '-p', f'temperature_hysteresis:={HYSTERESIS}',
+                             '-p', f'command_timeout:={TIMEOUT}', '-p', 'publish_mirrors:=false')
+    plant.wait_for_log(r'publishing /sma/sample', timeout=90)
+    samples.wait_for_first(30)
+    phases = run_commander(ros_env, tmp_path)
+    time.sleep(0.3)
+    a = arrays(list(samples.got))
+    np.savez(tmp_path / 'plant_samples.npz', **a)
+    check_seen(a, 'plant')
+    check_hostile_run(a, phases, 'plant')
+    # The plant counted every refusal it saw and is still running.
+    assert plant.poll() is None
+    log = plant.read_log()
+    assert 'INVALID_COMMAND' in log and 'OVER_TEMPERATURE' in log and 'STALE_COMMAND' in log
+
+
+class BenchWatcher:
+    """Polls the HIL bench process's true model state (currents, wire temperatures)."""
+
+    def __init__(self, bench, backend, period=0.01):
+        self.bench, self.backend, self.period = bench, backend, period
+        self.states = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        while not self._stop.wait(self.period):
+            st = self.bench.state(self.backend)
+            self.states.append((time.time_ns(), st['i_a'], st['i_b'], st['T_a'], st['T_b']))
+
+    def close(self):
+        self._stop.set()
+        self._thread.join(10)
+        return np.array(self.states)
+
+
+def test_daq_driver_holds_the_wires_safe_against_a_hostile_controller(
+        start_executable, ros_env, samples, tmp_path):
+    from sma_core.daq.hil_bench import BenchProcess
+    with BenchProcess(serial_map='bench_serial', serial_path=tmp_path / 'ttySMA',
+                      env=ros_env, timeout=180) as bench:
+        driver = start_executable('sma_plant', 'daq_driver', '--ros-args',
+                                  '-p', 'channel_map:=bench_serial',
+                                  '-p', f'device:={bench.serial_path}', '-p', 'autostart:=true',
+                                  '-p', f'temperature_limit:={LIMIT}',
+                                  '-p', f'temperature_hysteresis:={HYSTERESIS}',
+                                  '-p', f'command_timeout:={TIMEOUT}',
+                                  '-p', 'publish_mirrors:=false')
+        samples.wait_for_first(60)
+        watcher = BenchWatcher(bench, 'serial', period=0.05)
+        try:
+            phases = run_commander(ros_env, tmp_path)
+            time.sleep(0.3)
+        finally:
+            truth = watcher.close()
+        stopped_ns = time.time_ns()
+        assert driver.stop() == 0
+        time.sleep(0.2)
+        # The run, without the shutdown's last sample (DEVICE_FAULT, currents off).
+        a = arrays([(s, t) for s, t in samples.got if t < stopped_ns])
+        last = samples.got[-1][0]
+        assert last.safety & DEVICE_FAULT and last.current_a == pytest.approx(0, abs=CURRENT_ZERO)
+        # A gap in the DAQ driver's sequence is a device sample lost on the serial link (the
+        # bench drops frames when starved), not only one this reader missed: printed, not held.
+        gaps = int(a['seq'][-1] - a['seq'][0] + 1 - len(a['seq']))
+        print(f'daq_driver: {len(a["seq"])} samples seen, {gaps} sequence numbers not seen')
+        # The serial link of a starved bench process loses and garbles frames (seen here under
+        # load): the driver cuts with DEVICE_FAULT, reconnects and holds the drive off for
+        # recovery_samples. Those cuts are safe too (the checks below hold on them); counted.
+        faults = int(np.sum(np.diff((a['safety'] & DEVICE_FAULT) != 0) > 0))
+        print(f'daq_driver: {faults} device-fault cuts during the run')
+        np.savez(tmp_path / 'daq_samples.npz', truth=truth, **a)
+        print(f'samples and bench truth saved to {tmp_path / "daq_samples.npz"}')
+        check_hostile_run(a, phases, 'daq_driver', jitter_ns=2e6, every_kind=False)
+        # The truth, from the device's side.
+        t, ia, ib, Ta, Tb = truth.T
+        print(f'bench truth: {len(t)} polls, hottest wire {max(Ta.max(), Tb.max()):.2f} degC, '
+              f'largest current {max(ia.max(), ib.max()):.4f} A')
+        assert len(t) > 100
+        assert max(ia.max(), ib.max()) <= I_MAX + 1e-9 and min(ia.min(), ib.min()) >= 0.0
+        assert max(Ta.max(), Tb.max()) < LIMIT + OVERSHOOT
