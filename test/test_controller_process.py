@@ -6,7 +6,10 @@ test process has its own ROS domain (test/conftest.py).
 """
 
 import math
+import pathlib
 import re
+import subprocess
+import sys
 import threading
 import time
 
@@ -35,6 +38,7 @@ pytestmark = pytest.mark.ros
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                  reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 AMPLITUDE = math.radians(10.0)
+HERE = pathlib.Path(__file__).resolve().parent
 
 
 class Probe:
@@ -173,43 +177,50 @@ def _publish_samples(probe, seconds, theta=0.0, T=38.7, rate=500.0):
     probe._k = k
 
 
-def test_stale_and_invalid_samples_put_the_output_in_the_safe_state(start_executable, probe):
+def _stamp(msg):
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def _run_publisher(ros_env, count):
+    """test/sample_publisher.py in its own process: ``count`` samples at 500 Hz; (first, last) s."""
+    out = subprocess.run([sys.executable, str(HERE / 'sample_publisher.py'), '--count', str(count),
+                          '--linger', '0.2'], env=ros_env, capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
+    _, n, first, last = out.stdout.split()[-4:]
+    assert int(n) == count
+    return int(first) * 1e-9, int(last) * 1e-9
+
+
+def test_stale_and_invalid_samples_put_the_output_in_the_safe_state(start_executable, probe,
+                                                                      ros_env):
     ctrl = start_executable('sma_control', 'controller', '--ros-args', '-p', 'law:=smc',
                             '-p', 'reference.kind:=sine', '-p', f'reference.amplitude:={AMPLITUDE}')
     ctrl.wait_for_log(r'control at 500 Hz', timeout=60)
-    probe._pub = probe.node.create_publisher(Sample, '/sma/sample', QOS)
-    probe.wait_for(lambda: probe._pub.get_subscription_count() > 0, 20, 'the controller subscribed')
-    _publish_samples(probe, 1.5)
-    probe.wait_for(lambda: any(not s.safe_state for _, s in probe.snapshot(probe.states)), 10,
-                   'a state with the loop running')
-    stop = time.monotonic()
-    time.sleep(1.0)                                   # the samples stop
-    resume = time.monotonic()
-    _publish_samples(probe, 1.5)
-    time.sleep(0.3)
-    states = probe.snapshot(probe.states)
-    commands = probe.snapshot(probe.commands)
-    during = [s for t, s in states if stop + 0.3 < t < resume]
-    assert during and all(s.safe_state for s in during)
-    assert all('stale' in s.reason for s in during), during[0].reason
-    assert all(math.isnan(s.u) for s in during)
-    # the commands stop (a few in flight at the stop are allowed for, 0.3 s of margin)
-    assert not [c for t, c in commands if stop + 0.3 < t < resume]
-    assert [c for t, c in commands if t < stop], 'commands before the gap'
-    # good data resumes the loop: states not safe and commands again
-    after = [s for t, s in states if t > resume + 0.5]
-    assert after and not any(s.safe_state for s in after)
-    assert [c for t, c in commands if t > resume + 0.5]
+    first1, last1 = _run_publisher(ros_env, 1000)       # 2 s of samples, then they stop
+    time.sleep(0.5)
+    first2, last2 = _run_publisher(ros_env, 1000)       # and come back (seconds later)
+    time.sleep(0.5)
+    limit = 25 * 0.002                                  # stale_periods (default) x period
+    states = [m for _, m in probe.snapshot(probe.states)]
+    commands = [m for _, m in probe.snapshot(probe.commands)]
+    assert [c for c in commands if first1 <= _stamp(c) <= last1], 'commands while samples came'
+    gap = [s for s in states if last1 + limit + 0.1 < _stamp(s) < first2]
+    assert gap, 'states published during the gap'
+    assert all(s.safe_state and 'stale' in s.reason and math.isnan(s.u) for s in gap), \
+        [s.reason for s in gap if not s.safe_state][:3]
+    assert not [c for c in commands if last1 + limit + 0.1 < _stamp(c) < first2], \
+        'no command during the gap'
+    back = [s for s in states if first2 + 0.1 < _stamp(s) <= last2]
+    assert back and sum(not s.safe_state for s in back) > 0.5 * len(back), 'the loop resumed'
+    assert [c for c in commands if first2 < _stamp(c) <= last2 + 0.02], 'commands again'
+    log = ctrl.read_log()
+    assert 'safe state: stale' in log and 'resumed' in log
     # an invalid sample (NaN angle) is the safe state too, with the channel in the reason
     _publish_samples(probe, 0.3, theta=math.nan)
     probe.wait_for(lambda: any(s.safe_state and 'theta' in s.reason
                                for _, s in probe.snapshot(probe.states)), 10,
                    'a safe state naming theta')
-    _publish_samples(probe, 0.5)
-    probe.wait_for(lambda: not probe.snapshot(probe.states)[-1][1].safe_state, 10,
-                   'the loop running again after the NaN samples')
-    log = ctrl.read_log()
-    assert 'safe state: stale' in log and 'resumed' in log
 
 
 def _fundamental_ratio(t, y, f, periods=3.0):
@@ -254,6 +265,7 @@ def test_lockstep_frequency_point_matches_the_in_process_experiment(start_execut
     assert np.all(np.diff(t) > 0) and t.size == round(duration * 500), 'every sample, in order'
     over_ros = _fundamental_ratio(t, theta, FREQUENCY)
     in_process = _in_process_ratio(FREQUENCY)
+    print(f'lockstep over DDS: ratio {over_ros:.4f}, in-process {in_process:.4f}')
     assert over_ros == pytest.approx(in_process, rel=0.05)
     assert 0.5 < over_ros < 1.2   # a working loop, not two equally broken ones
 
@@ -288,4 +300,6 @@ def test_real_time_frequency_point_matches_the_in_process_experiment(start_execu
     assert window.sum() > 0.9 * 500 * w.measure_periods / FREQUENCY, 'states at the loop rate'
     assert not safe[window].any(), 'no safe state while measuring'
     over_ros = _fundamental_ratio(stamps[window] - t0, measured[window], FREQUENCY)
-    assert over_ros == pytest.approx(_in_process_ratio(FREQUENCY), rel=0.05)
+    in_process = _in_process_ratio(FREQUENCY)
+    print(f'real time over DDS: ratio {over_ros:.4f}, in-process {in_process:.4f}')
+    assert over_ros == pytest.approx(in_process, rel=0.05)

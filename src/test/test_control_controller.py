@@ -65,7 +65,7 @@ def test_stale_measurement_puts_the_output_in_the_safe_state_and_good_data_resum
     assert not ctrl.command(last + limit * 0.9).safe_state
     stale = ctrl.command(last + limit * 1.5)
     assert stale.safe_state and math.isnan(stale.u) and "stale" in stale.reason
-    assert "30.0 ms" in stale.reason           # how long it has been, in the reason
+    assert f"{limit * 1.5 * 1e3:.1f} ms" in stale.reason     # how long it has been, in the reason
     # good data again: the loop resumes with the differentiator restarted at rest
     t = last + 0.5
     step = _feed(ctrl, t, theta=0.05)
@@ -120,7 +120,7 @@ def test_in_closed_loop_a_gap_in_the_samples_stops_the_commands_and_tracking_res
     rec = run_closed_loop(model, callback, 12.0, seed=4)
     t = rec.t
     safe = np.array([s[1] for s in sent])
-    gap = (t >= 4.0 + 11 * ctrl.period) & (t < 4.5)
+    gap = (t >= 4.0 + (ctrl.settings["stale_periods"] + 1) * ctrl.period) & (t < 4.5)
     assert safe[gap].all()
     assert any("stale" in s[2] for s in sent)
     # the driver's watchdog cut the drive while the controller was silent

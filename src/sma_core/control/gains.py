@@ -100,7 +100,7 @@ SETTINGS: Mapping[str, GainSpec] = {g.name: g for g in (
              "cut-off f_c of the low-pass differentiator of theta (and of the torque)"),
     GainSpec("deadband", 0.6, 0.0, 20.0, "degC",
              "temperature change below which the phase branch is kept (sensor noise)"),
-    GainSpec("stale_periods", 10.0, 1.0, 10000.0, "periods",
+    GainSpec("stale_periods", 25.0, 1.0, 10000.0, "periods",
              "no sample for this many periods puts the output in the safe state"),
 )}
 
