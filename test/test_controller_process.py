@@ -286,20 +286,25 @@ def test_real_time_frequency_point_matches_the_in_process_experiment(start_execu
                    'the loop running')
     begin = time.monotonic()
     probe.wait_for(lambda: time.monotonic() - begin > w.duration(FREQUENCY) + 1.0, 60, 'the run')
-    states = [(t, s) for t, s in probe.snapshot(probe.states)]
-    # the reference's own time: state stamps; it started when the sine left 0 after start
-    stamps = np.array([s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for _, s in states])
-    ref = np.array([s.reference for _, s in states])
-    measured = np.array([s.measured for _, s in states])
-    safe = np.array([s.safe_state for _, s in states])
+    states = [m for _, m in probe.snapshot(probe.states)]
+    samples = [m for _, m in probe.snapshot(probe.samples)]
+    # the reference's own time, on the system clock the plant stamps its samples with: the
+    # controller's state stamps; its sine left 0 at the reference start
+    stamps = np.array([_stamp(s) for s in states])
+    ref = np.array([s.reference for s in states])
     started = np.flatnonzero(np.abs(ref) > 0)
     assert started.size, 'the sine reference started'
-    t0 = stamps[started[0]]
-    window = (stamps >= t0 + w.duration(FREQUENCY) - w.lead_in - w.measure_periods / FREQUENCY) \
-        & (stamps < t0 + w.duration(FREQUENCY) - w.lead_in)
-    assert window.sum() > 0.9 * 500 * w.measure_periods / FREQUENCY, 'states at the loop rate'
-    assert not safe[window].any(), 'no safe state while measuring'
-    over_ros = _fundamental_ratio(stamps[window] - t0, measured[window], FREQUENCY)
+    t0 = stamps[started[0]] - 1.0 / 500
+    lo, hi = t0 + w.duration(FREQUENCY) - w.lead_in - w.measure_periods / FREQUENCY, \
+        t0 + w.duration(FREQUENCY) - w.lead_in
+    ts = np.array([_stamp(m) for m in samples])
+    theta = np.array([m.theta for m in samples])
+    window = (ts >= lo) & (ts < hi)
+    assert window.sum() == round(500 * w.measure_periods / FREQUENCY), 'every sample of the window'
+    in_window = [s for s in states if lo <= _stamp(s) < hi]
+    assert len(in_window) > 0.9 * 500 * w.measure_periods / FREQUENCY, 'the loop at its rate'
+    assert not any(s.safe_state for s in in_window), 'no safe state while measuring'
+    over_ros = _fundamental_ratio(ts[window] - t0, theta[window], FREQUENCY)
     in_process = _in_process_ratio(FREQUENCY)
     print(f'real time over DDS: ratio {over_ros:.4f}, in-process {in_process:.4f}')
     assert over_ros == pytest.approx(in_process, rel=0.05)

@@ -88,7 +88,7 @@ from sma_plant.polled import PolledSubscription
 from std_msgs.msg import Float64
 
 STATE_TOPIC = '/sma/controller/state'
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 REFERENCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
