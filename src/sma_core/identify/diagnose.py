@@ -48,7 +48,7 @@ import numpy as np
 from ..effects import CANDIDATES, Effect, EffectLike, resolve_effect
 from ..model import Model
 from .compare import Comparison, compare
-from .fit import FitResult, _Objective, _transform
+from .fit import FitResult, _Objective, _staged_task, _transform, fit as staged_fit
 from .localise import Localisation, where_it_fails
 from .parallel import Pool, model_spec, worker_data
 from .problem import Data
@@ -132,19 +132,36 @@ class _Runner:
     def __init__(self, data: Data, channels, pool: Pool | None, anchor: float | None):
         self.data, self.channels, self.pool, self.anchor = data, channels, pool, anchor
 
-    def run(self, jobs) -> list[tuple[Model, float, float]]:
+    def run(self, jobs, staged: Sequence[bool] | None = None) -> list[tuple[Model, float, float]]:
+        """Refit every job; a job marked ``staged`` runs a whole staged multi-start fit."""
+        staged = list(staged) if staged is not None else [False] * len(jobs)
         specs = [model_spec(m) for m, _, _ in jobs]
         tfs = [Transform(m, free, self.anchor) for m, free, _ in jobs]
         t0 = time.perf_counter()
         if self.pool is not None and self.pool.parallel and all(s is not None for s in specs):
-            items = [(spec, tuple(free), tf.anchor, self.channels, tf.coordinates(), n)
-                     for spec, tf, (m, free, n) in zip(specs, tfs, jobs)]
-            outs = self.pool.map(_refit_task, items)
+            calls = []
+            for spec, tf, (m, free, n), st in zip(specs, tfs, jobs, staged):
+                if st:
+                    calls.append((_staged_task, (spec, tuple(free), n)))
+                else:
+                    calls.append((_refit_task, (spec, tuple(free), tf.anchor, self.channels,
+                                                tf.coordinates(), n)))
+            outs = self.pool.map_calls(calls)
             per = (time.perf_counter() - t0) / max(len(jobs), 1)
-            return [(tf.to_model(z), cost, per) for tf, (z, cost, _) in zip(tfs, outs)]
+            result = []
+            for tf, (m, free, n), st, o in zip(tfs, jobs, staged, outs):
+                if st:
+                    result.append((m.with_vector(o[0]), o[1], per))
+                else:
+                    result.append((tf.to_model(o[0]), o[1], per))
+            return result
         out = []
-        for tf, (m, free, n) in zip(tfs, jobs):
+        for tf, (m, free, n), st in zip(tfs, jobs, staged):
             ts = time.perf_counter()
+            if st:
+                res = staged_fit(self.data, m, free, pool=None, max_nfev=n, uncertainty=False)
+                out.append((res.model, float(res.cost), time.perf_counter() - ts))
+                continue
             if not free:
                 r = self.data.residuals(m, self.channels)
                 out.append((m, 0.5 * float(r @ r), time.perf_counter() - ts))
@@ -153,6 +170,13 @@ class _Runner:
             res = obj.solve(tf.coordinates(), n)
             out.append((tf.to_model(res.x), float(res.cost), time.perf_counter() - ts))
         return out
+
+
+def _needs_staged_fit(effect: Effect) -> bool:
+    """An effect on the phase law is refitted by a whole staged multi-start fit: the baseline's
+    band has bent to mimic it (a stress-dependent band looks like a much wider one), so the
+    baseline's optimum is a poor start for the band."""
+    return "phase_temperature" in type(effect).hooks() or type(effect).signature.link == "phase"
 
 
 def _phase_offset(effect: Effect, values: np.ndarray, stress: float, stress_ref: float) -> float:
@@ -308,14 +332,16 @@ def diagnose(data: Data, baseline: FitResult, *, candidates: Sequence[EffectLike
     for name in order:
         e, label, m_fit, own, cost, secs, _ = screened[name]
         jobs.append((m_fit, free0 + own, max_nfev))
-    outs = runner.run(jobs)
+    staged = [False] + [_needs_staged_fit(screened[name][0]) for name in order]
+    outs = runner.run(jobs, staged)
     control_model, control_cost, _ = outs[0]
     results = dict(screened)
     for name, (m_fit, cost, secs) in zip(order, outs[1:]):
         e, label, _, own, cost0, secs0, _ = screened[name]
         if cost <= cost0:
-            results[name] = (e, label, m_fit, free0 + own, cost, secs0 + secs,
-                             "joint: baseline and own parameters")
+            how = ("staged multi-start: thermal, phase (temperature-driven), mechanics, joint"
+                   if _needs_staged_fit(e) else "joint: baseline and own parameters")
+            results[name] = (e, label, m_fit, free0 + own, cost, secs0 + secs, how)
     if control_cost > baseline.cost:
         control_model = base
         control = start_comp

@@ -164,6 +164,13 @@ def _local_fit_task(spec, free, anchor, channels, forced, z0, max_nfev):
     return res.x, float(res.cost), int(obj.nfev)
 
 
+def _staged_task(spec, free, max_nfev):
+    """A whole staged, multi-start fit in a worker (no pool inside); returns (values, cost)."""
+    res = fit(worker_data(), worker_model(spec), free, pool=None, max_nfev=max_nfev,
+              uncertainty=False)
+    return res.model.values, float(res.cost)
+
+
 # ---------------------------------------------------------------------------
 
 class _Objective:
@@ -272,7 +279,7 @@ def _uncertainty(tf: Transform, z: np.ndarray, J: np.ndarray, r: np.ndarray, dat
 
 def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: bool = True,
         multistart: bool = True, pool: Pool | None = None, progress: Progress | None = None,
-        max_nfev: int = 60) -> FitResult:
+        max_nfev: int = 60, uncertainty: bool = True) -> FitResult:
     """Fit the free parameters of ``model`` to the fit segment of ``data``.
 
     Parameters
@@ -315,7 +322,7 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
         cost0 = 0.5 * float(np.sum(obj.fun(z0) ** 2))
         best_z = z0
         if starts:
-            cand = [z0] + [tf.coordinates(current.with_parameters(s)) for s in starts]
+            cand = [z0] + [tf.with_band(z0, s) for s in starts]
             spec = model_spec(current)
             if pool is not None and pool.parallel and spec is not None:
                 out = pool.map(_local_fit_task, [(spec, names, tf.anchor, chans, forced, z, 8)
@@ -346,14 +353,8 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
             run_stage("thermal", thermal, temp_channels, False)
         starts = None
         if multistart and PHASE_BASE & set(phase):
-            starts = []
-            for s in PHASE_STARTS:
-                vals = {k: v for k, v in zip(("A_s", "A_f", "M_s", "M_f"), s) if k in phase}
-                try:
-                    current.with_parameters(vals)
-                except ValueError:
-                    continue
-                starts.append(vals)
+            starts = [{k: v for k, v in zip(("A_s", "A_f", "M_s", "M_f"), s) if k in phase}
+                      for s in PHASE_STARTS]
         run_stage("phase", phase, mech_channels, forced_ok, starts)
         run_stage("mechanics", mech, mech_channels, forced_ok)
     run_stage("joint", free, channels, False)
@@ -362,9 +363,12 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
     obj = _Objective(data, tf, channels, False, pool)
     z = tf.coordinates()
     r = obj.fun(z)
-    J = obj.jac(z)
+    if uncertainty:
+        J = obj.jac(z)
+        std, corr, ident, notes, tau = _uncertainty(tf, z, J, r, data, channels)
+    else:
+        std, corr, ident, notes, tau = {}, np.eye(len(free)), {n: True for n in free}, [], 1.0
     nfev += obj.nfev
-    std, corr, ident, notes, tau = _uncertainty(tf, z, J, r, data, channels)
     return FitResult(model=current, free=free, std=std, correlation=corr, identifiable=ident,
                      warnings=notes, stages=stages, cost=0.5 * float(r @ r), n_residuals=r.size,
                      seconds=time.perf_counter() - t_start, nfev=nfev, tau=tau)

@@ -116,6 +116,17 @@ class Pool:
         futures = [ex.submit(fn, *it) for it in items]
         return [f.result() for f in futures]
 
+    def map_calls(self, calls: Sequence[tuple[Callable, tuple]]) -> list:
+        """``[fn(*args) for fn, args in calls]``, in the pool (order kept)."""
+        if not self.parallel or len(calls) <= 1:
+            if "data" not in _WORKER or _WORKER.get("_args") is not self._args:
+                _init_worker(*self._args)
+                _WORKER["_args"] = self._args
+            return [fn(*args) for fn, args in calls]
+        ex = self._ensure()
+        futures = [ex.submit(fn, *args) for fn, args in calls]
+        return [f.result() for f in futures]
+
     def close(self) -> None:
         if self._executor is not None:
             self._executor.shutdown(wait=True, cancel_futures=True)

@@ -174,6 +174,17 @@ class Transform:
                 z[k] = math.log10(max(m[c.name] - m[c.base], MIN_BAND))
         return np.clip(z, self.lower, self.upper)
 
+    def with_band(self, z: np.ndarray, band: dict[str, float]) -> np.ndarray:
+        """``z`` with its band coordinates set to ``band`` (the band the wire sees at the anchor
+        stress when anchored, else the nominal band); names not free are ignored."""
+        z = np.array(z, dtype=float, copy=True)
+        for k, c in enumerate(self.coords):
+            if c.kind == "linear" and c.name in band:
+                z[k] = (band[c.name] - c.ref) / c.scale
+            elif c.kind == "width" and c.name in band and c.base in band:
+                z[k] = math.log10(max(band[c.name] - band[c.base], MIN_BAND))
+        return np.clip(z, self.lower, self.upper)
+
     def jacobian(self, z: np.ndarray) -> np.ndarray:
         """d p / d z (rows: free parameters in ``free`` order, columns: coordinates)."""
         z = np.clip(np.asarray(z, dtype=float), self.lower, self.upper)
