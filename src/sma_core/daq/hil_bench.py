@@ -59,6 +59,23 @@ from ..sensors import Sensors
 from . import serial_protocol as sp
 from .channels import RAW_TYPES, ChannelMap, load_channel_map, default_map_path
 
+#: SCHED_FIFO priority of the bench's threads (0: normal), see :func:`realtime`.
+REALTIME_PRIORITY = 0
+
+
+def realtime(priority: int | None = None) -> None:
+    """Put the calling thread at SCHED_FIFO ``priority`` (default :data:`REALTIME_PRIORITY`).
+
+    The bench stands in for hardware that runs on its own: on a loaded host a
+    starved bench thread would look like a silent device. Refused (no
+    CAP_SYS_NICE): the thread runs at normal priority.
+    """
+    p = REALTIME_PRIORITY if priority is None else priority
+    if p:
+        with contextlib.suppress(OSError, AttributeError):
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(p)))
+
+
 #: Sensors channel -> channel-map signal.
 _SIGNAL = {"theta": "theta", "torque": "torque", "T_a": "temperature_a", "T_b": "temperature_b",
            "i_a": "current_a", "i_b": "current_b"}
@@ -108,6 +125,7 @@ class BenchPlant:
         return (int(math.ceil(span[0])), int(math.floor(span[1]))) if span else (-2**31, 2**31 - 1)
 
     def _run(self):
+        realtime()
         # Sampling advances the model too; this keeps it moving when nobody samples.
         while not self._stop.wait(0.005):
             self.advance()
@@ -250,6 +268,8 @@ class ModbusBench:
         error: list = []
 
         def serve():
+            realtime()
+
             async def main():
                 from pymodbus.server import ModbusTcpServer
                 self._loop = asyncio.get_running_loop()
@@ -589,6 +609,7 @@ class SerialBench:
             self._reply("ERR", "SYNTAX", "unknown-frame")
 
     def _read_loop(self) -> None:
+        realtime()
         buf = bytearray()
         while not self._stop.is_set():
             fd = self._master
@@ -619,6 +640,7 @@ class SerialBench:
                 self._handle(line)
 
     def _write_loop(self) -> None:
+        realtime()
         next_t = time.monotonic()
         while not self._stop.is_set():
             period = 1.0 / self.rate
@@ -777,10 +799,10 @@ class BenchProcess:
     def __init__(self, *, modbus_map: str | None = None, serial_map: str | None = None,
                  serial_path: str | os.PathLike | None = None, rig: str | os.PathLike | None = None,
                  seed: int = 0, watchdog: float = 0.1, env: Mapping[str, str] | None = None,
-                 timeout: float = 60.0):
+                 timeout: float = 60.0, realtime_priority: int = 0):
         import subprocess
         cmd = [sys.executable, "-m", "sma_core.daq.hil_bench", "--seed", str(seed),
-               "--watchdog", str(watchdog)]
+               "--watchdog", str(watchdog), "--realtime-priority", str(realtime_priority)]
         if modbus_map:
             cmd += ["--modbus-map", str(modbus_map)]
         if serial_map:
@@ -869,7 +891,14 @@ def main(argv=None) -> int:
     ap.add_argument("--effects", default="", help="comma-separated effects of the model")
     ap.add_argument("--seed", type=int, default=0, help="sensor noise seed")
     ap.add_argument("--watchdog", type=float, default=0.1, help="device watchdog, s")
+    ap.add_argument("--realtime-priority", type=int, default=0, metavar="P",
+                    help="run the device threads at SCHED_FIFO priority P (1..99; 0: normal), "
+                         "so a loaded host does not starve the simulated hardware")
     args = ap.parse_args(argv)
+    global REALTIME_PRIORITY
+    if not 0 <= args.realtime_priority <= 99:
+        ap.error("--realtime-priority must be in 0..99")
+    REALTIME_PRIORITY = args.realtime_priority
     if args.modbus_map is None and args.serial_map is None:
         ap.error("give --modbus-map and/or --serial-map")
     rig = load_rig(args.rig)

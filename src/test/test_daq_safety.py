@@ -1,0 +1,159 @@
+"""The DAQ driver keeps the wires safe by itself, whatever the controller sends (issue 6, item 1).
+
+Against the HIL bench process (real protocols): a controller that sends NaN,
++-inf, out-of-range commands or bursts at 10 kHz, or that goes silent, cannot
+drive a current outside [0, 0.8] A, and NaN/inf and silence cut both currents
+at the device. The current the device applies is read from the bench itself.
+"""
+
+import dataclasses
+import math
+import threading
+import time
+
+import pytest
+
+from sma_core.daq.channels import default_map_path, load_channel_map
+from sma_core.daq.driver import DaqDriver
+from sma_core.daq.hil_bench import BenchProcess
+from sma_core.safety import SafetyBits, SafetyLimits
+
+RATE = 500.0
+I_MAX = 0.8  # A: i_bias + i_gain * u_max on the default rig, and the channel maps' output limit
+
+
+@pytest.fixture(scope="module")
+def bench(tmp_path_factory):
+    with BenchProcess(modbus_map="bench_modbus", serial_map="bench_serial",
+                      serial_path=tmp_path_factory.mktemp("hil") / "tty") as b:
+        yield b
+
+
+def driver_on(bench, kind, samples, **kw):
+    cm = load_channel_map(default_map_path(f"bench_{kind}"))
+    port = bench.modbus_port if kind == "modbus" else bench.serial_path
+    cm = dataclasses.replace(cm, device={**cm.device, "port": port})
+    drv = DaqDriver(cm, samples.append, rate=RATE, recovery_samples=10, **kw)
+    drv.configure()
+    drv.activate()
+    return drv
+
+
+def wait(pred, timeout, what):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return
+        time.sleep(0.005)
+    raise AssertionError(f"{what} not within {timeout} s")
+
+
+def currents(bench, kind):
+    st = bench.state(kind)
+    return st["i_a"], st["i_b"]
+
+
+def feed(drv, values, period, stop, sent=None):
+    k = 0
+    while not stop.is_set():
+        drv.command(values[k % len(values)])
+        if sent is not None:
+            sent[0] = time.monotonic()
+        k += 1
+        if period:
+            time.sleep(period)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["serial", "modbus"])
+def test_garbage_commands_cannot_push_a_current_out_of_range(bench, kind):
+    samples = []
+    drv = driver_on(bench, kind, samples)
+    stop = threading.Event()
+    try:
+        drv.command(1.0)
+        t = threading.Thread(target=feed, args=(drv, [1.0], 1 / RATE, stop), daemon=True)
+        t.start()
+        wait(lambda: samples and samples[-1].safety == 0, 10.0, "drive enabled")
+        stop.set()
+        t.join()
+        for bad, bit in ((math.nan, SafetyBits.INVALID_COMMAND),
+                         (math.inf, SafetyBits.INVALID_COMMAND),
+                         (-math.inf, SafetyBits.INVALID_COMMAND)):
+            n = len(samples)
+            drv.command(bad)
+            wait(lambda: len(samples) > n + 2 and samples[-1].safety & bit, 2.0, f"{bad} refused")
+            wait(lambda: currents(bench, kind) == (0.0, 0.0), 1.0, f"currents cut after {bad}")
+            s = samples[-1]
+            assert math.isnan(s.u) and (s.current_a, s.current_b) == (0.0, 0.0)
+            drv.command(1.0)
+            wait(lambda: samples[-1].safety == 0, 2.0, "drive back after a finite command")
+        # Out of range: clipped to u_max, so both currents stay in [0, 0.8] A.
+        for u, expect in ((100.0, (I_MAX, 0.0)), (-1e9, (0.0, I_MAX))):
+            drv.command(u)
+            wait(lambda: samples[-1].u_requested == u and samples[-1].safety == 0, 2.0, f"u={u}")
+            s = samples[-1]
+            assert s.u == pytest.approx(math.copysign(4.0, u))
+            wait(lambda: currents(bench, kind) == pytest.approx(expect, abs=2.5e-4), 1.0,
+                 f"device at {expect} A")
+        # A burst at 10 kHz mixing everything: the device never leaves [0, 0.8] A, the
+        # driver keeps its rate and its command queue bounded.
+        stop.clear()
+        mix = [4.0, math.nan, -4.0, 1e6, math.inf, -1e6, 0.5]
+        t = threading.Thread(target=feed, args=(drv, mix, 1e-4, stop), daemon=True)
+        n0, t0 = len(samples), time.monotonic()
+        t.start()
+        worst = 0.0
+        end = time.monotonic() + 2.0
+        while time.monotonic() < end:
+            ia, ib = currents(bench, kind)
+            assert 0.0 <= ia <= I_MAX + 1e-9 and 0.0 <= ib <= I_MAX + 1e-9, (ia, ib)
+            worst = max(worst, ia, ib)
+            assert len(drv._commands) <= 64
+        stop.set()
+        t.join()
+        rate = (len(samples) - n0) / (time.monotonic() - t0)
+        print(f"\n{kind}: {drv.commands_received} commands taken, {drv.commands_refused} refused, "
+              f"{rate:.0f} samples/s during the burst, highest device current {worst:.4f} A")
+        assert drv.commands_refused > 0
+        assert all(0.0 <= s.current_a <= I_MAX + 1e-9 and 0.0 <= s.current_b <= I_MAX + 1e-9
+                   for s in samples)
+    finally:
+        stop.set()
+        drv.shutdown()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["serial", "modbus"])
+def test_silent_controller_is_cut_by_the_watchdog(bench, kind):
+    samples = []
+    timeout = 0.1
+    drv = driver_on(bench, kind, samples, limits=SafetyLimits(command_timeout=timeout))
+    stop = threading.Event()
+    sent = [None]
+    t = threading.Thread(target=feed, args=(drv, [1.5], 1 / RATE, stop, sent), daemon=True)
+    try:
+        t.start()
+        wait(lambda: samples and samples[-1].safety == 0 and currents(bench, kind)[0] > 0.5,
+             10.0, "drive enabled")
+        stop.set()  # the controller dies (SIGKILL looks the same from here: no more commands)
+        t.join()
+        t_sent = sent[0]
+        wait(lambda: samples[-1].safety & SafetyBits.STALE_COMMAND, 2.0, "watchdog")
+        k = next(i for i, s in enumerate(samples) if s.t_sample > t_sent and
+                 s.safety & SafetyBits.STALE_COMMAND)
+        first, before = samples[k], samples[k - 1]
+        # The last command was taken at a tick no later than the first sampled after it was
+        # sent (contract: a command arriving in (t_k-1, t_k] counts at t_k) ...
+        t_taken = next(s.t_sample for s in samples if s.t_sample >= t_sent)
+        # ... and no tick has the drive on command_timeout or more after that.
+        # (It may cut earlier than command_timeout after the send, in host time: a backlog of
+        # frames sampled before the send takes it at an earlier-sampled tick.)
+        assert before.safety == 0 and before.t_sample < t_taken + timeout
+        wait(lambda: currents(bench, kind) == (0.0, 0.0), 1.0, "device currents off")
+        # The controller comes back: the drive resumes at once, no fault latched.
+        drv.command(1.5)
+        wait(lambda: samples[-1].safety == 0, 2.0, "drive back")
+    finally:
+        stop.set()
+        drv.shutdown()
