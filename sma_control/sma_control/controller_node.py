@@ -152,7 +152,10 @@ class QueuedSubscription:
 
     def __init__(self, node, msg_type, topic, qos):
         self._queue = collections.deque()
-        self.subscription = node.create_subscription(msg_type, topic, self._queue.append, qos)
+        self.subscription = node.create_subscription(msg_type, topic, self._receive, qos)
+
+    def _receive(self, msg):
+        self._queue.append(msg)
 
     def take_all(self):
         out = []

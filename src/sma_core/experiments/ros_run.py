@@ -68,6 +68,18 @@ def stop(proc, timeout: float = 10.0) -> int:
     return proc.returncode
 
 
+def wait_for_text(path: Path, text: str, timeout: float, proc=None) -> bool:
+    """Wait until the file holds ``text`` (False on timeout or if ``proc`` exits first)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if path.exists() and text in path.read_text(errors="replace"):
+            return True
+        if proc is not None and proc.poll() is not None:
+            return False
+        time.sleep(0.1)
+    return False
+
+
 def wait_for_file(path: Path, timeout: float) -> bool:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
@@ -105,8 +117,12 @@ def controller_loop_timing(duration: float, out_dir: Path, executor: str, *,
                                out_dir / f"plant_{executor}.log", environ))
         args = ["--ros-args", "-p", f"executor:={executor}", "-p", f"timing_log:={log}",
                 "-p", f"timing_skip_s:={startup_s}", *controller_args]
-        procs.append(start("sma_control", "controller", args,
-                           out_dir / f"controller_{executor}.log", environ))
+        ctrl_log = out_dir / f"controller_{executor}.log"
+        ctrl = start("sma_control", "controller", args, ctrl_log, environ)
+        procs.append(ctrl)
+        # start-up (imports, the phase law's compile) takes seconds, more on a loaded machine
+        if not wait_for_text(ctrl_log, "control at", 120.0, ctrl):
+            raise RuntimeError(f"the controller did not start; see {ctrl_log}")
         time.sleep(startup_s + duration)
     finally:
         for proc in reversed(procs):
