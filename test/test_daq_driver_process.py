@@ -386,3 +386,37 @@ def test_launch_file_parses_and_names_installed_executables(workspace_root):
     installed = workspace_root / 'install' / 'sma_plant' / 'share' / 'sma_plant' / 'launch'
     assert (installed / 'bench.launch.py').read_text() == src
     assert "DeclareLaunchArgument('driver'" in src
+
+
+@pytest.mark.slow
+def test_driver_killed_and_restarted_in_any_order(start_executable, client, tmp_path):
+    """SIGKILL of the driver: the device's own watchdog cuts the currents; a new driver
+    takes the device over from whatever state it was left in. Then the driver first and
+    the device later: autostart waits (retrying configure with back-off) and connects."""
+    path = tmp_path / 'tty'
+    with BenchProcess(serial_map='bench_serial', serial_path=path,
+                      realtime_priority=BENCH_PRIORITY) as bench:
+        node = start_driver(start_executable, 'serial', bench.serial_path)
+        node.wait_for_log(ACTIVE, timeout=90)
+        client.until(lambda got: got and got[-1].safety == 0 and bench.state('serial')['i_a'] > 0.4,
+                     20.0, 'drive enabled', u=1.0)
+        node.send_signal(9)
+        node.wait(10)
+        client.until(lambda got: bench.state('serial')['i_a'] == 0.0, 2.0, 'device watchdog cut')
+        st = bench.state('serial')
+        assert st['safe_log'][-1][1] == 'watchdog'
+        assert st['streaming'] is True  # the dead driver never said STOP
+        again = start_driver(start_executable, 'serial', bench.serial_path)
+        again.wait_for_log(ACTIVE, timeout=90)
+        client.until(lambda got: got and got[-1].safety == 0 and bench.state('serial')['i_a'] > 0.4,
+                     20.0, 'drive enabled by the new driver', u=1.0)
+        again.stop()
+    late = tmp_path / 'late_tty'
+    node = start_driver(start_executable, 'serial', str(late), 'backoff_max:=0.5')
+    node.wait_for_log(r'autostart: configure failed, retrying', timeout=60)
+    with BenchProcess(serial_map='bench_serial', serial_path=late,
+                      realtime_priority=BENCH_PRIORITY) as bench:
+        node.wait_for_log(ACTIVE, timeout=60)
+        client.until(lambda got: got and got[-1].safety == 0 and bench.state('serial')['i_a'] > 0.4,
+                     20.0, 'drive enabled after the device appeared', u=1.0)
+    assert node.poll() is None
