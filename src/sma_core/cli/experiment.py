@@ -267,7 +267,10 @@ def robustness(args) -> dict:
         print(f"  {r.label:>16} {r.law}: cut-off {r.cutoff_hz} Hz, RMS {r.rms_error_ratio * 100:.2f} %",
               file=sys.stderr, flush=True)
 
+    from ..experiments.robustness import ROBUSTNESS_FREQUENCIES
+    freqs = ROBUSTNESS_FREQUENCIES if args.frequencies is None else _frequencies(args.frequencies)
     rows = [r.to_dict() for r in run(plant, mode, laws, cases=cases, amplitude=A, gains=gains,
+                                     frequencies=freqs, refine=args.refine,
                                      track_hz=args.track_hz, noise=not args.no_noise,
                                      seed=args.seed, progress=progress)]
     summary = {}
@@ -408,6 +411,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--parameters", default=None, help="comma-separated model parameters")
     r.add_argument("--seeds", type=int, default=4, help="all-together cases (seeds 0..N-1)")
     r.add_argument("--track-hz", type=float, default=0.5, help="sine for the RMS error, Hz")
+    r.add_argument("--frequencies", default=None, help="comma-separated grid for the cut-off, Hz")
+    r.add_argument("--refine", type=int, default=2, help="bisections around the cut-off")
     pp = sub.add_parser("paper", help="the paper's table: FL/SMC x position/torque, SMC step")
     pp.add_argument("--position-rig", default=None)
     pp.add_argument("--torque-rig", default=None)
