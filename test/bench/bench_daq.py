@@ -120,7 +120,7 @@ def over_dds(backend, bench, args, node):
         print(f"    node: achieved {t.get('rate_achieved_hz')} Hz, late {t.get('late_samples')}, "
               f"dropped {t.get('dropped_samples')}; device sample -> published: "
               f"p50 {t.get('latency_p50_ms')} ms, p99 {t.get('latency_p99_ms')} ms, "
-              f"max {t.get('latency_max_ms')} ms (last {t.get('samples')} samples' window); "
+              f"max {t.get('latency_max_ms')} ms (the node's last 5000 samples); "
               f"errors {c.get('errors')}, reconnects {c.get('reconnects')}, "
               f"realtime {c.get('realtime')}")
     print(f"    device sample -> received here: p50 {pct(lat, 50):.3f} ms, p99 {pct(lat, 99):.3f} ms, "
