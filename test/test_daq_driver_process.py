@@ -420,3 +420,32 @@ def test_driver_killed_and_restarted_in_any_order(start_executable, client, tmp_
         client.until(lambda got: got and got[-1].safety == 0 and bench.state('serial')['i_a'] > 0.4,
                      20.0, 'drive enabled after the device appeared', u=1.0)
     assert node.poll() is None
+
+
+def test_replay_plays_a_bag_with_its_sequence_and_safety(start_executable, client, tmp_path):
+    from sma_core.bag import write_bag
+    from sma_core.record import Record
+    n = 200
+    t = np.arange(n) / 500.0
+    seq = np.arange(n) + 10
+    seq[100:] += 3  # three samples lost in the recording: the gap must survive replay
+    safety = np.zeros(n, dtype=int)
+    safety[:20] = Sample.SAFETY_STALE_COMMAND
+    u = np.linspace(-1, 1, n)
+    rec = Record(t, {'u': u, 'theta': 0.001 * np.arange(n), 'T_a': np.full(n, 40.0),
+                     'T_b': np.full(n, 41.0), 'i_a': 0.4 + 0.1 * u, 'i_b': 0.4 - 0.1 * u},
+                 extra={'sequence': seq, 'safety': safety, 'u_requested': u + 0.5})
+    bag = write_bag(rec, tmp_path / 'run_bag')
+    node = start_executable('sma_plant', 'replay', '--ros-args', '-p', f'record:={bag}',
+                            '-p', 'exit_at_end:=true')
+    got = []
+    end = time.monotonic() + 60
+    while time.monotonic() < end and len(got) < n:
+        got += client.pump(0.1)
+    assert len(got) == n
+    assert [s.sequence for s in got] == (seq - seq[0]).tolist()
+    assert [s.safety for s in got] == safety.tolist()
+    assert [s.u_requested for s in got] == pytest.approx(u + 0.5)
+    assert [s.current_b for s in got] == pytest.approx(0.4 - 0.1 * u)
+    assert all(math.isnan(s.torque) for s in got)  # the record has no load cell
+    assert node.wait(30) == 0

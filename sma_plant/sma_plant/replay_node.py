@@ -10,7 +10,8 @@ Fields: ``theta``, ``torque`` (NaN when the record has none), ``T_a``/``T_b``
 (NaN when absent), ``i_a``/``i_b`` (recorded; else the drive law of ``rig``
 from ``u``), ``u`` (recorded; else from the currents), ``u_requested`` and
 ``safety`` from the record's extra columns when it has them (a bag of
-/sma/sample does), else ``u`` and 0. ``sequence`` is the recorded one when
+/sma/sample does; its ``u_applied``, NaN while the drive was cut, is the ``u``
+played), else ``u`` and 0. ``sequence`` is the recorded one when
 present, else the row index; between segments of a record split at its gaps
 it jumps by the number of sample periods of the gap, so a gap stays a gap.
 Stamps: the system clock at playback start plus the record's time / speed.
@@ -85,8 +86,13 @@ def playback_rows(rec, rig):
     else:
         u = np.clip(np.asarray(rec['u']), -rig.u_max, rig.u_max)
         i_a, i_b = rig.i_bias + rig.i_gain * u, rig.i_bias - rig.i_gain * u
-    u = np.asarray(rec['u']) if rec.has('u') else command_from_currents(i_a, i_b, rig)
     extra = rec.extra
+    if rec.has('u'):
+        u = np.asarray(rec['u'])
+    elif 'u_applied' in extra:  # a bag with drive cuts: u is NaN where the drive was cut
+        u = np.asarray(extra['u_applied'], dtype=float)
+    else:
+        u = command_from_currents(i_a, i_b, rig)
     fields = {
         'theta': np.asarray(rec['theta']),
         'torque': np.asarray(rec['torque']) if rec.has('torque') else nan,
