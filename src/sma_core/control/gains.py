@@ -81,7 +81,7 @@ GAINS: Mapping[str, GainSpec] = {g.name: g for g in (
              "FL position: gain on the error (eq. 22)", 1.0),
     GainSpec("position.smc.lambda", 30.0, 1e-3, 1e4, "1/s",
              "SMC position: pole of the sliding surface s = e'' + 2 lambda e' + lambda^2 e", 500.0),
-    GainSpec("position.smc.k_sm", 4000.0, 0.0, 1e9, "rad/s^3",
+    GainSpec("position.smc.k_sm", 2000.0, 0.0, 1e9, "rad/s^3",
              "SMC position: switching gain K_SM", 16.0),
     GainSpec("position.smc.phi", math.radians(2.0), 1e-9, 1.0, "rad",
              "SMC position: boundary layer, as an angle: sat(s / (lambda^2 phi))", math.radians(2.0)),
