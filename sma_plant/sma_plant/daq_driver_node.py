@@ -167,6 +167,10 @@ class DaqDriverNode(LifecycleNode):
         p['reconnect_after'] = self.declare_parameter('reconnect_after', 0.5, _descriptor(
             'Seconds without a good sample (bad frames, faulty readings) before the device is '
             're-opened.', floating=(0.01, 60.0))).value
+        p['max_latency'] = self.declare_parameter('max_latency', 0.1, _descriptor(
+            'A device-clocked sample older than this (s) when read, with newer ones waiting '
+            '(the host fell behind), is skipped and counted as dropped, so the loop never acts '
+            'on stale data.', floating=(0.002, 10.0), read_only=True)).value
         p['backoff_initial'] = self.declare_parameter('backoff_initial', 0.05, _descriptor(
             'First reconnection delay, s; doubles on each failure.', floating=(0.001, 60.0))).value
         p['backoff_max'] = self.declare_parameter('backoff_max', 2.0, _descriptor(
@@ -243,6 +247,7 @@ class DaqDriverNode(LifecycleNode):
         self.driver = DaqDriver(
             cmap, self._publish_sample, rate=p['rate_hz'], rig=rig, limits=self._limits(),
             recovery_samples=p['recovery_samples'], reconnect_after=p['reconnect_after'],
+            max_latency=p['max_latency'],
             backoff=Backoff(p['backoff_initial'], p['backoff_max']), log=self._log,
             realtime_priority=p['realtime_priority'], poll_commands=self._take_commands)
         try:
@@ -471,6 +476,7 @@ class DaqDriverNode(LifecycleNode):
             ('samples', st['samples']), ('dropped_samples', st['dropped']),
             ('sequence_gaps', st['gaps']), ('late_samples', st['late']),
             ('repeated_device_samples', st['repeated']),
+            ('skipped_stale_samples', st['skipped']),
             ('latency_p50_ms', f'{1e3 * lat["p50"]:.3f}'),
             ('latency_p99_ms', f'{1e3 * lat["p99"]:.3f}'),
             ('latency_max_ms', f'{1e3 * lat["max"]:.3f}'))]

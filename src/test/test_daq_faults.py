@@ -69,28 +69,28 @@ class Running:
         self.device = Device(bench, kind)
         self.samples = collections.deque(maxlen=keep)
         self.lock = threading.Lock()
+        # The sampling thread at a real-time priority, as docs/daq.md runs a bench driver
+        # on a shared machine: at normal priority, under the other engineers' load (load
+        # average 7-14 on 2 cores), a time slice lost between detection and the send
+        # measured 2.2-3.4 ms, more than the 2 ms period asserted below.
+        kw.setdefault("realtime_priority", 20)
+        # Commands taken by the sampling thread itself at each tick (as the node takes them
+        # from its subscription): no second thread here to hold the GIL at the wrong time.
         self.driver = DaqDriver(cm, self._publish, rate=RATE, recovery_samples=25,
-                                reconnect_after=0.3, backoff=Backoff(0.02, 0.2), **kw)
-        self._stop = threading.Event()
-        self._feeder = threading.Thread(target=self._feed, daemon=True)
+                                reconnect_after=0.3, backoff=Backoff(0.02, 0.2),
+                                poll_commands=lambda: self._command, **kw)
+        self._command = [1.5]
 
     def _publish(self, s):
         with self.lock:
             self.samples.append(s)
 
-    def _feed(self):
-        while not self._stop.wait(PERIOD):
-            self.driver.command(1.5)
-
     def __enter__(self):
         self.driver.configure()
         self.driver.activate()
-        self._feeder.start()
         return self
 
     def __exit__(self, *exc):
-        self._stop.set()
-        self._feeder.join()
         self.driver.shutdown()
 
     def last(self):
@@ -154,6 +154,7 @@ def test_fault_drives_safe_is_reported_and_recovers(bench, name):
         errors = lambda: sum(run.driver.stats.errors[k] for k in kinds)  # noqa: E731
         run.wait(lambda: errors() > 0, 5.0, f"{name} detected as {kinds}")
         st = run.driver.stats
+        assert run.driver.realtime, "SCHED_FIFO refused: the latency below would measure the load"
         assert st.safe_events >= 1
         # Outputs safe within one sample period of detection (the code path, not the link).
         assert st.safe_latency_max < PERIOD, f"safe {1e3 * st.safe_latency_max:.3f} ms after detection"

@@ -94,6 +94,11 @@ class DaqDriver:
         s without a good sample (bad frames, faulty readings) before re-opening.
     backoff : Backoff
         Delays between reconnection attempts.
+    max_latency : float
+        s. A device-clocked sample older than this when read, with newer ones
+        already waiting (the host fell behind the device), is skipped: counted as
+        dropped (a gap in the sequence) instead of acting on stale data and staying
+        behind. The newest waiting sample is always used.
     log : callable(level, message), level in "info", "warn", "error"; errors are
         throttled to one line per second with a count of those suppressed.
     daq : Daq, optional (default: built from ``cmap``).
@@ -112,6 +117,7 @@ class DaqDriver:
     def __init__(self, cmap: ChannelMap, publish: Callable[[DriverSample], None], *,
                  rate: float = 500.0, rig: Rig | None = None, limits: SafetyLimits | None = None,
                  recovery_samples: int = 50, reconnect_after: float = 0.5,
+                 max_latency: float = 0.1,
                  backoff: Backoff | None = None, log: Callable[[str, str], None] | None = None,
                  daq: Daq | None = None, realtime_priority: int = 0,
                  poll_commands: Callable[[], "list[float]"] | None = None):
@@ -132,6 +138,7 @@ class DaqDriver:
         self.commands_refused = 0
         self.recovery_samples = int(recovery_samples)
         self.reconnect_after = float(reconnect_after)
+        self.max_latency = float(max_latency)
         self.backoff = backoff if backoff is not None else Backoff()
         self._log = log or (lambda level, msg: None)
         self.stats = DaqStats(1.0 / self.rate)
@@ -149,6 +156,7 @@ class DaqDriver:
         self._last_seq: int | None = None
         self._pub_seq = 0
         self._last_pub_t: float | None = None
+        self._skipped_pending = 0
         self._err_t = 0.0
         self._err_suppressed = 0
         self.last_sample: DriverSample | None = None
@@ -308,6 +316,12 @@ class DaqDriver:
                 self._error(exc)
                 continue
             self._last_good = m.host_time
+            backlog = getattr(self.daq.backend, "backlog", None)
+            if (backlog is not None and time.monotonic() - m.t_sample > self.max_latency
+                    and backlog()):
+                self.stats.skipped += 1
+                self._skipped_pending += 1
+                continue
             try:
                 if not self._tick(m):
                     break
@@ -350,9 +364,10 @@ class DaqDriver:
             if self._last_seq is None:
                 gap = max(0, round((m.t_sample - self._last_pub_t) / self.info.period) - 1)
             else:
-                gap = m.gap
+                gap = m.gap + self._skipped_pending
             seq = self._pub_seq + gap + 1
         self._pub_seq, self._last_pub_t = seq, m.t_sample
+        self._skipped_pending = 0
         sample = DriverSample(seq, m.t_sample, m.theta, m.torque, m.temperature_a,
                               m.temperature_b, i_a, i_b, u_applied, d.u_requested, int(d.bits))
         self.publish(sample)

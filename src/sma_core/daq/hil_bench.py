@@ -460,6 +460,8 @@ class SerialBench:
         self._faults = {"garbage": 0, "checksum": 0, "silence_until": 0.0, "frozen": None}
         self._master = self._slave = None
         self._lock = threading.Lock()
+        self._tx_lock = threading.Lock()
+        self._pending = b""
         self._stop = threading.Event()
         self.frames_sent = 0
         self.frames_dropped = 0
@@ -485,6 +487,7 @@ class SerialBench:
             os.symlink(os.ttyname(slave), tmp)
             os.replace(tmp, self.path)
             self._master, self._slave = master, slave
+            self._pending = b""
             self.streaming = False
 
     def close_pty(self) -> None:
@@ -532,18 +535,28 @@ class SerialBench:
 
     # ------------------------------------------------------------ device
     def _send(self, data: bytes) -> bool:
+        """Write one frame; a full buffer drops whole frames (as a USB CDC device does),
+        never part of one: the rest of a partly written frame goes out first."""
         fd = self._master
         if fd is None:
             return False
-        try:
-            os.write(fd, data)
-            return True
-        except BlockingIOError:
-            self.frames_dropped += 1
-            self._status_extra |= sp.STATUS_OVERRUN
-            return False
-        except OSError:
-            return False
+        with self._tx_lock:
+            try:
+                if self._pending:
+                    n = os.write(fd, self._pending)
+                    self._pending = self._pending[n:]
+                    if self._pending:
+                        raise BlockingIOError
+                n = os.write(fd, data)
+                self._pending = data[n:]
+                return True
+            except BlockingIOError:
+                self.frames_dropped += 1
+                self._status_extra |= sp.STATUS_OVERRUN
+                return False
+            except OSError:
+                self._pending = b""
+                return False
 
     def _reply(self, kind: str, *fields) -> None:
         self._send(sp.encode(kind, *fields))

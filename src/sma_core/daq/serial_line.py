@@ -248,6 +248,15 @@ class SerialBackend(Backend):
         return RawSample(self._seq, None, self._t_us * 1e-6, host_time, None, values,
                          outputs, s.status)
 
+    def backlog(self) -> bool:
+        """Whether a complete frame is already waiting behind the one just read."""
+        if b"\n" in self._buf:
+            return True
+        try:
+            return self._ser is not None and self._ser.in_waiting > sp.MAX_LINE
+        except (serial.SerialException, OSError, TypeError, ValueError):
+            return False
+
     def write(self, outputs: Mapping[str, int]) -> None:
         codes = [int(outputs[name]) for name in self._out_names]
         self._cseq = (self._cseq + 1) % (1 << 32)

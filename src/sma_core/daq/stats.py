@@ -53,6 +53,7 @@ class DaqStats:
         self.dropped = 0
         self.gaps = 0
         self.repeated = 0
+        self.skipped = 0
         self.errors = {k: 0 for k in self.ERROR_KINDS}
         self.sensor_faults: dict[str, int] = {}
         self.disconnects = 0
@@ -129,6 +130,7 @@ class DaqStats:
         return {
             "samples": self.samples, "rate": self.rate(), "late": self.late,
             "dropped": self.dropped, "gaps": self.gaps, "repeated": self.repeated,
+            "skipped": self.skipped,
             "errors": dict(self.errors), "sensor_faults": dict(self.sensor_faults),
             "disconnects": self.disconnects, "reconnects": self.reconnects,
             "connect_failures": self.connect_failures, "safe_events": self.safe_events,
