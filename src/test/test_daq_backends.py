@@ -9,16 +9,16 @@ import os
 import threading
 import time
 
+import numpy as np
 import pytest
 
 from sma_core.daq import serial_protocol as sp
-from sma_core.daq.backend import DeviceTimeout, DeviceUnavailable, ProtocolError
+from sma_core.daq.backend import DeviceTimeout, DeviceUnavailable, ProtocolError, unwrap
 from sma_core.daq.channels import default_map_path, load_channel_map
 from sma_core.daq.device import Daq
 from sma_core.daq.hil_bench import HilBench
 from sma_core.daq.modbus_tcp import ModbusBackend, register_runs
 from sma_core.daq.serial_line import SerialBackend, nearest_wrap
-from sma_core.daq.backend import unwrap
 
 
 def modbus_map(port, **device):
@@ -123,7 +123,7 @@ def test_serial_missing_device_and_fields(bench, tmp_path):
     theta = dataclasses.replace(cm.inputs["theta"], address="encoder")
     bad = dataclasses.replace(cm, inputs={**cm.inputs, "theta": theta})
     with pytest.raises(ProtocolError, match=r"no input field for theta \(field 'encoder'\); "
-                                            r"its inputs: pot, load, ntc_a, ntc_b") as e:
+                                            r"its inputs: pot, load, tc_a, tc_b") as e:
         SerialBackend(bad).open(100.0)
     assert e.value.kind == "identity"
     # The refused session left the device usable.
@@ -188,3 +188,34 @@ def test_serial_silent_device_times_out(tmp_path):
     finally:
         os.close(slave)
         os.close(master)
+
+
+def test_thermistor_table_and_device_clock_end_to_end(tmp_path):
+    """serial.yaml: NTC tables for the temperatures and the device's own clock (mapped to
+    the host's by the minimum-delay estimate), over the real pty protocol."""
+    cm = load_channel_map(default_map_path("serial"))
+    cm = dataclasses.replace(cm, device={**cm.device, "port": str(tmp_path / "tty")})
+    assert cm.device["clock"] == "device"
+    with HilBench(serial_map=cm, serial_path=str(tmp_path / "tty")) as bench:
+        daq = Daq(cm)
+        daq.open(200.0)
+        try:
+            ms = [daq.read() for _ in range(100)]
+            obs = bench.serial.plant.stepper.observe()
+            m = ms[-1]
+            # Through the NTC divider code and back: the table's interpolation and the
+            # 16-bit code (0.004 degC at 40 degC) plus the 0.1 degC sensor noise.
+            assert m.temperature_a == pytest.approx(obs["T_a_meas"], abs=0.6)
+            assert m.temperature_b == pytest.approx(obs["T_b_meas"], abs=0.6)
+            raw = m.raw["temperature_a"]
+            ch = cm.inputs["temperature_a"]
+            assert ch.calibration.raw[0] < raw < ch.calibration.raw[-1]
+            # Device clock mapped onto the host's: instants increase at the device period
+            # and are never after the arrival.
+            t = np.array([x.t_sample for x in ms])
+            assert np.all(np.diff(t) > 0)
+            assert np.median(np.diff(t)) == pytest.approx(1 / 200.0, rel=0.05)
+            assert all(x.t_sample <= x.host_time + 1e-6 for x in ms)
+        finally:
+            daq.safe()
+            daq.close()

@@ -17,6 +17,9 @@ device:
   watchdog_register: 33
   watchdog: 0.1
   merge_gap: 30             # the bench answers for every register: one read per sample
+# The calibrations reproduce the simulated plant's sensor chain (sma_core.sensors
+# defaults: 16-bit pot and load cell, thermocouples read in 0.1 degC), so a loop on
+# the bench and on the plant see the same resolution.
 inputs:
   theta:
     register: 0
@@ -32,13 +35,13 @@ inputs:
     status_register: 21
   temperature_a:
     register: 2
-    calibration: {gain: 0.00457763671875, offset: -50.0}
+    calibration: {gain: 0.1, offset: -50.0}   # 0.1 degC per code, as the simulated plant's
     limits: [-45.0, 245.0]
     stuck_after: 250
     status_register: 22
   temperature_b:
     register: 3
-    calibration: {gain: 0.00457763671875, offset: -50.0}
+    calibration: {gain: 0.1, offset: -50.0}   # 0.1 degC per code, as the simulated plant's
     limits: [-45.0, 245.0]
     stuck_after: 250
     status_register: 23

@@ -23,18 +23,19 @@ inputs:
     stuck_after: 250
     description: "ADC ch1: load-cell amplifier"
   temperature_a:
-    field: ntc_a
-    # NTC 100 kOhm B3950 on the low side of a 4.7 kOhm divider, 16-bit ADC: raw -> degC.
-    calibration:
-      table: [[5757, 230.0], [6650, 220.0], [7708, 210.0], [8963, 200.0], [10451, 190.0], [12212, 180.0], [14287, 170.0], [16719, 160.0], [19541, 150.0], [22773, 140.0], [26412, 130.0], [30417, 120.0], [34707, 110.0], [39153, 100.0], [43590, 90.0], [47836, 80.0], [51722, 70.0], [55116, 60.0], [57945, 50.0], [60198, 40.0], [61914, 30.0], [63167, 20.0], [64043, 10.0], [64631, 0.0], [65010, -10.0], [65244, -20.0], [65382, -30.0], [65458, -40.0]]
+    field: tc_a
+    # A thermocouple converter reporting 0.1 degC units, as the simulated plant's
+    # sensors (sma_core.sensors); serial.yaml shows the NTC-table alternative.
+    calibration: {gain: 0.1, offset: -50.0}
+    limits: [-45.0, 245.0]
     stuck_after: 250
-    description: "ADC ch2: NTC glued to wire a"
+    description: "thermocouple converter on wire a, 0.1 degC per code"
   temperature_b:
-    field: ntc_b
-    calibration:
-      table: [[5757, 230.0], [6650, 220.0], [7708, 210.0], [8963, 200.0], [10451, 190.0], [12212, 180.0], [14287, 170.0], [16719, 160.0], [19541, 150.0], [22773, 140.0], [26412, 130.0], [30417, 120.0], [34707, 110.0], [39153, 100.0], [43590, 90.0], [47836, 80.0], [51722, 70.0], [55116, 60.0], [57945, 50.0], [60198, 40.0], [61914, 30.0], [63167, 20.0], [64043, 10.0], [64631, 0.0], [65010, -10.0], [65244, -20.0], [65382, -30.0], [65458, -40.0]]
+    field: tc_b
+    calibration: {gain: 0.1, offset: -50.0}
+    limits: [-45.0, 245.0]
     stuck_after: 250
-    description: "ADC ch3: NTC glued to wire b"
+    description: "thermocouple converter on wire b, 0.1 degC per code"
 outputs:
   current_a:
     field: dac_a
