@@ -20,8 +20,10 @@ poor start does not decide the answer:
    (free-run from the currents);
 2. ``phase``: the transformation temperatures on the angle (and torque), the
    phase law and mechanics driven by the *measured* temperatures (so a thermal
-   error cannot pull the band); multi-start over several bands, each start a
-   short fit, the best continued;
+   error cannot pull the band); multi-start: several bands, times a grid of
+   every phase-law effect parameter (:data:`GRID_FRACTIONS`), each evaluated
+   by one simulation, the best :data:`LOCAL_STARTS` given a short fit, the
+   best of those continued;
 3. ``mechanics``: inertia, damping and the tension/mechanics parameters, again
    temperature-driven;
 4. ``joint``: everything free together on the free-run error of every channel.
@@ -72,6 +74,13 @@ PHASE_STARTS = (
     (50.0, 110.0, 80.0, 30.0),    # a wide band in the middle of the range
     (80.0, 130.0, 100.0, 50.0),   # a high band
 )
+
+#: Local fits of the phase stage's multi-start (the best of the evaluated starts).
+LOCAL_STARTS = 4
+#: Grid of an effect parameter in the phase stage's multi-start: shares of its coordinate box
+#: (linear coordinates), or this many points evenly in log10 (log coordinates).
+GRID_FRACTIONS = np.array([0.0, 0.02, 0.05, 0.1, 0.2, 0.4, 0.7])
+GRID_POINTS = 7
 
 Progress = Callable[[str], None]
 
@@ -277,6 +286,73 @@ def _uncertainty(tf: Transform, z: np.ndarray, J: np.ndarray, r: np.ndarray, dat
     return dict(zip(tf.free, std.tolist())), corr, identifiable, notes, tau
 
 
+def _local_fits(data, tf, cands, chans, forced, pool, nfev=8):
+    """Short fits from each start; returns [(z, cost, evaluations)]."""
+    spec = model_spec(tf.model)
+    if pool is not None and pool.parallel and spec is not None:
+        return pool.map(_local_fit_task, [(spec, tf.free, tf.anchor, chans, forced, z, nfev)
+                                          for z in cands])
+    out = []
+    for z in cands:
+        o = _Objective(data, tf, chans, forced, None)
+        res = o.solve(z, nfev)
+        out.append((res.x, float(res.cost), o.nfev))
+    return out
+
+
+def _costs(data, tf, cands, chans, forced, pool) -> list[float]:
+    spec = model_spec(tf.model)
+    if pool is not None and pool.parallel and spec is not None:
+        rs = pool.map(_residual_task, [(spec, tf.free, tf.anchor, chans, forced, z) for z in cands])
+    else:
+        rs = [data.residuals(tf.to_model(z), chans, forced=forced) for z in cands]
+    return [0.5 * float(r @ r) for r in rs]
+
+
+def _multistart(data, tf: Transform, z0, starts, chans, forced, pool):
+    """The phase stage's multi-start; returns (best z, number of starts, evaluations).
+
+    Band starts: the current band and each of ``starts``, every one evaluated
+    by one simulation. Without effect parameters the best :data:`LOCAL_STARTS`
+    get a short local fit. With an effect parameter (a phase-law effect) the
+    search is a profile over it: for each value of its grid
+    (:data:`GRID_FRACTIONS`) the band alone is fitted from the best band
+    start, then the best profiles get a short fit of everything.
+    """
+    used = 0
+    bands = [z0] + [tf.with_band(z0, s) for s in starts]
+    effect_k = [k for k, c in enumerate(tf.coords) if "." in c.name and c.kind in ("linear", "log")]
+    if not effect_k:
+        costs = _costs(data, tf, bands, chans, forced, pool)
+        used += len(bands)
+        cands = [bands[i] for i in np.argsort(costs)[:LOCAL_STARTS]]
+        out = _local_fits(data, tf, cands, chans, forced, pool)
+        used += sum(o[2] for o in out)
+        return min(out, key=lambda o: o[1])[0], len(bands), used
+    k = effect_k[0]
+    c = tf.coords[k]
+    grid = (np.linspace(tf.lower[k], tf.upper[k], GRID_POINTS) if c.kind == "log"
+            else tf.lower[k] + (tf.upper[k] - tf.lower[k]) * GRID_FRACTIONS)
+    band_names = [n for n in tf.free if n in PHASE_BASE]
+    profiles = []
+    for g in grid:
+        zs = [z.copy() for z in bands]
+        for z in zs:
+            z[k] = g
+        costs = _costs(data, tf, zs, chans, forced, pool)
+        used += len(zs)
+        zg = zs[int(np.argmin(costs))]
+        mg = tf.to_model(zg)
+        tfb = Transform(mg, band_names)
+        (zb, cost, n), = _local_fits(data, tfb, [tfb.coordinates()], chans, forced, None)
+        used += n
+        profiles.append((cost, tf.coordinates(tfb.to_model(zb))))
+    profiles.sort(key=lambda p: p[0])
+    out = _local_fits(data, tf, [p[1] for p in profiles[:2]], chans, forced, pool)
+    used += sum(o[2] for o in out)
+    return min(out, key=lambda o: o[1])[0], len(grid) * len(bands), used
+
+
 def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: bool = True,
         multistart: bool = True, pool: Pool | None = None, progress: Progress | None = None,
         max_nfev: int = 60, uncertainty: bool = True) -> FitResult:
@@ -321,27 +397,17 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
         z0 = tf.coordinates()
         cost0 = 0.5 * float(np.sum(obj.fun(z0) ** 2))
         best_z = z0
+        n_starts = 1
         if starts:
-            cand = [z0] + [tf.with_band(z0, s) for s in starts]
-            spec = model_spec(current)
-            if pool is not None and pool.parallel and spec is not None:
-                out = pool.map(_local_fit_task, [(spec, names, tf.anchor, chans, forced, z, 8)
-                                                 for z in cand])
-            else:
-                out = []
-                for z in cand:
-                    o = _Objective(data, tf, chans, forced, None)
-                    res = o.solve(z, 8)
-                    out.append((res.x, float(res.cost), o.nfev))
-            nfev += sum(o[2] for o in out)
-            best_z = min(out, key=lambda o: o[1])[0]
+            best_z, n_starts, used = _multistart(data, tf, z0, starts, chans, forced, pool)
+            nfev += used
         res = obj.solve(best_z, max_nfev)
         nfev += obj.nfev
         current = tf.to_model(res.x)
         stages.append({"stage": name, "free": list(names), "channels": list(chans),
                        "temperature_driven": forced, "cost_start": cost0, "cost": float(res.cost),
                        "evaluations": obj.nfev, "seconds": time.perf_counter() - t0,
-                       "starts": 1 + (len(starts) if starts else 0)})
+                       "starts": n_starts})
         say(f"  {name}: {len(names)} parameter(s), cost {cost0:.4g} -> {res.cost:.4g} "
             f"({time.perf_counter() - t0:.1f} s)")
 

@@ -14,7 +14,11 @@ slack inside the angle range, so its bench has a 1.2 % pre-strain (slack past
 transformation temperatures by ``shift (stress - E_a eps0)``, and with the
 kernel's reference stress ``E_a eps0`` = 1.5 GPa, far above any stress the
 wire reaches, its bench's nominal band is set low so that the band the wire
-sees at its working stress is the usual one.
+sees at its working stress is the usual one. Its shift is 0.01 degC/MPa, a
+tenth of NiTi's (0.10-0.15 degC/MPa): the baseline's tension reaches about
+1 GPa (the K0 of eq. 2 with 2 % pre-strain; shared/spec/model.md), so a
+literature-size shift would move the band by more than 100 degC across the
+record; at 0.01 it moves by about 10 degC.
 """
 
 from __future__ import annotations
@@ -61,8 +65,8 @@ EXPERIMENTS: dict[str, HiddenExperiment] = {e.name: e for e in (
     HiddenExperiment("clean", {}, seed=11),
     HiddenExperiment("latent_heat", {"latent_heat": {"delta_H": 20e3}}, seed=12),
     HiddenExperiment("stress_dependent_transformation",
-                     {"stress_dependent_transformation": {"shift": 0.03}}, seed=13,
-                     baseline=_band_shifted(0.03)),
+                     {"stress_dependent_transformation": {"shift": 0.01}}, seed=13,
+                     baseline=_band_shifted(0.01)),
     HiddenExperiment("martensite_stiffness", {"martensite_stiffness": {"modulus_ratio": 0.25}},
                      seed=14),
     HiddenExperiment("phase_dependent_resistance",
