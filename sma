@@ -15,6 +15,11 @@
 #   SMA_PYTHON=path          interpreter the venv is made from (default python3;
 #                            /usr/bin/python3 with a system ROS)
 #   SMA_SKIP_SETUP=1         test/run/shell/bench use the workspace as it is
+#   SMA_DISCOVERY=localhost|subnet|system
+#                            how far the nodes run, shell and env discover others:
+#                            localhost (default) this host only, subnet the LAN
+#                            (multicast), system leaves ROS_AUTOMATIC_DISCOVERY_RANGE
+#                            as the caller set it (docs/security.md)
 #
 # Everything setup makes lives in this directory: .venv/ build/ install/ log/.
 # Setup's own messages go to stderr, so stdout stays the program's.
@@ -122,6 +127,18 @@ apply_environment() {
     . "$INSTALL/setup.bash"
   fi
   set -eu
+  apply_discovery
+}
+
+# Nodes discover only this host unless the user opts in (ROS 2 itself defaults to
+# the subnet). ROS_STATIC_PEERS, when set, still names peers to reach explicitly.
+apply_discovery() {
+  case "${SMA_DISCOVERY:-localhost}" in
+    localhost) export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ;;
+    subnet) export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET ;;
+    system) ;;
+    *) die "SMA_DISCOVERY must be 'localhost', 'subnet' or 'system', not '${SMA_DISCOVERY}'" ;;
+  esac
 }
 
 # With the wheels, the venv itself is the ROS prefix (share/ament_index, lib/,
