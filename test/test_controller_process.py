@@ -6,6 +6,7 @@ test process has its own ROS domain (test/conftest.py).
 """
 
 import math
+import os
 import pathlib
 import re
 import subprocess
@@ -271,8 +272,13 @@ def test_lockstep_frequency_point_matches_the_in_process_experiment(start_execut
 
 
 @pytest.mark.slow
-def test_real_time_frequency_point_matches_the_in_process_experiment(start_executable, probe):
-    """Plant (real time) and controller (steady-clock timer) over DDS: ratio within 5 %."""
+def test_real_time_frequency_point_matches_the_in_process_experiment(start_executable):
+    """Plant (real time) and controller (steady-clock timer) over DDS: ratio within 5 %.
+
+    The test process reads only /sma/controller/state (the angle the controller used, the
+    reference, the safe state, stamped on the system clock), as a Python reader of three
+    500 Hz topics falls behind on a loaded 2-core machine.
+    """
     from sma_core.experiments.frequency_response import Window
     w = Window()
     plant = start_executable('sma_plant', 'plant', '--ros-args', '-p', 'seed:=0')
@@ -281,30 +287,35 @@ def test_real_time_frequency_point_matches_the_in_process_experiment(start_execu
                             '-p', 'reference.kind:=sine', '-p', f'reference.amplitude:={AMPLITUDE}',
                             '-p', f'reference.frequency:={FREQUENCY}',
                             '-p', f'reference.start:={w.lead_in}')
-    ctrl.wait_for_log(r'control at 500 Hz', timeout=60)
-    probe.wait_for(lambda: any(not s.safe_state for _, s in probe.snapshot(probe.states)), 30,
-                   'the loop running')
-    begin = time.monotonic()
-    probe.wait_for(lambda: time.monotonic() - begin > w.duration(FREQUENCY) + 1.0, 60, 'the run')
-    states = [m for _, m in probe.snapshot(probe.states)]
-    samples = [m for _, m in probe.snapshot(probe.samples)]
-    # the reference's own time, on the system clock the plant stamps its samples with: the
-    # controller's state stamps; its sine left 0 at the reference start
-    stamps = np.array([_stamp(s) for s in states])
-    ref = np.array([s.reference for s in states])
-    started = np.flatnonzero(np.abs(ref) > 0)
-    assert started.size, 'the sine reference started'
-    t0 = stamps[started[0]] - 1.0 / 500
-    lo, hi = t0 + w.duration(FREQUENCY) - w.lead_in - w.measure_periods / FREQUENCY, \
-        t0 + w.duration(FREQUENCY) - w.lead_in
-    ts = np.array([_stamp(m) for m in samples])
-    theta = np.array([m.theta for m in samples])
-    window = (ts >= lo) & (ts < hi)
-    assert window.sum() == round(500 * w.measure_periods / FREQUENCY), 'every sample of the window'
-    in_window = [s for s in states if lo <= _stamp(s) < hi]
-    assert len(in_window) > 0.9 * 500 * w.measure_periods / FREQUENCY, 'the loop at its rate'
-    assert not any(s.safe_state for s in in_window), 'no safe state while measuring'
-    over_ros = _fundamental_ratio(ts[window] - t0, theta[window], FREQUENCY)
+    rclpy.init()
+    node = rclpy.create_node('state_reader')
+    rows = []
+    node.create_subscription(ControllerState, '/sma/controller/state', lambda m: rows.append(
+        (_stamp(m), m.reference, m.measured, m.safe_state)), QOS)
+    try:
+        ctrl.wait_for_log(r'control at 500 Hz', timeout=60)
+        deadline = time.monotonic() + 90
+        t0 = hi = None
+        while time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+            if t0 is None:
+                started = [r[0] for r in rows[-50:] if r[1] != 0.0]
+                if started:
+                    t0 = next(r[0] for r in rows if r[1] != 0.0) - 1.0 / 500
+                    hi = t0 + w.duration(FREQUENCY) - w.lead_in
+            elif rows[-1][0] > hi + 0.05:
+                break
+        assert hi is not None and rows[-1][0] > hi, 'the run reached the end of its window'
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    lo = hi - w.measure_periods / FREQUENCY
+    data = np.array([r for r in rows if lo <= r[0] < hi])
+    over_ros = _fundamental_ratio(data[:, 0] - t0, data[:, 2], FREQUENCY)
     in_process = _in_process_ratio(FREQUENCY)
-    print(f'real time over DDS: ratio {over_ros:.4f}, in-process {in_process:.4f}')
+    print(f'real time over DDS: ratio {over_ros:.4f}, in-process {in_process:.4f}, '
+          f'{len(data)} states in the window, load average {os.getloadavg()[0]:.1f}')
+    # the loop at its rate: a state every period of the window (a few lost to the reader allowed)
+    assert len(data) > 0.95 * 500 * w.measure_periods / FREQUENCY, 'the loop at its rate'
+    assert not data[:, 3].any(), 'no safe state while measuring'
     assert over_ros == pytest.approx(in_process, rel=0.05)

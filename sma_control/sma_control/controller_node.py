@@ -176,6 +176,9 @@ class ControllerNode(Node):
         self._t0_ns = self._steady.now().nanoseconds
         self._build_controller()
         self.controller.warm_up()
+        # the loop's time (and the reference's) starts now, after the seconds of start-up
+        self._t0_ns = self._steady.now().nanoseconds
+        self.controller.reference = self._make_reference(self._reference_values())
         self._command_msg = DriveCommand()
         self._state_msg = ControllerState()
         self._command_pub = self.create_publisher(DriveCommand, COMMAND_TOPIC, COMMAND_QOS)
