@@ -30,7 +30,8 @@ Each candidate is scored on the held-out segment:
 Rank: by ``delta_bic``. Verdict: the best candidate when its ``delta_bic`` is
 below :data:`BIC_VERDICT` (very strong evidence on Kass & Raftery's scale) and
 it raises the held-out fit; ``null`` otherwise: a record the baseline explains
-to the noise is given no effect. Confidence: ``high`` when the signature is
+to the noise is given no effect (confidence of a ``null``: high when no
+candidate reaches -2, medium down to -6, low below). Confidence: ``high`` when the signature is
 present and the runner-up is :data:`BIC_MARGIN` or more behind, ``medium``
 when one of the two holds, ``low`` otherwise. Candidates within
 :data:`BIC_MARGIN` of the best are named as not told apart by this record.
@@ -382,7 +383,8 @@ def _verdict(cands: list[Candidate]) -> dict:
     best = cands[0]
     worth = best.delta_bic < BIC_VERDICT and best.mean_gain > 0
     if not worth:
-        return {"missing_effect": None, "confidence": "high" if best.delta_bic > 0 else "medium",
+        conf = "high" if best.delta_bic >= -2.0 else "medium" if best.delta_bic >= -6.0 else "low"
+        return {"missing_effect": None, "confidence": conf,
                 "reason": (f"no candidate is worth its parameters: the best, {best.effect}, has "
                            f"delta BIC {best.delta_bic:+.1f} (a verdict needs < {BIC_VERDICT:g}) "
                            f"and mean held-out fit gain {best.mean_gain:+.2f} %"),

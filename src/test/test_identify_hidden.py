@@ -1,0 +1,85 @@
+"""The hidden-effect suite: records of the simulated bench with an effect the fitter is not told.
+
+One record per candidate effect and a clean one (sma_core.identify.hidden:
+each its own seed, its own magnitudes, a baseline moved away from the paper's
+values where the fitter starts). The verdict must name the hidden effect (or
+nothing, for the clean record) and adding it must raise the held-out fit; two
+hidden effects must be found one after the other.
+"""
+
+import pytest
+
+from sma_core.effects import EFFECTS
+from sma_core.identify.diagnose import BIC_VERDICT, diagnose
+from sma_core.identify.fit import fit
+from sma_core.identify.hidden import EXPERIMENTS, hidden_record
+from sma_core.identify.ladder import climb
+from sma_core.identify.parallel import Pool
+from sma_core.identify.problem import Data
+from sma_core.model import Model
+
+pytestmark = pytest.mark.slow
+
+#: Seconds of record per experiment (the benchmarks use 150 s).
+DURATION = 40.0
+SINGLE = [n for n, e in EXPERIMENTS.items() if len(e.effects) == 1]
+
+_CACHE: dict = {}
+
+
+def diagnosis(name):
+    if name not in _CACHE:
+        rec = hidden_record(name, DURATION)
+        data = Data(rec)
+        with Pool(rec, workers=2) as pool:
+            res = fit(data, Model(rig=rec.rig), pool=pool)
+            _CACHE[name] = (data, res, diagnose(data, res, pool=pool))
+    return _CACHE[name]
+
+
+def test_every_candidate_has_a_hidden_experiment():
+    assert set(SINGLE) == set(EFFECTS)
+    seeds = [e.seed for e in EXPERIMENTS.values()]
+    assert len(set(seeds)) == len(seeds)
+    for name in SINGLE:
+        params = EXPERIMENTS[name].effects[name]
+        defaults = {p.name: p.default for p in EFFECTS[name].parameters}
+        assert all(params[k] != defaults[k] for k in params), name
+
+
+def test_a_clean_record_is_given_no_effect():
+    data, res, dg = diagnosis("clean")
+    assert dg.verdict["missing_effect"] is None
+    assert all(c.delta_bic > BIC_VERDICT for c in dg.candidates)
+    assert min(dg.comparison.fit_percent.values()) > 99.0
+
+
+@pytest.mark.parametrize("name", SINGLE)
+def test_the_hidden_effect_is_named_and_adding_it_raises_the_held_out_fit(name):
+    data, res, dg = diagnosis(name)
+    assert dg.verdict["missing_effect"] == name, dg.verdict
+    cand = dg.candidate(name)
+    assert cand.rank == 1 and cand.delta_bic < BIC_VERDICT
+    channels = [c for c in EFFECTS[name].signature.channels if c in cand.fit_gain]
+    assert max(cand.fit_gain[c] for c in channels) > 0.05
+    assert cand.mean_gain > 0
+
+
+@pytest.mark.parametrize("name", [n for n in SINGLE if EFFECTS[n].signature.link != "sensor"])
+def test_the_link_tests_point_at_the_hidden_effects_link(name):
+    data, res, dg = diagnosis(name)
+    assert EFFECTS[name].signature.link in dg.localisation.faulty
+
+
+def test_two_hidden_effects_are_found_one_after_the_other():
+    exp = EXPERIMENTS["latent_heat+coulomb_friction"]
+    rec = hidden_record(exp, DURATION)
+    data = Data(rec)
+    with Pool(rec, workers=2) as pool:
+        ladder = climb(data, Model(rig=rec.rig), max_steps=2, pool=pool)
+    added = [r.added for r in ladder.rungs[1:]]
+    assert sorted(added) == sorted(exp.effects), added
+    for lower, upper in zip(ladder.rungs, ladder.rungs[1:]):
+        assert upper.bic < lower.bic
+        assert sum(upper.fit_percent.values()) > sum(lower.fit_percent.values())
+    assert ladder.rungs[-1].diagnosis.verdict["missing_effect"] is None
