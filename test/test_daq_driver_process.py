@@ -47,6 +47,9 @@ ACTIVE = r'active: publishing /sma/sample'
 #: 200 Hz); at 200 Hz the in-process bench tracks as at 500 Hz (rms 3.90e-5 vs
 #: 3.68e-5 N*m, sma_core.experiments.loop). test/bench/bench_daq.py runs 500 Hz.
 LOOP_RATE = 200.0
+#: Length of each closed-loop run, s; the error is measured after 4 s (2.5 reference periods;
+#: longer runs were more often hit by the machine's load: 0 of 3 plant runs undisturbed at 24 s).
+LOOP_SECONDS = 14.0
 #: SCHED_FIFO priority of the HIL bench's device threads (the simulated hardware).
 BENCH_PRIORITY = 30
 
@@ -143,7 +146,7 @@ def start_driver(start_executable, backend, device, *params, autostart=True):
     return start_executable('sma_plant', 'daq_driver', *args)
 
 
-def run_loop_controller(ros_env, rig, duration=14.0, warmup=4.0):
+def run_loop_controller(ros_env, rig, duration=LOOP_SECONDS, warmup=4.0):
     out = subprocess.run([sys.executable, str(HERE / 'daq_loop_controller.py'), '--rig', str(rig),
                           '--duration', str(duration), '--warmup', str(warmup),
                           '--rate', str(LOOP_RATE)],
@@ -177,7 +180,7 @@ def valid_run(r):
     A cut (stale command) or a long gap means a process of the loop was starved by
     the machine's other load for 100 ms or more; that run says nothing about the driver.
     """
-    return (r['samples'] > 0.8 * LOOP_RATE * 10 and r['cut_samples'] == 0
+    return (r['samples'] > 0.8 * LOOP_RATE * (LOOP_SECONDS - 4.0) and r['cut_samples'] == 0
             and r['max_sequence_gap'] < 0.1 * LOOP_RATE)
 
 
@@ -217,6 +220,7 @@ def test_same_closed_loop_on_plant_and_on_both_daq_benches(start_executable, ros
                     break
     print(f'\nclosed loop at {LOOP_RATE:g} Hz, torque mode, SMC, sine 0.0035 N*m at 0.25 Hz, '
           'rms error after 4 s (every attempt; a run with cut samples or gaps was starved):')
+    print(f'  ({LOOP_SECONDS - 4:g} s measured per run)')
     for name, rs in runs.items():
         for r in rs:
             print(f'  {name:7s} rms {r["rms_error"]:.3e} N*m over {r["errors_counted"]} commands, '
