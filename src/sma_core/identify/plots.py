@@ -153,7 +153,7 @@ def plot_ladder(path: Path, ladder: list[dict]) -> Path:
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 3.8))
     x = np.arange(len(ladder))
     for c in chans:
-        err = [100 - r["fit_percent"][c] for r in ladder]
+        err = [np.nan if r["fit_percent"][c] is None else 100 - r["fit_percent"][c] for r in ladder]
         ax1.plot(x, err, marker="o", label=c)
     ax1.set_yscale("log")
     ax1.set_xticks(x, labels, rotation=15, fontsize=9)
