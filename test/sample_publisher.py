@@ -55,7 +55,7 @@ def main() -> int:
         msg.theta = k * 1e-3
         msg.torque = math.nan
         msg.temperature_a = 30.0 + 1e-4 * k
-        msg.temperature_b = 31.0
+        msg.temperature_b = 31.0 + 2e-4 * k
         msg.u = math.sin(k * 1e-2)
         msg.current_a = 0.4 + 0.1 * msg.u
         msg.current_b = 0.4 - 0.1 * msg.u

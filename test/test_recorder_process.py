@@ -142,7 +142,7 @@ def test_services_start_stop_csv_and_fit(start_executable, ros_env, tmp_path):
                                 "-p", f"output_dir:={out_dir}", "-p", "write_csv:=true")
     rec_proc.wait_for_log(r"subscribed to", timeout=30)
     client = subprocess.run([sys.executable, "-c", SERVICE_CLIENT, str(HERE / "sample_publisher.py")],
-                            env=ros_env, cwd=tmp_path, capture_output=True, text=True, timeout=180)
+                            env=ros_env, cwd=tmp_path, capture_output=True, text=True, timeout=900)
     assert client.returncode == 0, client.stdout + client.stderr
     lines = dict(line.split("=", 1) for line in client.stdout.splitlines() if "=" in line)
     assert lines["start_again"].startswith("False"), "a second start while recording is refused"
@@ -160,8 +160,16 @@ def test_services_start_stop_csv_and_fit(start_executable, ros_env, tmp_path):
         available = True
     except ImportError:
         available = False
+    assert lines["bad_mode"].startswith("False") and "mode" in lines["bad_mode"]
     if available:
         assert lines["fit_success"] == "True", lines["fit_message"]
+        report = Path(lines["report_path"])
+        assert report == Path(str(bag) + "_fit") and (report / "report.json").exists()
+        import json
+        base = json.loads((report / "report.json").read_text())["baseline"]
+        assert lines["summary_report"] == str(report) and lines["summary_record"] == str(bag)
+        assert lines["summary_params"].split(",") == list(base["parameters"])
+        assert lines["summary_channels"].split(",") == list(base["fit_percent"])
     else:
         assert lines["fit_success"] == "False"
         assert lines["fit_message"].startswith("not available")
@@ -193,8 +201,25 @@ print(f'messages={s.messages}'); print(f'dropped={s.dropped}'); print(f'samples=
 print(f'stop_message={s.message}')
 s2 = call(StopRecording, '/recorder/stop', StopRecording.Request())
 print(f'stop_again={s2.success}')
-f = call(FitRecording, '/recorder/fit', FitRecording.Request(), timeout=600)
-print(f'fit_success={f.success}'); print(f'fit_message={f.message}')
+bad = call(FitRecording, '/recorder/fit', FitRecording.Request(mode='guess'))
+print(f'bad_mode={bad.success} {bad.message}')
+f = call(FitRecording, '/recorder/fit', FitRecording.Request(mode='fit'), timeout=600)
+print(f'fit_success={f.success}'); print(f'fit_message={f.message}'); print(f'report_path={f.report_path}')
+if f.success:
+    from rclpy.qos import QoSProfile, DurabilityPolicy, ReliabilityPolicy
+    from sma_msgs.msg import FitSummary
+    got = []
+    node.create_subscription(FitSummary, '/sma/identification/summary', got.append,
+                             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    end = time.monotonic() + 30
+    while not got and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    if got:
+        m = got[0]
+        print(f'summary_record={m.record}'); print(f'summary_report={m.report_path}')
+        print(f'summary_params={",".join(m.parameter_names)}')
+        print(f'summary_channels={",".join(m.channels)}')
 """
 
 

@@ -15,7 +15,8 @@ Services (sma_msgs/srv):
 * ``~/stop`` (StopRecording): drain the queue, finalise the bag, optionally
   write ``<bag>.csv`` (``write_csv``), return the counts.
 * ``~/fit`` (FitRecording): diagnose a recording with
-  ``sma_core.identify.api.diagnose`` and publish the result on
+  ``sma_core.identify.api.diagnose`` (or fit a chosen model with ``api.fit``,
+  ``mode: fit``) and publish the result on
   ``/sma/identification/summary`` (sma_msgs/FitSummary, transient local, so a
   late subscriber gets the last one). Answers "not available" when that
   function is not installed. Served by a second node (``recorder_fit``) spun
@@ -447,9 +448,15 @@ class FitServer(Node):
                 response.success = False
                 response.message = f"{path} is still being recorded: call ~/stop first"
                 return response
+        mode = request.mode or "diagnose"
+        if mode not in ("diagnose", "fit"):
+            response.success = False
+            response.message = f"mode must be 'diagnose' or 'fit', got {mode!r}"
+            return response
         try:
-            from sma_core.identify.api import diagnose
-        except ImportError as exc:
+            from sma_core.identify import api
+            run = {"diagnose": api.diagnose, "fit": api.fit}[mode]
+        except (ImportError, AttributeError) as exc:
             response.success = False
             response.message = ("not available: the identification (sma_core.identify.api.diagnose) "
                                 f"is not installed ({exc})")
@@ -459,7 +466,12 @@ class FitServer(Node):
         try:
             from sma_core.record import load_record
             record = load_record([path], on_gap="split", rig=rig)
-            result = diagnose(record, out_dir, rig=record.rig)
+            log = self.get_logger()
+            kwargs = {"effects": list(request.effects)}
+            if mode == "fit":
+                kwargs["diagnosis"] = False
+            log.info(f"{mode} of {path} into {out_dir}")
+            result = run(record, out_dir, rig=record.rig, progress=log.info, **kwargs)
             report = _report_of(result, out_dir)
         except Exception as exc:
             self.get_logger().error(f"fit of {path} failed:\n{traceback.format_exc()}")
@@ -540,6 +552,10 @@ def _spin_quietly(executor) -> None:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():
+            raise
+        # The context was shut down under this executor (SIGINT): the process is ending.
 
 
 if __name__ == "__main__":

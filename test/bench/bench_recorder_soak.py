@@ -40,15 +40,18 @@ def main() -> int:
     ap.add_argument("--rate", type=float, default=500.0)
     ap.add_argument("--every", type=float, default=10.0, help="memory sample period, s")
     ap.add_argument("--out", default="recorder_soak.json")
-    ap.add_argument("--domain", type=int, default=(os.getpid() % 90) + 5)
     args = ap.parse_args()
+    # test/conftest.py claims a ROS domain no other test run on this machine holds
+    # (a lock file per id) and sets ROS_DOMAIN_ID and localhost discovery.
+    sys.path.insert(0, str(ROOT / "test"))
+    import conftest  # noqa: F401
 
     import numpy as np
     import ros_executables
     from sma_core.bag import read_bag
 
-    env = dict(os.environ, ROS_DOMAIN_ID=str(args.domain),
-               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    print(f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}", flush=True)
     work = Path(tempfile.mkdtemp(prefix="sma_soak_"))
     bag = work / "soak_bag"
     count = int(args.minutes * 60 * args.rate)
@@ -72,7 +75,10 @@ def main() -> int:
         if pub.poll() is None:
             pub.kill()
         recorder.send_signal(signal.SIGINT)
-        recorder.wait(60)
+        try:
+            recorder.wait(60)
+        except subprocess.TimeoutExpired:
+            recorder.kill()
         rec_log.close()
     m = re.search(r"published (\d+) (\d+) (\d+)", out)
     published, first_ns, last_ns = (int(g) for g in m.groups())
