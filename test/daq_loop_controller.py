@@ -35,12 +35,14 @@ def main(argv=None):
     ap.add_argument('--frequency', type=float, default=0.25)
     ap.add_argument('--duration', type=float, default=14.0)
     ap.add_argument('--warmup', type=float, default=4.0)
+    ap.add_argument('--rate', type=float, default=500.0, help='the driver\'s sample rate, Hz')
     ap.add_argument('--wait', type=float, default=60.0, help='longest wait for the first sample, s')
     args = ap.parse_args(argv)
     model = Model(load_rig(args.rig))
     ctl = Controller(model, law=args.law, mode='torque',
                      reference=Reference(kind='sine', amplitude=args.amplitude,
-                                         frequency=args.frequency))
+                                         frequency=args.frequency),
+                     settings={'rate_hz': args.rate})
     rclpy.init()
     node = rclpy.create_node('daq_loop_controller')
     samples = PolledSubscription(node, Sample, SAMPLE_TOPIC, SAMPLE_QOS)
