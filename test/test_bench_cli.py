@@ -18,8 +18,8 @@ def run_bench(ros_env, *args, timeout=240):
 
 def test_fast_bench_writes_the_record_and_the_plot(ros_env, tmp_path):
     out = tmp_path / 'run'
-    done = run_bench(ros_env, '--out', str(out), '--fast', '--duration', '4',
-                     '--amplitude', '2', '--frequency', '0.5')
+    done = run_bench(ros_env, '--out', str(out), '--fast', '--duration', '4', '--profile', 'sine',
+                     '--amplitude', '2', '--frequency', '0.5', '--no-diagnosis')
     assert done.returncode == 0, done.stderr
     record = read_csv(out / 'record.csv')
     assert len(record) == 2000
@@ -33,6 +33,19 @@ def test_fast_bench_writes_the_record_and_the_plot(ros_env, tmp_path):
     png = (out / 'channels.png').read_bytes()
     assert png[:8] == b'\x89PNG\r\n\x1a\n' and len(png) > 20000
     assert not list(out.glob('.bench-*')), 'the work directory must be removed'
+
+
+def test_identification_profile_drives_random_holds(ros_env, tmp_path):
+    out = tmp_path / 'steps'
+    done = run_bench(ros_env, '--out', str(out), '--fast', '--duration', '6', '--no-diagnosis',
+                     '--profile-seed', '3')
+    assert done.returncode == 0, done.stderr
+    u = read_csv(out / 'record.csv')['u']
+    assert np.abs(u).max() <= 4.0 + 1e-9
+    levels = np.unique(np.round(u, 6))
+    assert 2 <= levels.size < 60, 'holds of a few levels, not a continuous signal'
+    assert 'random steps (seed 3' in done.stderr
+    assert "effects ['latent_heat'] (hidden from the fitter)" in done.stderr
 
 
 def test_bad_effect_fails_before_starting_anything(ros_env, tmp_path):

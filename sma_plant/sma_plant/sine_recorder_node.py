@@ -1,4 +1,9 @@
-"""sine_recorder: drive the bench with a sine command and keep every Sample (for ``./sma bench``).
+"""sine_recorder: drive the bench with a sine (or identification) command and keep every Sample.
+
+Used by ``./sma bench``. ``profile:=random_steps`` replaces the sine by the
+identification command of ``sma_core.identify.excitation.random_steps``
+(multi-level holds from 0.3 s to 6 s, seeded by ``profile_seed``), which
+excites every link the diagnosis tests.
 
 It answers the sma_msgs/Sample on /sma/sample (the latest of those waiting,
 taken by polling, see ``sma_plant.polled``) with a DriveCommand on
@@ -22,6 +27,7 @@ import tempfile
 import time
 
 from rcl_interfaces.msg import FloatingPointRange
+from rcl_interfaces.msg import IntegerRange
 from rcl_interfaces.msg import ParameterDescriptor
 import numpy as np
 import rclpy
@@ -36,6 +42,9 @@ from .contract import SAMPLE_QOS
 from .contract import SAMPLE_TOPIC
 from .contract import stamp_to_ns
 from .polled import PolledSubscription
+
+#: Time grid of the random_steps profile, s.
+STEP_GRID = 1e-3
 
 #: Poll period of the sample subscription when nothing is waiting, s.
 POLL = 50e-6
@@ -67,6 +76,20 @@ class SineRecorder(Node):
                                           'enabled sample, wall-clock s.', 0.1, 3600.0)
         self.stall_timeout = _float_param(self, 'stall_timeout', 5.0, 'Longest gap between '
                                           'samples once recording, wall-clock s.', 0.1, 3600.0)
+        self.profile = self.declare_parameter('profile', 'sine', ParameterDescriptor(
+            description="Command profile: 'sine' (offset + amplitude sin(2 pi frequency t)) "
+            "or 'random_steps' (identification holds, amplitude = largest |u|).",
+            read_only=True)).value
+        if self.profile not in ('sine', 'random_steps'):
+            raise ValueError(f"parameter profile: {self.profile!r} is not 'sine' or 'random_steps'")
+        self.profile_seed = self.declare_parameter('profile_seed', 0, ParameterDescriptor(
+            description='Seed of the random_steps profile.', read_only=True,
+            integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1)])).value
+        self._steps = None
+        if self.profile == 'random_steps':
+            from sma_core.identify.excitation import random_steps
+            grid = np.arange(0.0, self.duration + 10.0, STEP_GRID)
+            self._steps = random_steps(grid, seed=self.profile_seed, u_max=self.amplitude)
         self.out = self.declare_parameter('out', '', ParameterDescriptor(
             description='Output .npz file of the recorded samples.', read_only=True)).value
         if not self.out:
@@ -80,7 +103,14 @@ class SineRecorder(Node):
         self.samples = PolledSubscription(self, Sample, SAMPLE_TOPIC, SAMPLE_QOS)
 
     def command(self, t):
+        if self._steps is not None:
+            return float(self._steps[min(int(t / STEP_GRID), self._steps.size - 1)])
         return self.offset + self.amplitude * math.sin(2.0 * math.pi * self.frequency * t)
+
+    def describe(self):
+        if self._steps is not None:
+            return f'random steps (seed {self.profile_seed}, |u| <= {self.amplitude:g})'
+        return f'u = {self.offset:g} + {self.amplitude:g} sin(2 pi {self.frequency:g} t)'
 
     def on_samples(self, msgs):
         """Record the new samples and answer the latest with the command for its time."""
@@ -90,8 +120,7 @@ class SineRecorder(Node):
             if self._first_stamp is None:
                 self._first_stamp = stamp
                 self.get_logger().info(f'first sample (sequence {msg.sequence}): commanding '
-                                       f'u = {self.offset:g} + {self.amplitude:g} sin(2 pi '
-                                       f'{self.frequency:g} t)')
+                                       f'{self.describe()}')
             if self._start_stamp is None and msg.safety == 0:
                 self._start_stamp = stamp
                 self.get_logger().info(f'drive enabled at sequence {msg.sequence}: recording '

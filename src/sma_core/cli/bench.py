@@ -1,4 +1,10 @@
-"""``./sma bench``: run the simulated plant with a sine command over ROS 2 and write the record.
+"""``./sma bench``: the main job on the simulated bench, over ROS 2.
+
+record -> compare -> where it fails -> verdict -> add -> error falls. The
+plant runs with an effect switched on (``--effects``, default ``latent_heat``)
+that the fitter is not told; the record is then diagnosed
+(``sma_core.identify.api.diagnose``) into ``DIR/diagnosis/``. ``--no-diagnosis``
+stops after the record.
 
 Starts the plant node (``sma_plant/plant``) and the sine recorder
 (``sma_plant/sine_recorder``) as real processes talking over DDS, drives
@@ -8,7 +14,12 @@ then writes, in ``--out DIR``:
 - ``record.csv``: the record in the format of ``shared/spec/data-format.md``
   (columns t, u, i_a, i_b, theta, torque, T_a, T_b; t from 0 at the first
   drive-enabled sample), written with ``sma_core.record.write_csv``;
-- ``channels.png``: one subplot per channel, units on the axes.
+- ``channels.png``: one subplot per channel, units on the axes;
+- ``diagnosis/``: report.json, report.html and the plots of the diagnosis.
+
+The drive command is ``--profile random-steps`` (default: the identification
+command of ``sma_core.identify.excitation``, |u| <= ``--amplitude``) or
+``--profile sine`` (``u = offset + amplitude sin(2 pi frequency t)``).
 
 ``--fast`` runs the plant faster than real time (sim time, lockstep with the
 recorder), so a 60 s experiment takes a few seconds; the record is the same
@@ -63,21 +74,31 @@ def executable(name: str) -> list[str]:
 
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(
-        prog="sma bench", description="Run the simulated plant with a sine command over ROS 2 "
-        "and write DIR/record.csv and DIR/channels.png.")
+        prog="sma bench", description="Run the simulated plant over ROS 2 with an effect hidden "
+        "from the fitter, write DIR/record.csv and DIR/channels.png, and diagnose the record "
+        "into DIR/diagnosis/.")
     p.add_argument("--out", required=True, type=Path, help="output directory")
-    p.add_argument("--amplitude", type=float, default=3.0, help="sine amplitude of u (default 3)")
+    p.add_argument("--profile", choices=("random-steps", "sine"), default="random-steps",
+                   help="drive command: identification steps (default) or a sine")
+    p.add_argument("--profile-seed", type=int, default=7,
+                   help="seed of the random-steps command (default 7)")
+    p.add_argument("--amplitude", type=float, default=4.0,
+                   help="largest |u| of the steps, or the sine amplitude (default 4)")
     p.add_argument("--frequency", type=float, default=0.1, help="sine frequency, Hz (default 0.1)")
     p.add_argument("--offset", type=float, default=0.0, help="offset of u (default 0)")
-    p.add_argument("--duration", type=float, default=60.0, help="record length, s (default 60)")
+    p.add_argument("--duration", type=float, default=90.0, help="record length, s (default 90)")
     p.add_argument("--fast", action="store_true",
                    help="faster than real time (plant in sim time, lockstep with the recorder)")
     p.add_argument("--rate", type=float, default=500.0, help="DAQ rate, Hz (default 500)")
     p.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
     p.add_argument("--no-noise", action="store_true", help="ideal sensors (no noise, no ADC)")
     p.add_argument("--rig", type=Path, default=None, help="rig YAML (default: documented defaults)")
-    p.add_argument("--effects", nargs="*", default=[], metavar="EFFECT",
-                   help="effects switched on in the plant (ids or file.py:Class)")
+    p.add_argument("--effects", nargs="*", default=["latent_heat"], metavar="EFFECT",
+                   help="effects switched on in the plant and hidden from the fitter (ids or "
+                        "file.py:Class; default latent_heat; give --effects alone for a clean "
+                        "plant)")
+    p.add_argument("--no-diagnosis", action="store_true",
+                   help="stop after the record and its plot")
     p.add_argument("--set", dest="parameters", action="append", default=[], metavar="NAME=VALUE",
                    help="a model parameter of the plant, e.g. latent_heat.delta_H=20000 "
                         "(repeatable)")
@@ -97,6 +118,11 @@ def parse_args(argv=None) -> argparse.Namespace:
         p.error(f"--rate must be in [1, 5000] Hz, got {args.rate}")
     if args.rig is not None and not args.rig.is_file():
         p.error(f"--rig {args.rig}: no such file")
+    if args.profile_seed < 0:
+        p.error(f"--profile-seed must be >= 0, got {args.profile_seed}")
+    if not args.no_diagnosis and (args.out / "diagnosis").exists() and not (
+            args.out / "diagnosis" / "report.json").exists():
+        p.error(f"{args.out / 'diagnosis'} exists and holds no report.json: refusing to replace it")
     return args
 
 
@@ -176,7 +202,9 @@ def run_processes(args, workdir: Path) -> tuple[Path, float]:
             procs["plant"] = subprocess.Popen(
                 executable("plant") + plant_arguments(args), stdout=log, stderr=subprocess.STDOUT,
                 stdin=subprocess.DEVNULL, env=env, start_new_session=True)
-        recorder_args = ["--ros-args", "-p", f"amplitude:={float(args.amplitude)!r}",
+        recorder_args = ["--ros-args", "-p", f"profile:={args.profile.replace('-', '_')}",
+                         "-p", f"profile_seed:={args.profile_seed}",
+                         "-p", f"amplitude:={float(args.amplitude)!r}",
                          "-p", f"frequency:={float(args.frequency)!r}",
                          "-p", f"offset:={float(args.offset)!r}",
                          "-p", f"duration:={float(args.duration)!r}", "-p", f"out:={samples}"]
@@ -284,14 +312,13 @@ def main(argv=None) -> int:
     workdir = Path(tempfile.mkdtemp(prefix=".bench-", dir=args.out))
     try:
         mode = "faster than real time" if args.fast else "real time"
-        print(f"sma bench: plant at {args.rate:g} Hz, {mode}, u = {args.offset:g} + "
-              f"{args.amplitude:g} sin(2 pi {args.frequency:g} t) for {args.duration:g} s",
-              file=sys.stderr)
+        command = _describe_command(args)
+        print(f"sma bench: plant at {args.rate:g} Hz, {mode}, effects {args.effects or 'none'} "
+              f"(hidden from the fitter), {command} for {args.duration:g} s", file=sys.stderr)
         samples, wall = run_processes(args, workdir)
         record, facts = samples_to_record(samples, rig=load_rig(args.rig))
         csv_path = write_csv(record, args.out / "record.csv")
-        title = (f"simulated plant, u = {args.offset:g} + {args.amplitude:g} sin(2 pi "
-                 f"{args.frequency:g} t), effects {args.effects or 'none'}, {mode}")
+        title = f"simulated plant, {command}, effects {args.effects or 'none'}, {mode}"
         png_path = plot_channels(record, args.out / "channels.png", title)
     except BenchError as error:
         print(f"sma bench: error: {error}", file=sys.stderr)
@@ -303,6 +330,35 @@ def main(argv=None) -> int:
           f"time incl. start-up)", file=sys.stderr)
     print(csv_path)
     print(png_path)
+    if args.no_diagnosis:
+        return 0
+    return diagnose_record(csv_path, args)
+
+
+def _describe_command(args) -> str:
+    if args.profile == "random-steps":
+        return f"random steps (seed {args.profile_seed}, |u| <= {args.amplitude:g})"
+    return f"u = {args.offset:g} + {args.amplitude:g} sin(2 pi {args.frequency:g} t)"
+
+
+def diagnose_record(csv_path: Path, args) -> int:
+    """Diagnose the record into DIR/diagnosis and print the story in a few lines."""
+    from ..identify.api import diagnose
+    out = args.out / "diagnosis"
+    print(f"sma bench: diagnosing {csv_path.name} (the fitter is not told the plant's effects)",
+          file=sys.stderr)
+    report = diagnose(csv_path, out, rig=args.rig,
+                      progress=lambda line: print(f"sma bench: {line}", file=sys.stderr))
+    for step in report.get("ladder", []):
+        fits = ", ".join(f"{c} {v:.1f} %" for c, v in (step.get("fit_percent") or {}).items()
+                         if v is not None)
+        print(f"sma bench: model {step['step']}: effects {step.get('effects') or 'none'}: "
+              f"held-out fit {fits}", file=sys.stderr)
+    verdict = report.get("verdict", {})
+    print(f"sma bench: verdict on the baseline: missing effect "
+          f"{verdict.get('missing_effect')} ({verdict.get('confidence')}); the plant had "
+          f"{args.effects or 'none'}", file=sys.stderr)
+    print(out / "report.html")
     return 0
 
 
