@@ -37,7 +37,6 @@ import importlib.util
 import math
 import os
 import shutil
-import signal
 import subprocess
 import sys
 import tempfile
@@ -45,6 +44,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from ..processes import ExecutableNotFound, find_executable, stop
 
 PACKAGE = "sma_plant"
 #: Module of each executable, for a source tree that is not built (python -m fallback).
@@ -61,15 +62,13 @@ class BenchError(RuntimeError):
 
 def executable(name: str) -> list[str]:
     """Command line of a sma_plant executable: ament index first (as ros2 run), else python -m."""
-    for prefix in filter(None, os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
-        marker = Path(prefix, "share", "ament_index", "resource_index", "packages", PACKAGE)
-        path = Path(prefix, "lib", PACKAGE, name)
-        if marker.is_file() and path.is_file() and os.access(path, os.X_OK):
-            return [str(path)]
-    if importlib.util.find_spec(PACKAGE) is not None:
-        return [sys.executable, "-m", MODULES[name]]
-    raise BenchError(f"cannot find the executable {PACKAGE}/{name}: run through ./sma bench, or "
-                     f"source the workspace (eval \"$(./sma env)\") after ./sma setup")
+    try:
+        return [str(find_executable(PACKAGE, name))]
+    except ExecutableNotFound:
+        if importlib.util.find_spec(PACKAGE) is not None:
+            return [sys.executable, "-m", MODULES[name]]
+        raise BenchError(f"cannot find the executable {PACKAGE}/{name}: run through ./sma bench, "
+                         f"or source the workspace (eval \"$(./sma env)\") after ./sma setup")
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -166,21 +165,6 @@ def plant_arguments(args) -> list[str]:
     return out
 
 
-def _stop(proc: subprocess.Popen, timeout: float = 10.0) -> int:
-    for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
-        if proc.poll() is not None:
-            break
-        try:
-            os.killpg(proc.pid, sig)
-        except ProcessLookupError:
-            break
-        try:
-            proc.wait(wait)
-        except subprocess.TimeoutExpired:
-            continue
-    return proc.wait()
-
-
 def _tail(path: Path, n: int = 3000) -> str:
     try:
         return path.read_text(errors="replace")[-n:]
@@ -226,7 +210,7 @@ def run_processes(args, workdir: Path) -> tuple[Path, float]:
             raise BenchError(f"the sine recorder failed (status {recorder.returncode}):\n"
                              f"{_tail(logs['sine_recorder'])}\n--- plant log ---\n"
                              f"{_tail(logs['plant'])}")
-        status = _stop(procs["plant"])
+        status = stop(procs["plant"])
         if status != 0:
             raise BenchError(f"the plant exited with status {status} when stopped:\n"
                              f"{_tail(logs['plant'])}")
@@ -234,7 +218,7 @@ def run_processes(args, workdir: Path) -> tuple[Path, float]:
     finally:
         for proc in procs.values():
             if proc.poll() is None:
-                _stop(proc)
+                stop(proc)
 
 
 def samples_to_record(path: Path, rig=None):
