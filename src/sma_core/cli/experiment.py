@@ -363,6 +363,13 @@ def loop_timing(args) -> dict:
               "runs": runs, "better": best, **runs[best],
               "targets_definition": "mean rate within 0.5 % of nominal; p99 period error < 1 ms"}
     _write_json(out / "loop_timing.json", result)
+    import numpy as np
+    from ..experiments.plots import plot_loop_timing
+    periods = {}
+    for ex in runs:
+        with np.load(out / f"timing_{ex}.npz") as z:
+            periods[ex] = np.diff(z["times_s"]) * 1e3
+    plot_loop_timing(periods, 1e3 / runs[best]["nominal_rate_hz"], out / "loop_timing.png")
     for ex, r in runs.items():
         print(f"{ex}: rate {r['mean_rate_hz']:.2f} Hz ({r['rate_error_percent']:+.2f} %), period "
               f"error p50/p99/max {r['period_error_ms']['p50']:.3f}/{r['period_error_ms']['p99']:.3f}"

@@ -107,4 +107,20 @@ def plot_robustness(rows: list[dict], path: str | Path) -> None:
     _save(plt, fig, path)
 
 
-__all__ = ["plot_bandwidth", "plot_robustness", "plot_step"]
+def plot_loop_timing(periods_ms: dict, nominal_ms: float, path: str | Path) -> None:
+    """Histogram of the timer's periods per executor (log counts), nominal period marked."""
+    plt, fig, (ax,) = _figure(1, height=3.6)
+    hi = max((float(np.max(p)) for p in periods_ms.values() if len(p)), default=2 * nominal_ms)
+    bins = np.linspace(0.0, max(hi, 2 * nominal_ms) * 1.02, 120)
+    for name, p in periods_ms.items():
+        ax.hist(p, bins=bins, histtype="step", lw=1.2, label=f"{name} ({len(p)} periods)")
+    ax.axvline(nominal_ms, color="k", ls=":", lw=0.8)
+    ax.set_yscale("log")
+    ax.set_xlabel("timer period (ms)")
+    ax.set_ylabel("count")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    _save(plt, fig, path)
+
+
+__all__ = ["plot_bandwidth", "plot_loop_timing", "plot_robustness", "plot_step"]
