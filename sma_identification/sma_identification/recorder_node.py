@@ -320,9 +320,17 @@ class RecorderNode(Node):
                                        "subscribing with it")
                 self._subscribe(topic, want)
 
-    def _qos_record(self, topic: str) -> dict:
-        return {"history": "keep_last", "depth": self.get_parameter("qos_depth").value,
-                "reliability": self._sub_reliability[topic].name.lower(), "durability": "volatile"}
+    def _qos_record(self, topic: str) -> list[dict]:
+        """The QoS the topic's publishers offer (what rosbag2 stores for ``ros2 bag
+        play``); the subscription's own when no publisher is known yet."""
+        offered = [p.qos_profile for p in self.get_publishers_info_by_topic(topic)]
+        if offered:
+            return [{"history": q.history.name.lower(), "depth": int(q.depth),
+                     "reliability": q.reliability.name.lower(),
+                     "durability": q.durability.name.lower()} for q in offered]
+        return [{"history": "keep_last", "depth": self.get_parameter("qos_depth").value,
+                 "reliability": self._sub_reliability[topic].name.lower(),
+                 "durability": "volatile"}]
 
     # --- recording ----------------------------------------------------------------
     def _new_bag_path(self) -> Path:

@@ -622,20 +622,22 @@ class BagWriter:
             self._store = suite_typestore()
         return self._store
 
-    def add_topic(self, topic: str, msgtype: str, *, qos: Mapping | None = None,
+    def add_topic(self, topic: str, msgtype: str, *, qos=None,
                   msgdef: str | None = None, rihs01: str | None = None) -> None:
-        """Add a connection for ``topic``. Definition and RIHS01 hash come from
+        """Add a connection for ``topic``. ``qos``: the publishers' offered QoS,
+        one mapping (see :func:`qos_from_dict`) or a list of them, stored as
+        rosbag2 does for ``ros2 bag play``. Definition and RIHS01 hash come from
         the shipped sma_msgs / Jazzy's types unless given."""
         if topic in self._conns:
             raise ValueError(f"topic {topic} already added")
+        profiles = [] if qos is None else [qos] if isinstance(qos, Mapping) else list(qos)
         kwargs = {}
         if msgdef is None or rihs01 is None:
             kwargs["typestore"] = self._typestore()
         else:
             kwargs.update(msgdef=msgdef, rihs01=rihs01)
         self._conns[topic] = self._writer.add_connection(
-            topic, msgtype, offered_qos_profiles=[qos_from_dict(qos)] if qos is not None else [],
-            **kwargs)
+            topic, msgtype, offered_qos_profiles=[qos_from_dict(q) for q in profiles], **kwargs)
         self.counts[topic] = 0
 
     def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
