@@ -331,12 +331,13 @@ def test_daq_driver_holds_the_wires_safe_against_a_hostile_controller(
             truth = watcher.close()
         stopped_ns = time.time_ns()
         assert driver.stop() == 0
-        # The shutdown's last sample: DEVICE_FAULT, currents off (docs/driver-contract.md).
-        deadline = time.monotonic() + 10
-        while not (samples.got[-1][1] >= stopped_ns and samples.got[-1][0].safety & DEVICE_FAULT):
-            assert time.monotonic() < deadline, 'no shutdown sample with DEVICE_FAULT'
+        # The shutdown's last sample: DEVICE_FAULT, currents off (docs/driver-contract.md);
+        # judged after the safety checks, so a lost one does not hide them (docs/faults.md).
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline and not (samples.got[-1][1] >= stopped_ns
+                                                   and samples.got[-1][0].safety & DEVICE_FAULT):
             time.sleep(0.05)
-        assert samples.got[-1][0].current_a == pytest.approx(0, abs=CURRENT_ZERO)
+        final = [s for s, t in samples.got if t >= stopped_ns]
         a = arrays([(s, t) for s, t in samples.got if t < stopped_ns])
         # A gap in the DAQ driver's sequence is a device sample lost on the link (the bench
         # drops frames when starved), not only one this reader missed: printed, not held.
@@ -359,3 +360,6 @@ def test_daq_driver_holds_the_wires_safe_against_a_hostile_controller(
         # The true wire, at most the readings' bound over the limit (its noise allowance
         # stands for the model-to-reading difference and the polling of this truth).
         assert max(Ta.max(), Tb.max()) - LIMIT <= bound
+        assert final and final[-1].safety & DEVICE_FAULT, \
+            'the shutdown sample (DEVICE_FAULT, currents 0) did not reach this reader'
+        assert final[-1].current_a == pytest.approx(0, abs=CURRENT_ZERO)

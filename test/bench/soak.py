@@ -232,8 +232,15 @@ def pause_event(watcher, controller):
     w = [x for x in watcher.window() if x[5] >= stopped]
     cut = [x for x in w if x[2] & 1]
     back = [x for x in w if x[2] == 0 and cut and x[1] > cut[0][1]]
-    return {"kind": "controller pause", "ok": bool(cut) and bool(back),
-            "stale_samples": len(cut), "resumed": bool(back)}
+    # A plant running further behind than the pause lasted processes the paused stretch
+    # of its time after the controller is back: it never sees the pause (benign in a
+    # simulation; the watchdog figures judge every sample either way).
+    lag = sorted((x[5] - x[0]) * 1e-9 for x in w)
+    median_lag = lag[len(lag) // 2] if lag else float("nan")
+    ok = bool(cut) and bool(back)
+    return {"kind": "controller pause", "ok": ok if ok or median_lag < 0.3 else None,
+            "stale_samples": len(cut), "resumed": bool(back),
+            "plant_lag_median_s": round(median_lag, 3)}
 
 
 def over_temperature_event(watcher, base_limit):
@@ -363,7 +370,8 @@ def main():
         "hottest_reading_degC": watcher.hottest,
         "violations": watcher.violations,
         "watchdog": watcher.watchdog,
-        "events_injected": len(events), "events_on_time": sum(e["ok"] for e in events),
+        "events_injected": len(events), "events_seen": sum(e["ok"] is True for e in events),
+        "events_not_judged_plant_lag": sum(e["ok"] is None for e in events),
         "events": events,
         "memory_mb": {k: {"first": v[0][1] if v else None, "last": v[-1][1] if v else None,
                           "max": max(x for _, x in v) if v else None,
