@@ -51,6 +51,9 @@ PACKAGE = "sma_plant"
 #: Module of each executable, for a source tree that is not built (python -m fallback).
 MODULES = {"plant": "sma_plant.plant_node", "sine_recorder": "sma_plant.sine_recorder_node"}
 
+#: The plant's command watchdog during the bench, s (the driver's default is 0.1 s).
+BENCH_COMMAND_TIMEOUT = 1.0
+
 #: Channels plotted, in order, with their units.
 PLOT_CHANNELS = (("u", "u (-)"), ("i_a", "i_a (A)"), ("i_b", "i_b (A)"), ("theta", "theta (rad)"),
                  ("torque", "torque (N*m)"), ("T_a", "T_a (degC)"), ("T_b", "T_b (degC)"))
@@ -150,6 +153,9 @@ def plant_arguments(args) -> list[str]:
         "rate_hz": repr(float(args.rate)), "seed": str(args.seed),
         "noise": "false" if args.no_noise else "true",
         "real_time": "false" if args.fast else "true",
+        # The command source is a recorder, not a controller: a stall of the host (a busy core)
+        # must not cut the run; the record holds the u the plant really applied.
+        "command_timeout": repr(BENCH_COMMAND_TIMEOUT),
     }
     if args.fast:
         params.update(time_scale="0.0", lockstep="true", publish_mirrors="false")
