@@ -241,16 +241,22 @@ def samples_to_record(path: Path, rig=None):
         k = int(np.flatnonzero(np.diff(stamp) <= 0)[0]) + 1
         raise BenchError(f"sample stamps go backwards at sequence {seq[k]}")
     cut = np.flatnonzero(d["safety"] != 0)
-    if cut.size:
-        k = int(cut[0])
-        raise BenchError(f"the plant cut the drive during the run at sequence {seq[k]} "
-                         f"(safety bits {int(d['safety'][k])}): see its log and /diagnostics")
     t = (stamp - stamp[0]) * 1e-9
-    channels = {"u": d["u"], "i_a": d["current_a"], "i_b": d["current_b"], "theta": d["theta"],
+    channels = {"i_a": d["current_a"], "i_b": d["current_b"], "theta": d["theta"],
                 "T_a": d["temperature_a"], "T_b": d["temperature_b"]}
+    if cut.size:
+        # While the drive is cut u is NaN (driver contract): the measured currents are the
+        # record's input then, as the data format allows (u or both currents).
+        k = int(cut[0])
+        print(f"sma bench: warning: the plant cut the drive for {cut.size} samples, first at "
+              f"sequence {seq[k]} (safety bits {int(d['safety'][k])}); the record's input is the "
+              f"measured currents, u is left out", file=sys.stderr)
+    else:
+        channels["u"] = d["u"]
     if np.all(np.isfinite(d["torque"])):
         channels["torque"] = d["torque"]
-    facts = {"samples": int(seq.size), "lost": lost, "first_sequence": int(seq[0]),
+    facts = {"samples": int(seq.size), "lost": lost, "cut": int(cut.size),
+             "first_sequence": int(seq[0]),
              "duration": float(t[-1] + np.median(np.diff(t)))}
     return Record(t, channels, rig=rig, sources=(str(path),)), facts
 
