@@ -9,6 +9,7 @@ import math
 import os
 import pathlib
 import re
+import signal
 import subprocess
 import sys
 import threading
@@ -319,3 +320,17 @@ def test_real_time_frequency_point_matches_the_in_process_experiment(start_execu
     assert len(data) > 0.95 * 500 * w.measure_periods / FREQUENCY, 'the loop at its rate'
     assert not data[:, 3].any(), 'no safe state while measuring'
     assert over_ros == pytest.approx(in_process, rel=0.05)
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_the_node_shuts_down_cleanly_on_sigint_and_sigterm(start_executable, sig, tmp_path):
+    log = tmp_path / 'timing.npz'
+    ctrl = start_executable('sma_control', 'controller', '--ros-args',
+                            '-p', f'timing_log:={log}')
+    ctrl.wait_for_log(r'control at 500 Hz', timeout=60)
+    time.sleep(1.0)
+    os.killpg(ctrl.pid, sig)
+    assert ctrl.wait(timeout=20) == 0
+    text = ctrl.read_log()
+    assert 'Traceback' not in text, text
+    assert log.exists(), 'the timing log is written at exit'

@@ -42,6 +42,7 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
 import traceback
 
@@ -49,7 +50,6 @@ from rcl_interfaces.msg import FloatingPointRange
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock
 from rclpy.clock import ClockType
 from rclpy.exceptions import InvalidParameterValueException
@@ -62,6 +62,7 @@ from rclpy.qos import DurabilityPolicy
 from rclpy.qos import HistoryPolicy
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from sma_core.control.controller import Controller
 from sma_core.control.controller import ControlStep
 from sma_core.control.controller import Measurement
@@ -493,11 +494,17 @@ class ControllerNode(Node):
 
 
 def main(args=None):
-    # a process started in the background of a script inherits SIGINT ignored; a node must
-    # stop on SIGINT as under ros2 run (rclpy then handles SIGINT and SIGTERM)
-    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-    rclpy.init(args=args)
+    # Signals: our own handlers set a flag that the spin loop checks (so SIGINT never raises
+    # inside a callback, and a process started in a script's background, which inherits
+    # SIGINT ignored, still stops on it as under ros2 run).
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+
+    def on_signal(signum, frame):
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
     try:
         node = ControllerNode()
     except ConfigurationError as error:
@@ -511,15 +518,13 @@ def main(args=None):
         executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        # spun from the main thread: an EventsExecutor spun in another thread ran its
-        # steady-clock timer once and hung at exit on this rclpy (docs/control.md)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
+        # spin_once with a timeout, from the main thread: this rclpy's EventsExecutor never
+        # ran a timer under spin() (nor spin_until_future_complete without a timeout), and
+        # ran one only once when spun in a second thread (docs/control.md)
+        while not stop.is_set() and rclpy.ok(context=node.context):
+            executor.spin_once(timeout_sec=0.1)
+    except ExternalShutdownException:
         pass
-    except RCLError:
-        if rclpy.ok(context=node.context):
-            raise
-        # shut down by a signal while a callback was publishing: a normal exit
     finally:
         node.write_timing_log()
         executor.shutdown()
