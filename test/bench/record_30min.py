@@ -4,9 +4,10 @@
 
 Unlike ``bench_recorder_soak.py`` (the recorder alone, fed by a test publisher of
 ``/sma/sample`` only), this records the simulated plant itself in real time at
-500 Hz with every topic of the driver contract the recorder takes by default
-(``/sma/sample`` and the mirrors, 2 500 messages/s), so the plant, DDS and the
-recorder share the machine as on a bench. Every ``--every`` s it samples the
+500 Hz, so the plant, DDS and the recorder share the machine as on a bench. By
+default it records every topic the plant publishes (``--topics all``:
+``/sma/sample``, the four standard-message mirrors and ``/diagnostics``, about
+2 500 messages/s); ``--topics default`` takes the recorder's own default list. Every ``--every`` s it samples the
 resident size of the plant and the recorder; at the end it stops the recorder
 with SIGINT (finalise), reads the bag back and counts:
 
@@ -14,7 +15,7 @@ with SIGINT (finalise), reads the bag back and counts:
   recording (first to last recorded: none may be missing), lost by sequence,
   and the recorder's own drop counter (its log's last stats line);
 * every topic's message count against the sample count (one mirror message
-  per sample);
+  per sample, one /diagnostics per second);
 * memory: first, last, max, slope over the second half (MB/min), per process;
   bag size and MB per minute.
 
@@ -44,6 +45,7 @@ def main():
     ap.add_argument("--minutes", type=float, default=30.0)
     ap.add_argument("--every", type=float, default=10.0, help="memory sample period, s")
     ap.add_argument("--out", default="record_30min.json")
+    ap.add_argument("--topics", choices=("all", "default"), default="all")
     ap.add_argument("--domain", type=int, default=(os.getpid() % 90) + 5)
     args = ap.parse_args()
     import numpy as np
@@ -70,8 +72,11 @@ def main():
         if time.monotonic() > deadline or plant.poll() is not None:
             raise SystemExit(f"the plant did not start; logs in {work}")
         time.sleep(0.2)
+    topics = [] if args.topics == "default" else [
+        "topics:=[/sma/sample,/sma/joint_states,/sma/load_cell,/sma/wire_a/temperature,"
+        "/sma/wire_b/temperature,/diagnostics]"]
     recorder = start("recorder", "sma_identification", "recorder", "autostart:=true",
-                     f"bag_path:={bag}", "stats_period:=30.0")
+                     f"bag_path:={bag}", "stats_period:=30.0", *topics)
     while "recording to" not in (work / "recorder.log").read_text():
         if time.monotonic() > deadline or recorder.poll() is not None:
             raise SystemExit(f"the recorder did not start; logs in {work}")
@@ -105,7 +110,7 @@ def main():
     size = sum(f.stat().st_size for f in bag.iterdir())
     n = len(rec)
     figures = {
-        "minutes_asked": args.minutes, "minutes_ran": round(ran / 60, 2),
+        "minutes_asked": args.minutes, "minutes_ran": round(ran / 60, 2), "topics": args.topics,
         "samples_recorded": n,
         "sample_rate_over_500hz": n / (ran * 500.0),
         "plant_samples_in_the_recording": int(seq[-1] - seq[0] + 1),
