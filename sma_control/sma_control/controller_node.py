@@ -250,9 +250,10 @@ class ControllerNode(Node):
         self._param('reference.topic', '/sma/reference', _descriptor(
             'Topic of the reference with reference.kind:=topic (std_msgs/Float64).',
             read_only=True))
-        self._param('executor', 'single', _descriptor(
-            'Executor: single (rclpy SingleThreadedExecutor) or events '
-            '(rclpy.experimental.EventsExecutor).', read_only=True, constraints='single | events'))
+        self._param('executor', 'events', _descriptor(
+            'Executor: events (rclpy.experimental.EventsExecutor, default: the better one in '
+            'the 60 s loop benchmark, docs/control.md) or single (SingleThreadedExecutor).',
+            read_only=True, constraints='events | single'))
         self._param('timing_log', '', _descriptor(
             'If set, the steady-clock instants of the loop timer are written to this .npz at exit.',
             read_only=True))
