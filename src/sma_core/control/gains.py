@@ -1,6 +1,6 @@
 """Gains and settings of the controllers: defaults, the paper's values, ranges, units.
 
-One table serves the core (checking a :class:`Gains` when it is made) and the
+One table serves the core (each gain checked by :meth:`GainSpec.check`) and the
 controller node (one declared ROS parameter per entry, with this description
 and range, refused when set outside it). Names are ``<mode>.<law>.<gain>``.
 
@@ -25,8 +25,9 @@ The paper's printed gains and why the defaults differ (docs/control.md):
   loop linear at the paper's test amplitude.
 
 Every default was chosen on the default rig (``rigs/default.yaml`` and
-``rigs/torque.yaml``) with the bench's sensor noise, by the cut-off and the
-RMS error at 0.2 and 0.6 Hz (docs/control.md gives the scan).
+``rigs/torque.yaml``) with the bench's sensor noise, by the cut-off, the RMS
+error at 0.2 and 0.6 Hz, the share of saturated commands and the command
+noise at rest (docs/control.md gives the scans).
 """
 
 from __future__ import annotations
