@@ -188,6 +188,7 @@ ATTEMPTS = 3
 
 
 @pytest.mark.slow
+@pytest.mark.timing
 def test_same_closed_loop_on_plant_and_on_both_daq_benches(start_executable, ros_env, rig,
                                                            tmp_path, loop_priority):
     runs = {'plant': [], 'modbus': [], 'serial': []}
