@@ -225,49 +225,72 @@ def test_stale_and_invalid_samples_put_the_output_in_the_safe_state(start_execut
                    'a safe state naming theta')
 
 
-def _fundamental_ratio(t, y, f, periods=3.0):
+def _fundamental_ratio(t, y, f, periods=3.0, amplitude=AMPLITUDE):
     stop = t[-1]
     mask = t >= stop - periods / f
     w = 2 * np.pi * f * t[mask]
     M = np.column_stack([np.sin(w), np.cos(w), np.ones_like(w)])
     (a, b, _), *_ = np.linalg.lstsq(M, y[mask], rcond=None)
-    return math.hypot(a, b) / AMPLITUDE
+    return math.hypot(a, b) / amplitude
 
 
-def _in_process_ratio(f):
+def _in_process_ratio(f, law='smc', mode='position', rig=None):
     from sma_core.experiments.frequency_response import ControllerSpec, Window, controller_point
     from sma_core.model import Model
-    return controller_point(Model(), ControllerSpec('smc', 'position'), AMPLITUDE, f,
+    from sma_core.rig import load_rig
+    amplitude = AMPLITUDE if mode == 'position' else TORQUE_AMPLITUDE
+    return controller_point(Model(load_rig(rig)), ControllerSpec(law, mode), amplitude, f,
                             window=Window(), seed=0).amplitude_ratio
 
 
 FREQUENCY = 1.0  # Hz: near the cut-off, where the loop saturates (the demanding point)
+TORQUE_AMPLITUDE = 0.0035
 
 
-def test_lockstep_frequency_point_matches_the_in_process_experiment(start_executable, probe):
-    """Plant (sim time, lockstep) and controller (use_sim_time) over DDS: same ratio as in-process."""
+@pytest.mark.parametrize('law, mode, frequency', [('smc', 'position', FREQUENCY),
+                                                  ('fl', 'torque', 0.6)])
+def test_lockstep_frequency_point_matches_the_in_process_experiment(start_executable,
+                                                                     workspace_root, law, mode,
+                                                                     frequency):
+    """Plant (sim time, lockstep) and controller (use_sim_time) over DDS: same ratio as in-process.
+
+    The test reads /sma/sample only, and is matched to the plant before the controller
+    starts the clock, so it gets every sample.
+    """
     from sma_core.experiments.frequency_response import Window
-    duration = Window().duration(FREQUENCY)
-    start_executable('sma_plant', 'plant', '--ros-args', '-p', 'real_time:=false',
-                     '-p', 'seed:=0', '-p', 'lockstep:=true')
-    start_executable('sma_control', 'controller', '--ros-args', '-p', 'use_sim_time:=true',
-                     '-p', 'law:=smc', '-p', 'mode:=position', '-p', 'reference.kind:=sine',
-                     '-p', f'reference.amplitude:={AMPLITUDE}',
-                     '-p', f'reference.frequency:={FREQUENCY}', '-p', 'reference.start:=0.5')
-
-    def sim_time():
-        s = probe.snapshot(probe.samples)
-        return (s[-1][1].header.stamp.sec + s[-1][1].header.stamp.nanosec * 1e-9) if s else -1.0
-    probe.wait_for(lambda: sim_time() >= duration - 1e-3, 240, f'{duration} s of sim time')
-    samples = [m for _, m in probe.snapshot(probe.samples)]
-    t = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in samples])
-    theta = np.array([m.theta for m in samples])
-    keep = t < duration - 1e-9
-    t, theta = t[keep], theta[keep]
-    assert np.all(np.diff(t) > 0) and t.size == round(duration * 500), 'every sample, in order'
-    over_ros = _fundamental_ratio(t, theta, FREQUENCY)
-    in_process = _in_process_ratio(FREQUENCY)
-    print(f'lockstep over DDS: ratio {over_ros:.4f}, in-process {in_process:.4f}')
+    duration = Window().duration(frequency)
+    rig = str(workspace_root / 'rigs' / ('default.yaml' if mode == 'position' else 'torque.yaml'))
+    amplitude = AMPLITUDE if mode == 'position' else TORQUE_AMPLITUDE
+    rclpy.init()
+    node = rclpy.create_node('sample_reader')
+    rows = []
+    sub = node.create_subscription(Sample, '/sma/sample', lambda m: rows.append(
+        (_stamp(m), m.theta, m.torque)), QOS)
+    try:
+        start_executable('sma_plant', 'plant', '--ros-args', '-p', 'real_time:=false',
+                         '-p', 'seed:=0', '-p', 'lockstep:=true', '-p', f'rig:={rig}')
+        deadline = time.monotonic() + 60
+        while sub.get_publisher_count() == 0 and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        assert sub.get_publisher_count() > 0, 'the plant is publishing samples'
+        start_executable('sma_control', 'controller', '--ros-args', '-p', 'use_sim_time:=true',
+                         '-p', f'law:={law}', '-p', f'mode:={mode}', '-p', f'rig:={rig}',
+                         '-p', 'reference.kind:=sine', '-p', f'reference.amplitude:={amplitude}',
+                         '-p', f'reference.frequency:={frequency}', '-p', 'reference.start:=0.5')
+        deadline = time.monotonic() + 300
+        while (not rows or rows[-1][0] < duration - 1e-3) and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    data = np.array([r for r in rows if r[0] < duration - 1e-9])
+    assert data.size and np.all(np.diff(data[:, 0]) > 0), 'samples in order'
+    assert len(data) == round(duration * 500), 'every sample'
+    y = data[:, 1] if mode == 'position' else data[:, 2]
+    over_ros = _fundamental_ratio(data[:, 0], y, frequency, amplitude=amplitude)
+    in_process = _in_process_ratio(frequency, law, mode, rig)
+    print(f'lockstep over DDS, {law} {mode} {frequency} Hz: ratio {over_ros:.4f}, '
+          f'in-process {in_process:.4f}')
     assert over_ros == pytest.approx(in_process, rel=0.05)
     assert 0.5 < over_ros < 1.2   # a working loop, not two equally broken ones
 
