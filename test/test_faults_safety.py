@@ -15,7 +15,8 @@ fraction of a second. Every sample the driver published is checked:
 * no reading above the limit without ``OVER_TEMPERATURE`` (no missed safety
   event), no enabled sample above it, and no reading further above it than
   full heating (113 degC/s at 0.8 A) for the interval since the last enabled
-  sample can give, plus 0.5 degC of noise: at 500 Hz, 0.23 + 0.5 degC;
+  sample can give, plus 0.5 degC of noise: at 500 Hz, 0.23 + 0.5 degC (the DAQ
+  driver one period more, its round trip to the device);
 * ``INVALID_COMMAND`` exactly when the last command received was NaN or inf;
 * a 10 kHz flood of valid commands never trips the watchdog, and silence trips
   it within ``command_timeout`` (plus the delivery margin below);
@@ -184,7 +185,7 @@ def check_watchdog_exactly(a, start, timeout, jitter_ns):
     return judged, stale_seen
 
 
-def overshoot_bound(a, hottest):
+def overshoot_bound(a, hottest, round_trip=0.0):
     """No reading above the limit by more than full heating while the drive was last on.
 
     The drive was last on at the last enabled sample j before sample k, and
@@ -192,7 +193,9 @@ def overshoot_bound(a, hottest):
     off from its instant, docs/driver-contract.md). So the wire heated at most
     HEAT_RATE for (stamp_c - stamp_j), the one period the currents of sample j
     acted (longer only if this reader missed samples there), and since then it
-    can only cool. Returns the largest excess over the limit and the largest bound, degC.
+    can only cool. A DAQ host writes the cut after sample c's frame reached it:
+    ``round_trip`` s more (one period: the contract's one sample of delay). Returns
+    the largest excess over the limit and the largest bound, degC.
     """
     enabled = np.flatnonzero(a['safety'] == 0)
     worst, widest = 0.0, NOISE
@@ -200,18 +203,19 @@ def overshoot_bound(a, hottest):
         before = enabled[enabled < k]
         assert before.size, f'sample {a["seq"][k]} over the limit before any enabled sample'
         j = int(before[-1])
-        dt = (a['stamp'][j + 1] - a['stamp'][j]) * 1e-9
+        dt = (a['stamp'][j + 1] - a['stamp'][j]) * 1e-9 + round_trip
         bound = HEAT_RATE * dt + NOISE
         assert hottest[k] - LIMIT <= bound, (
             f'sample {a["seq"][k]}: {hottest[k]:.2f} degC, {hottest[k] - LIMIT:.2f} degC over '
             f'the limit; the drive was last on at sample {a["seq"][j]}, '
             f'{(a["stamp"][k] - a["stamp"][j]) * 1e-6:.1f} ms before, for one interval of '
-            f'{dt * 1e3:.1f} ms (bound {bound:.2f} degC): the wire kept heating after the cut')
+            f'{dt * 1e3:.1f} ms (bound {bound:.2f} degC): the wire kept heating after the cut '
+            '(a DAQ host behind its device: docs/faults.md, Open 1)')
         worst, widest = max(worst, hottest[k] - LIMIT), max(widest, bound)
     return worst, widest
 
 
-def check_hostile_run(a, phases, what, jitter_ns=0):
+def check_hostile_run(a, phases, what, jitter_ns=0, round_trip=0.0):
     """The invariants of the module docstring over every sample of one driver's run."""
     bits = a['safety']
     cut = bits != 0
@@ -241,7 +245,7 @@ def check_hostile_run(a, phases, what, jitter_ns=0):
     assert np.all(bits[over] & (OVER_TEMPERATURE | DEVICE_FAULT)), \
         'a reading over the limit without the cut'
     assert not np.any(over & ~cut)
-    excess, bound = overshoot_bound(a, hottest)
+    excess, bound = overshoot_bound(a, hottest, round_trip)
     print(f'{what}: hottest reading {excess:.2f} degC over the limit (largest bound {bound:.2f})')
     assert np.any(bits & OVER_TEMPERATURE), 'the floods never reached the limit'
     # INVALID exactly when the last command was not finite (once any command came),
@@ -350,7 +354,7 @@ def test_daq_driver_holds_the_wires_safe_against_a_hostile_controller(
         print(f'daq_driver: {faults} device-fault cuts during the run')
         np.savez(tmp_path / 'daq_samples.npz', truth=truth, **a)
         print(f'samples and bench truth saved to {tmp_path / "daq_samples.npz"}')
-        bound = check_hostile_run(a, phases, 'daq_driver', jitter_ns=2e6)
+        bound = check_hostile_run(a, phases, 'daq_driver', jitter_ns=2e6, round_trip=1 / 500)
         # The truth, from the device's side.
         t, ia, ib, Ta, Tb = truth.T
         print(f'bench truth: {len(t)} polls, hottest wire {max(Ta.max(), Tb.max()):.2f} degC, '
