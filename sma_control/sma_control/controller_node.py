@@ -149,10 +149,13 @@ class ShiftedReference:
 
 
 class QueuedSubscription:
-    """A subscription whose callback queues the messages; ``take_all`` returns them, oldest first."""
+    """A subscription whose callback queues the messages; ``take_all`` returns them, oldest first.
+
+    The queue keeps the newest ``qos.depth`` messages, as the polled subscription's reader does.
+    """
 
     def __init__(self, node, msg_type, topic, qos):
-        self._queue = collections.deque()
+        self._queue = collections.deque(maxlen=qos.depth)
         self.subscription = node.create_subscription(msg_type, topic, self._receive, qos)
 
     def _receive(self, msg):
