@@ -215,6 +215,7 @@ def test_any_start_order_comes_up_and_the_bag_keeps_every_run(start_executable, 
     last the loop must come up by itself, and the bag must hold, for every plant run
     it saw, a contiguous run of samples (none lost by sequence number)."""
     from sma_core.bag import read_bag
+    from sma_core.record import RecordError
     bag = tmp_path / 'bag'
     running = {}
     recording_from = None
@@ -237,7 +238,12 @@ def test_any_start_order_comes_up_and_the_bag_keeps_every_run(start_executable, 
     stopped = time.time_ns()
     rec_proc.send_signal(signal.SIGINT)
     assert rec_proc.wait(30) == 0
-    rec = read_bag(bag, on_gap='split')
+    try:
+        rec = read_bag(bag, on_gap='split')
+    except RecordError as error:
+        pytest.fail(f'the bag of a recording across a driver restart is refused: {error} '
+                    '(a recorder that matched the new driver late has no sequence 0 for its '
+                    'run: docs/faults.md, Open 8)')
     # The plant runs this probe saw published while the recorder was recording (a plant
     # killed before it ever published, as on a loaded machine, is no run to record).
     seen = [m.sequence for m, t in probe.messages('sample') if recording_from + 1e9 <= t < stopped]
