@@ -98,22 +98,8 @@ def test_every_candidate_obeys_the_contract():
         "thermal_expansion", "tension_saturation"}
 
 
-def test_user_effect_from_own_file(tmp_path):
-    src = tmp_path / "my_effect.py"
-    src.write_text(textwrap.dedent('''
-        from sma_core.effects.base import Effect, Parameter, Signature
-
-        class ShaftSpring(Effect):
-            name = "shaft_spring"
-            story = "a return spring on the shaft"
-            parameters = (Parameter("k", 0.01, 0.0, 1.0, "N*m/rad", "spring rate", null=0.0),)
-            signature = Signature("mechanics", ("theta",), ("large_angle",), "angle pulled to 0")
-
-            @staticmethod
-            def shaft_torque(tau, theta, omega, p):
-                return tau - p[0] * theta
-    '''))
-    effect = resolve_effect(f"{src}:ShaftSpring")
+def test_user_effect_from_own_file(shaft_spring_spec):
+    effect = resolve_effect(shaft_spring_spec)
     m = Model(effects=[effect])
     assert m.names[-1] == "shaft_spring.k"
 

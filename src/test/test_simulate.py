@@ -1,7 +1,6 @@
 """The simulation kernel: a hand-computed steady state, effects, the one-step API, bad input."""
 
 import math
-import textwrap
 
 import numpy as np
 import pytest
@@ -147,25 +146,11 @@ def test_temperature_forcing_drives_phase_and_mechanics():
     assert np.max(np.abs(forced["theta"] - free["theta"])) < 2e-3
 
 
-def test_user_effect_runs_in_the_kernel(tmp_path):
-    src = tmp_path / "spring.py"
-    src.write_text(textwrap.dedent('''
-        from sma_core.effects.base import Effect, Parameter, Signature
-
-        class ShaftSpring(Effect):
-            name = "shaft_spring"
-            story = "a return spring on the shaft"
-            parameters = (Parameter("k", 0.05, 0.0, 1.0, "N*m/rad", "spring rate", null=0.0),)
-            signature = Signature("mechanics", ("theta",), ("large_angle",), "angle pulled to 0")
-
-            @staticmethod
-            def shaft_torque(tau, theta, omega, p):
-                return tau - p[0] * theta
-    '''))
+def test_user_effect_runs_in_the_kernel(shaft_spring_spec):
     t = uniform_time(20.0, 100.0)
     u = np.full(t.size, 3.0)
     base = simulate(Model(), t, u)["theta"][-1]
-    sprung = simulate(Model(effects=[resolve_effect(f"{src}:ShaftSpring")]), t, u)["theta"][-1]
+    sprung = simulate(Model(effects=[resolve_effect(shaft_spring_spec)]), t, u)["theta"][-1]
     assert 0 < sprung < base
 
 
