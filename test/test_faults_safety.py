@@ -30,7 +30,6 @@ that phase (delivery latency and late ticks on a loaded machine blur it).
 """
 
 import json
-import math
 import subprocess
 import sys
 import threading

@@ -20,7 +20,7 @@ import math
 import numpy as np
 import pytest
 import yaml
-from hypothesis import assume, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sma_core.control.gains import GAINS, SETTINGS, checked_gains

@@ -15,7 +15,6 @@ backwards, sequence gaps, killed writers, driver restarts). Here:
 * the memory a CSV and a bag take to load, against the guard's factors.
 """
 
-import math
 import os
 import subprocess
 import sys
