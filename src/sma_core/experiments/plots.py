@@ -108,12 +108,17 @@ def plot_robustness(rows: list[dict], path: str | Path) -> None:
 
 
 def plot_loop_timing(periods_ms: dict, nominal_ms: float, path: str | Path) -> None:
-    """Histogram of the timer's periods per executor (log counts), nominal period marked."""
+    """Histogram of the timer's periods per executor (log counts) up to 4x nominal, 0.05 ms bins;
+    longer periods are counted in the legend."""
     plt, fig, (ax,) = _figure(1, height=3.6)
-    hi = max((float(np.max(p)) for p in periods_ms.values() if len(p)), default=2 * nominal_ms)
-    bins = np.linspace(0.0, max(hi, 2 * nominal_ms) * 1.02, 120)
+    top = 4.0 * nominal_ms
+    bins = np.arange(0.0, top + 0.05, 0.05)
     for name, p in periods_ms.items():
-        ax.hist(p, bins=bins, histtype="step", lw=1.2, label=f"{name} ({len(p)} periods)")
+        p = np.asarray(p)
+        longer = int(np.sum(p > top))
+        ax.hist(np.minimum(p, top), bins=bins, histtype="step", lw=1.2,
+                label=f"{name}: {p.size} periods, {longer} longer than {top:g} ms "
+                      f"(max {p.max():.1f} ms)")
     ax.axvline(nominal_ms, color="k", ls=":", lw=0.8)
     ax.set_yscale("log")
     ax.set_xlabel("timer period (ms)")
