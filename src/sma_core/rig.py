@@ -92,6 +92,10 @@ class Rig:
     def __post_init__(self) -> None:
         for key in RIG_KEYS:
             check_rig_value(key, getattr(self, key), self.source)
+        if self.i_gain * self.u_max > self.i_bias:
+            raise RigError(f"{self.source}: i_gain * u_max = {self.i_gain * self.u_max:g} A exceeds "
+                           f"i_bias = {self.i_bias:g} A: the drive law i = i_bias +- i_gain u would "
+                           f"command a negative current at |u| = u_max")
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, object], source: str = "<mapping>") -> "Rig":

@@ -101,6 +101,12 @@ def rig_files(draw):
     return out
 
 
+def _commands_negative_current(mapping):
+    """The cross-key rule of a rig: i_gain u_max <= i_bias, else i = i_bias - i_gain u_max < 0."""
+    merged = {**Rig().to_mapping(), **{k: float(v) for k, v in mapping.items()}}
+    return merged["i_gain"] * merged["u_max"] > merged["i_bias"]
+
+
 @settings(max_examples=300, deadline=None)
 @given(mapping=rig_files())
 def test_property_rig_loading_takes_exactly_the_valid(tmp_path_factory, mapping):
@@ -114,18 +120,19 @@ def test_property_rig_loading_takes_exactly_the_valid(tmp_path_factory, mapping)
         bad = [k for k, v in mapping.items() if k not in RIG_SPEC or isinstance(v, bool)
                or not isinstance(v, (int, float)) or not math.isfinite(v)
                or not RIG_SPEC[k].lower <= v <= RIG_SPEC[k].upper]
-        assert bad, (mapping, msg)
-        assert any(repr(k) in msg for k in bad), (mapping, msg)
+        if bad:
+            assert any(repr(k) in msg for k in bad), (mapping, msg)
+        else:
+            assert _commands_negative_current(mapping), (mapping, msg)
+            assert "i_gain * u_max" in msg, (mapping, msg)
     else:
+        assert not _commands_negative_current(mapping), mapping
         for k in RIG_KEYS:
             v = getattr(rig, k)
             assert math.isfinite(v) and RIG_SPEC[k].lower <= v <= RIG_SPEC[k].upper
             assert v == float(mapping[k]) if k in mapping else v == getattr(Rig(), k)
 
 
-@pytest.mark.xfail(strict=True, reason="the rig loader accepts i_gain * u_max > i_bias: the drive "
-                   "law then commands a negative current (a unidirectional driver gives 0 A, the "
-                   "model heats with i^2); reported to the rig's owner (docs/faults.md)")
 @settings(max_examples=200, deadline=None)
 @given(i_bias=st.floats(0.0, 5.0), i_gain=st.floats(0.0, 5.0), u_max=st.floats(0.0, 100.0))
 def test_property_a_loadable_rig_never_commands_a_negative_current(i_bias, i_gain, u_max):

@@ -127,3 +127,10 @@ def test_effect_parameter_out_of_bounds():
         EFFECTS["latent_heat"](delta_H=-5.0)
     with pytest.raises(ValueError, match="has no parameter"):
         EFFECTS["latent_heat"](dH=1.0)
+
+
+def test_rig_that_would_command_a_negative_current_is_refused(tmp_path):
+    path = tmp_path / "rig.yaml"
+    path.write_text("i_bias: 0.3\ni_gain: 0.1\n")
+    with pytest.raises(RigError, match=r"i_gain \* u_max = 0.4 A exceeds i_bias = 0.3 A"):
+        load_rig(path)
