@@ -296,6 +296,7 @@ def test_lockstep_frequency_point_matches_the_in_process_experiment(start_execut
 
 
 @pytest.mark.slow
+@pytest.mark.timing
 def test_real_time_frequency_point_matches_the_in_process_experiment(start_executable):
     """Plant (real time) and controller (steady-clock timer) over DDS: ratio within 5 %.
 
