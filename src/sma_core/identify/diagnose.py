@@ -29,7 +29,10 @@ Each candidate is scored on the held-out segment:
 
 Rank: by ``delta_bic``. Verdict: the best candidate when its ``delta_bic`` is
 below :data:`BIC_VERDICT` (very strong evidence on Kass & Raftery's scale) and
-it raises the held-out fit; ``null`` otherwise: a record the baseline explains
+it raises the held-out fit, by at least :data:`MIN_GAIN` percentage points on
+some channel (when the baseline's residual is nearly white, n_eff is nearly n
+and a gain of a few hundredths of a percent is "significant" without
+mattering); ``null`` otherwise: a record the baseline explains
 to the noise is given no effect (confidence of a ``null``: high when no
 candidate reaches -2, medium down to -6, low below). Confidence: ``high`` when the signature is
 present and the runner-up is :data:`BIC_MARGIN` or more behind, ``medium``
@@ -49,7 +52,7 @@ import numpy as np
 from ..effects import CANDIDATES, Effect, EffectLike, resolve_effect
 from ..model import Model
 from .compare import Comparison, compare
-from .fit import FitResult, _Objective, _staged_task, _transform, fit as staged_fit
+from .fit import PHASE_BASE, FitResult, _Objective, _staged_task, _transform, fit as staged_fit
 from .localise import Localisation, where_it_fails
 from .parallel import Pool, model_spec, worker_data
 from .problem import Data
@@ -58,10 +61,15 @@ from .transform import Transform
 
 #: delta BIC below which a candidate is the verdict (very strong evidence).
 BIC_VERDICT = -10.0
+#: Held-out fit gain (percentage points, on the best channel) a verdict needs: an effect must
+#: also matter, not only be detectable (a near-white residual makes tiny gains significant).
+MIN_GAIN = 0.05
 #: delta BIC gap that separates the best candidate from the runner-up.
 BIC_MARGIN = 10.0
 #: Residual evaluations of a joint candidate refit (each also costs a Jacobian).
 CANDIDATE_NFEV = 15
+#: Residual evaluations per stage of a candidate's staged multi-start refit.
+STAGED_NFEV = 40
 #: Residual evaluations of a screening refit (the candidate's own parameters only).
 SCREEN_NFEV = 5
 #: Candidates refitted jointly with the baseline after the screening (None: all).
@@ -174,10 +182,12 @@ class _Runner:
 
 
 def _needs_staged_fit(effect: Effect) -> bool:
-    """An effect on the phase law is refitted by a whole staged multi-start fit: the baseline's
-    band has bent to mimic it (a stress-dependent band looks like a much wider one), so the
-    baseline's optimum is a poor start for the band."""
-    return "phase_temperature" in type(effect).hooks() or type(effect).signature.link == "phase"
+    """An effect on the phase law or the tension is refitted by a whole staged multi-start fit:
+    the baseline's band has bent to mimic it (a stress-dependent band looks like a wider one; a
+    stiff martensite like a wire that never fully transforms), so the baseline's optimum is a
+    poor start for the band."""
+    return ("phase_temperature" in type(effect).hooks()
+            or type(effect).signature.link in ("phase", "tension"))
 
 
 def _phase_offset(effect: Effect, values: np.ndarray, stress: float, stress_ref: float) -> float:
@@ -301,7 +311,10 @@ def diagnose(data: Data, baseline: FitResult, *, candidates: Sequence[EffectLike
     effects = [resolve_effect(c) for c in list(candidates) + list(extra)]
     seen = set(base.effect_names)
     effects = [e for e in effects if not (e.name in seen or seen.add(e.name))]
-    held = [n for n in baseline.free if not baseline.identifiable.get(n, True)]
+    # parameters the record does not determine stay at the baseline's value in the refits, except
+    # the band: a band end can look unidentifiable because the baseline pushed it to a bound
+    held = [n for n in baseline.free if not baseline.identifiable.get(n, True)
+            and n not in PHASE_BASE]
     free0 = tuple(n for n in baseline.free if n not in held)
     channels = data.channels
 
@@ -332,7 +345,9 @@ def diagnose(data: Data, baseline: FitResult, *, candidates: Sequence[EffectLike
     jobs = [(base, free0, max_nfev)]
     for name in order:
         e, label, m_fit, own, cost, secs, _ = screened[name]
-        jobs.append((m_fit, free0 + own, max_nfev))
+        staged_job = _needs_staged_fit(e)
+        jobs.append((m_fit, (tuple(baseline.free) if staged_job else free0) + own,
+                     STAGED_NFEV if staged_job else max_nfev))
     staged = [False] + [_needs_staged_fit(screened[name][0]) for name in order]
     outs = runner.run(jobs, staged)
     control_model, control_cost, _ = outs[0]
@@ -381,13 +396,15 @@ def _verdict(cands: list[Candidate]) -> dict:
     if not cands:
         return {"missing_effect": None, "confidence": "high", "reason": "no candidate to try"}
     best = cands[0]
-    worth = best.delta_bic < BIC_VERDICT and best.mean_gain > 0
+    top_gain = max((g for g in best.fit_gain.values() if math.isfinite(g)), default=0.0)
+    worth = best.delta_bic < BIC_VERDICT and best.mean_gain > 0 and top_gain >= MIN_GAIN
     if not worth:
         conf = "high" if best.delta_bic >= -2.0 else "medium" if best.delta_bic >= -6.0 else "low"
         return {"missing_effect": None, "confidence": conf,
                 "reason": (f"no candidate is worth its parameters: the best, {best.effect}, has "
                            f"delta BIC {best.delta_bic:+.1f} (a verdict needs < {BIC_VERDICT:g}) "
-                           f"and mean held-out fit gain {best.mean_gain:+.2f} %"),
+                           f"and a held-out fit gain of {top_gain:+.3f} % at most (a verdict "
+                           f"needs {MIN_GAIN:g} % on some channel)"),
                 "indistinguishable_from": []}
     runner = cands[1] if len(cands) > 1 else None
     margin = (runner.delta_bic - best.delta_bic) if runner is not None else math.inf

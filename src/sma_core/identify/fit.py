@@ -70,6 +70,7 @@ THERMAL_RIG = frozenset({"C", "R", "h", "c_p", "rho", "T_amb", "T_tablet", "i_bi
 PHASE_BASE = frozenset({"A_s", "A_f", "M_s", "M_f"})
 #: Starting bands of the phase stage's multi-start (A_s, A_f, M_s, M_f), degC, besides the model's.
 PHASE_STARTS = (
+    (62.23, 143.0, 107.49, 29.86),  # the paper's identified band
     (68.0, 78.0, 52.0, 42.0),     # Flexinol 70 degC wire, datasheet (shared/spec/model.md)
     (50.0, 110.0, 80.0, 30.0),    # a wide band in the middle of the range
     (80.0, 130.0, 100.0, 50.0),   # a high band
@@ -81,12 +82,18 @@ LOCAL_STARTS = 4
 #: (linear coordinates), or this many points evenly in log10 (log coordinates).
 GRID_FRACTIONS = np.array([0.0, 0.02, 0.05, 0.1, 0.2, 0.4, 0.7])
 GRID_POINTS = 7
+#: Band starts fitted per grid value of the profile (the best by their first evaluation).
+PROFILE_STARTS = 2
 
 Progress = Callable[[str], None]
 
 
 def stage_of(model: Model, name: str) -> str:
-    """Which stage a parameter belongs to: ``thermal``, ``phase`` or ``mechanics``."""
+    """Which stage a parameter belongs to: ``thermal``, ``phase`` or ``mechanics``.
+
+    The phase stage fits the temperature-to-angle map (the measured temperatures drive
+    it), so an effect on the phase law *or on the tension* belongs there with the band:
+    both set how a temperature turns into a pull on the shaft."""
     if name in PHASE_BASE:
         return "phase"
     if name in THERMAL_RIG:
@@ -99,7 +106,7 @@ def stage_of(model: Model, name: str) -> str:
     sig = type(effect).signature
     if sig.link in ("heat", "temperature"):
         return "thermal"
-    if sig.link == "phase":
+    if sig.link in ("phase", "tension"):
         return "phase"
     if sig.link == "sensor":
         return "thermal" if set(sig.channels) <= {"T_a", "T_b"} else "mechanics"
@@ -316,8 +323,9 @@ def _multistart(data, tf: Transform, z0, starts, chans, forced, pool):
     by one simulation. Without effect parameters the best :data:`LOCAL_STARTS`
     get a short local fit. With an effect parameter (a phase-law effect) the
     search is a profile over it: for each value of its grid
-    (:data:`GRID_FRACTIONS`) the band alone is fitted from the best band
-    start, then the best profiles get a short fit of everything.
+    (:data:`GRID_FRACTIONS`) the band alone is fitted from the
+    :data:`PROFILE_STARTS` best band starts, then the best profiles get a
+    short fit of everything.
     """
     used = 0
     bands = [z0] + [tf.with_band(z0, s) for s in starts]
@@ -341,12 +349,11 @@ def _multistart(data, tf: Transform, z0, starts, chans, forced, pool):
             z[k] = g
         costs = _costs(data, tf, zs, chans, forced, pool)
         used += len(zs)
-        zg = zs[int(np.argmin(costs))]
-        mg = tf.to_model(zg)
-        tfb = Transform(mg, band_names)
-        (zb, cost, n), = _local_fits(data, tfb, [tfb.coordinates()], chans, forced, None)
-        used += n
-        profiles.append((cost, tf.coordinates(tfb.to_model(zb))))
+        for i in np.argsort(costs)[:PROFILE_STARTS]:
+            tfb = Transform(tf.to_model(zs[i]), band_names)
+            (zb, cost, n), = _local_fits(data, tfb, [tfb.coordinates()], chans, forced, None, 6)
+            used += n
+            profiles.append((cost, tf.coordinates(tfb.to_model(zb))))
     profiles.sort(key=lambda p: p[0])
     out = _local_fits(data, tf, [p[1] for p in profiles[:2]], chans, forced, pool)
     used += sum(o[2] for o in out)

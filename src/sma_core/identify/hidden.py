@@ -7,10 +7,15 @@ excitation and the sensor noise). :func:`hidden_record` plays it and returns
 only the record and the rig: what a user of a real bench has.
 
 The magnitudes are physical and chosen so that the effect shows in a minute
-of :func:`sma_core.identify.excitation.random_steps` excitation. Two benches
-differ from the default rig on purpose: ``wire_slack`` needs a wire that goes
-slack inside the angle range, so its bench has a 1.2 % pre-strain (slack past
-0.4 rad instead of 0.67 rad); ``stress_dependent_transformation`` shifts the
+of :func:`sma_core.identify.excitation.random_steps` excitation, with one
+exception that is a finding: ``wire_slack`` never acts on this bench. In the
+antagonistic pair with a shared pre-strain the static angle is
+``theta = (eps0 l0 / r) (K_a - K_b) / (K_a + K_b)``, inside the slack point
+``r |theta| = eps0 l0`` unless one wire has no stiffness at all, and the
+overdamped shaft does not overshoot; its bench (1.2 % pre-strain, slack
+past 0.4 rad) keeps both tensions positive throughout (the smallest is a few
+mN). Its record is a clean record, and the suite must say so (verdict null).
+``stress_dependent_transformation`` shifts the
 transformation temperatures by ``shift (stress - E_a eps0)``, and with the
 kernel's reference stress ``E_a eps0`` = 1.5 GPa, far above any stress the
 wire reaches, its bench's nominal band is set low so that the band the wire
