@@ -488,15 +488,18 @@ def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
         seq = np.asarray(extra["sequence"], dtype=np.int64)
         ds = np.diff(seq)
         for k in map(int, np.flatnonzero(ds <= 0) + 1):
-            if seq[k] != 0:
+            resumes_old_run = k + 1 < seq.size and seq[k + 1] > seq[k - 1]
+            if ds[k - 1] == 0 or (seq[k] != 0 and (stamp[k] <= stamp[k - 1] or resumes_old_run)):
                 raise RecordError(f"sequence {seq[k]} after {seq[k - 1]}: duplicated or reordered "
                                   "sample", file=source, index=k, column="sequence")
-            restarts.append(k)     # the driver restarted: its counter starts at 0 again
+            # The driver restarted: its counter starts again (at 0, or later when the recorder
+            # matched the new run late; the stamps still rise) and its first seq[k] are lost.
+            restarts.append(k)
         if restarts:
-            notes.append(f"the driver restarted {len(restarts)} time(s) (sequence back to 0 at "
+            notes.append(f"the driver restarted {len(restarts)} time(s) (sequence starting again at "
                          f"sample(s) {restarts}): each run is its own segment")
         steps = np.delete(ds, np.asarray(restarts, dtype=np.int64) - 1)
-        lost = int(np.sum(steps - 1))
+        lost = int(np.sum(steps - 1)) + int(sum(seq[k] for k in restarts))
         meta["lost_samples"] = lost
         if lost:
             warnings.warn(f"{source}: {lost} sample(s) missing by sequence number (lost between "

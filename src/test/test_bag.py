@@ -427,3 +427,15 @@ def test_driver_restart_starts_a_new_segment(tmp_path, sim_time):
     with pytest.raises(RecordError) as err:
         read_bag(_stock_mcap_bag(tmp_path / "b", n=n1 + n2, stamps=stamps, seqs=seqs))
     assert err.value.index in (150, 151)
+
+
+def test_a_restart_matched_late_is_a_new_segment_with_its_first_samples_lost(tmp_path):
+    """The recorder matched the restarted driver at its sample 70: a new run, 70 samples lost."""
+    n1, n2 = 120, 80
+    stamps = [T0 + k * 2_000_000 for k in range(n1)]
+    stamps += [T0 + 3 * 10**9 + k * 2_000_000 for k in range(n2)]
+    seqs = list(range(n1)) + list(range(70, 70 + n2))
+    with pytest.warns(RecordWarning, match="70 sample"):
+        rec = read_bag(_stock_mcap_bag(tmp_path, n=n1 + n2, stamps=stamps, seqs=seqs))
+    assert [len(s) for s in rec.segments] == [n1, n2]
+    assert rec.meta["lost_samples"] == 70
