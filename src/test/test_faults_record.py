@@ -263,7 +263,7 @@ def test_a_drive_the_rig_would_clip_is_refused(rec):
     bad = Record(rec.t, chans, sources=["other_lab.csv"])
     with pytest.raises(RecordError, match="u_max is 4"):
         check_for_fit(bad, rig=Rig())
-    assert check_for_fit(bad, rig=Rig(u_max=10.0)) is bad
+    assert check_for_fit(bad, rig=Rig(u_max=10.0, i_gain=0.04)) is bad
 
 
 # --- huge files -------------------------------------------------------------------------------
