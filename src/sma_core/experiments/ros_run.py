@@ -11,7 +11,6 @@ SIGINT and reads the timing log the controller wrote
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import time
 from pathlib import Path
@@ -19,24 +18,9 @@ from typing import Sequence
 
 import numpy as np
 
+from ..processes import ExecutableNotFound, find_executable
+from ..processes import stop as stop_process
 from .loop_timing import loop_timing
-
-
-class ExecutableNotFound(LookupError):
-    """No ``<prefix>/lib/<package>/<executable>`` on AMENT_PREFIX_PATH."""
-
-
-def find_executable(package: str, executable: str, environ=None) -> Path:
-    """The executable as ``ros2 run package executable`` would run it."""
-    env = os.environ if environ is None else environ
-    prefixes = [p for p in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
-    for prefix in prefixes:
-        path = Path(prefix) / "lib" / package / executable
-        if path.is_file() and os.access(path, os.X_OK):
-            return path
-    raise ExecutableNotFound(
-        f"no executable '{executable}' of package '{package}' under AMENT_PREFIX_PATH "
-        f"({', '.join(prefixes) or 'unset'}); source the workspace first: eval \"$(./sma env)\"")
 
 
 def start(package: str, executable: str, args: Sequence[str], log: Path, environ=None):
@@ -51,21 +35,10 @@ def start(package: str, executable: str, args: Sequence[str], log: Path, environ
 
 
 def stop(proc, timeout: float = 10.0) -> int:
-    """SIGINT, then SIGTERM, then SIGKILL to the process group; returns the exit status."""
-    for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
-        if proc.poll() is not None:
-            break
-        try:
-            os.killpg(proc.pid, sig)
-        except ProcessLookupError:
-            break
-        try:
-            proc.wait(wait)
-        except subprocess.TimeoutExpired:
-            continue
-    proc.wait()
+    """Stop the process group (sma_core.processes.stop) and close its log; returns the status."""
+    status = stop_process(proc, timeout)
     proc._sma_log.close()
-    return proc.returncode
+    return status
 
 
 def wait_for_text(path: Path, text: str, timeout: float, proc=None) -> bool:
