@@ -342,7 +342,9 @@ def diagnose(data: Data, baseline: FitResult, *, candidates: Sequence[EffectLike
     # 2. joint refit of every candidate from its best start, and of the baseline alone (control)
     order = sorted(screened, key=lambda n: screened[n][4])[:FULL_REFITS]
     say(f"diagnosis: joint refit of {', '.join(order)} and of the baseline alone (control)")
-    jobs = [(base, free0, max_nfev)]
+    # the control gets the staged refits' budget, so that no candidate is credited with a
+    # better convergence of the baseline's own parameters (e.g. C on the temperatures)
+    jobs = [(base, free0, STAGED_NFEV)]
     for name in order:
         e, label, m_fit, own, cost, secs, _ = screened[name]
         staged_job = _needs_staged_fit(e)

@@ -2,7 +2,8 @@
 
 Rung 0 is the baseline (the paper's model, plus any effects the user started
 with). Each diagnosis that names a missing effect adds a rung: the effect is
-added, the model refitted (every free parameter and the effect's), compared
+added, the model refitted (a whole staged multi-start fit from the
+candidate's refit: every free parameter and the effect's), compared
 on the held-out segment, and diagnosed again, so a second missing effect is
 found after the first. The climb stops when the verdict is ``null`` or after
 ``max_steps`` additions.
@@ -115,7 +116,7 @@ def climb(data: Data, model: Model, *, free: Sequence[str] | None = None, max_st
         extra_left = [x for x in extra_left if resolve_effect(x).name != name]
         start = cand.model
         say(f"adding {name} and refitting")
-        result = fit(data, start, free_for(start, free), staged=False, pool=pool, progress=say)
+        result = fit(data, start, free_for(start, free), pool=pool, progress=say)
         added = effect.name
     return ladder
 

@@ -124,6 +124,7 @@ def plot_residuals(path: Path, tests: dict) -> Path:
     axes[-1, 1].set_xlabel("lag [s]")
     fig.suptitle("Residual tests on the held-out segment; shaded: 99 % bounds of a white residual",
                  fontsize=10)
+    fig.subplots_adjust(hspace=0.45)
     return _save(fig, path)
 
 
@@ -149,7 +150,8 @@ def plot_candidates(path: Path, candidates: list[dict], threshold: float) -> Pat
 
 def plot_ladder(path: Path, ladder: list[dict]) -> Path:
     labels = ["baseline" if not r["added"] else f"+ {r['added']}" for r in ladder]
-    chans = list(ladder[0]["fit_percent"])
+    chans = [c for c in ladder[0]["fit_percent"]
+             if all(r["fit_percent"].get(c) is not None for r in ladder)]
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 3.8))
     x = np.arange(len(ladder))
     for c in chans:

@@ -14,14 +14,14 @@ heating / cooling   dT/dt above / below +-5 % of the record's 95th-percentile |d
 inside_band         T inside the band of the wire's branch: A_s < T < A_f heating,
                     M_f < T < M_s cooling (the branch last entered)
 outside_band        not inside_band
-high_temperature    T in the top third of the record's temperature range
+high_temperature    T in the top third of the record's temperature range (1st-99th percentile)
 low_temperature     T in the bottom third
 fast_motion         |omega| above 30 % of its 95th percentile
 slow_motion         |omega| below 10 % of its 95th percentile
 reversal            within 0.2 s of a sign change of omega between motions above 5 %
 high_load           tension in the top third of the record's tension range
 low_load            tension in the bottom third
-large_angle         |theta| above 2/3 of its largest value
+large_angle         |theta| above 2/3 of its 99th percentile
 steady              slow motion and both |dT/dt| below their 5 % thresholds
 ==================  ============================================================
 """
@@ -151,8 +151,11 @@ def record_ranges(pieces, trajs) -> dict[str, float]:
         Ts = p.T_smooth if p.T_smooth is not None else (tr["T_a"], tr["T_b"])
         dT += [np.abs(_derivative(x, p.rate)) for x in Ts]
         om.append(np.abs(_derivative(p.y["theta"], p.rate)))
-    return {"T_min": float(T.min()), "T_max": float(T.max()), "F_min": float(F.min()),
-            "F_max": float(F.max()), "theta_max": float(np.abs(th).max()),
+    # robust ranges (1st-99th percentile): a start-up transient must not set the thirds
+    T_lo, T_hi = np.percentile(T, [1.0, 99.0])
+    F_lo, F_hi = np.percentile(F, [1.0, 99.0])
+    return {"T_min": float(T_lo), "T_max": float(T_hi), "F_min": float(F_lo),
+            "F_max": float(F_hi), "theta_max": float(np.percentile(np.abs(th), 99.0)),
             "dT95": float(np.percentile(np.concatenate(dT), 95)),
             "omega95": float(np.percentile(np.concatenate(om), 95))}
 

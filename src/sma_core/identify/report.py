@@ -170,6 +170,9 @@ def write_report(out_dir: str | os.PathLike, report: dict, ladder: Ladder | None
                                   "refusing to replace it; choose another --out")
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)
     try:
         figures = _figures(tmp, ladder, report) if ladder is not None else []
         if extra_figures is not None:
