@@ -23,6 +23,10 @@ pytestmark = pytest.mark.slow
 #: Seconds of record per experiment (the benchmarks use 150 s).
 DURATION = 40.0
 SINGLE = [n for n, e in EXPERIMENTS.items() if len(e.effects) == 1]
+#: wire_slack never acts on this bench (see sma_core.identify.hidden and the test below): its
+#: record is a clean one and the verdict must be null.
+INACTIVE = {"wire_slack"}
+NAMED = [n for n in SINGLE if n not in INACTIVE]
 
 _CACHE: dict = {}
 
@@ -54,7 +58,7 @@ def test_a_clean_record_is_given_no_effect():
     assert min(dg.comparison.fit_percent.values()) > 99.0
 
 
-@pytest.mark.parametrize("name", SINGLE)
+@pytest.mark.parametrize("name", NAMED)
 def test_the_hidden_effect_is_named_and_adding_it_raises_the_held_out_fit(name):
     data, res, dg = diagnosis(name)
     assert dg.verdict["missing_effect"] == name, dg.verdict
@@ -65,10 +69,25 @@ def test_the_hidden_effect_is_named_and_adding_it_raises_the_held_out_fit(name):
     assert cand.mean_gain > 0
 
 
-@pytest.mark.parametrize("name", [n for n in SINGLE if EFFECTS[n].signature.link != "sensor"])
+@pytest.mark.parametrize("name", [n for n in NAMED if EFFECTS[n].signature.link != "sensor"])
 def test_the_link_tests_point_at_the_hidden_effects_link(name):
     data, res, dg = diagnosis(name)
     assert EFFECTS[name].signature.link in dg.localisation.faulty
+
+
+def test_wire_slack_never_acts_on_this_bench_and_is_not_claimed():
+    from sma_core.simulate import simulate, uniform_time
+    from sma_core.identify.excitation import random_steps
+    exp = EXPERIMENTS["wire_slack"]
+    with_slack = exp.model()
+    without = with_slack.without_effects(["wire_slack"])
+    t = uniform_time(DURATION, 500.0)
+    u = random_steps(t, seed=exp.seed)
+    a, b = simulate(with_slack, t, u), simulate(without, t, u)
+    assert min(b["tension_a"].min(), b["tension_b"].min()) > 0.0
+    assert abs(a["theta"] - b["theta"]).max() == 0.0
+    data, res, dg = diagnosis("wire_slack")
+    assert dg.verdict["missing_effect"] is None, dg.verdict
 
 
 def test_two_hidden_effects_are_found_one_after_the_other():
