@@ -6,7 +6,8 @@ Three conditions cut the drive, each reported as a bit of ``sma_msgs/Sample.safe
   none yet since start. Cleared by the next valid command.
 - ``OVER_TEMPERATURE`` (2): a measured wire temperature above
   ``temperature_limit`` degC. Latched until both wires read below
-  ``temperature_limit - temperature_hysteresis`` (re-enable hysteresis).
+  ``temperature_limit - temperature_hysteresis`` (re-enable hysteresis). Judged on
+  every finite reading, also while ``DEVICE_FAULT`` holds the drive off.
 - ``INVALID_COMMAND`` (4): the last command received was NaN or inf. It is
   refused (does not feed the watchdog, is not applied); cleared by the next
   finite command.
@@ -160,7 +161,9 @@ class DriveSafety:
             bits |= SafetyBits.DEVICE_FAULT
             reasons.append("device fault" if device_fault else
                            f"temperature reading not finite (T_a={T_a!r}, T_b={T_b!r})")
-        else:
+        # Judged on every finite reading (degC), during DEVICE_FAULT too: the bit is reported
+        # and the hysteresis latch follows the wire, so a fault's end cannot re-enable a hot wire.
+        if finite:
             hottest = max(T_a, T_b)
             if hottest > lim.temperature_limit:
                 self._hot = True

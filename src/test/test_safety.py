@@ -87,6 +87,22 @@ def test_non_finite_temperature_is_a_device_fault():
     assert "not finite" in d.reasons[0]
 
 
+def test_over_temperature_is_judged_during_a_device_fault():
+    # docs/faults.md, section 1: a hot wire is reported and latched while DEVICE_FAULT holds
+    # the drive off, so the fault's end does not re-enable a wire still above limit - hysteresis.
+    s = DriveSafety(RIG, SafetyLimits(temperature_limit=100.0, temperature_hysteresis=10.0))
+    s.command(1.0, 0.0)
+    d = s.update(0.0, 101.0, 50.0, device_fault=True)  # over the limit during the fault
+    assert d.bits == SafetyBits.DEVICE_FAULT | SafetyBits.OVER_TEMPERATURE
+    assert d.currents == (0.0, 0.0) and len(d.reasons) == 2
+    d = s.update(0.01, 95.0, 50.0)                    # fault over, wire in the hysteresis band
+    assert d.bits == SafetyBits.OVER_TEMPERATURE and d.currents == (0.0, 0.0)
+    s.command(1.0, 0.02)
+    d = s.update(0.02, 89.0, 50.0, device_fault=True)  # cooled below 90 degC during a fault
+    assert d.bits == SafetyBits.DEVICE_FAULT
+    assert s.update(0.03, 89.0, 50.0).enabled
+
+
 def test_cut_sets_device_fault():
     s = DriveSafety(RIG)
     _enabled(s)
