@@ -8,6 +8,7 @@ at the device. The current the device applies is read from the bench itself.
 
 import dataclasses
 import math
+import re
 import threading
 import time
 
@@ -157,3 +158,104 @@ def test_silent_controller_is_cut_by_the_watchdog(bench, kind):
     finally:
         stop.set()
         drv.shutdown()
+
+
+class AgedDaq:
+    """A device-clocked :class:`sma_core.daq.device.Daq` stand-in (no bench, no ROS).
+
+    ``frames``: one (age s, backlog) per read: the reading is ``age`` s old when the
+    driver gets it, and ``backlog`` says whether a newer frame waits behind it. Every
+    output call is logged with the index of the frame last read.
+    """
+
+    def __init__(self, frames):
+        self.frames = list(frames)
+        self.backend = self
+        self.k = -1
+        self.events = []
+        self.done = threading.Event()
+        self.stop = None  # the driver's stop event, once it exists
+        self.repeated = self.device_watchdog = 0
+        self.last_safe_latency, self.last_safe_confirmed = None, math.nan
+
+    def open(self, rate):
+        from sma_core.daq.backend import DeviceInfo
+        return DeviceInfo("aged frames", 1.0 / rate, True, True)
+
+    def read(self):
+        from sma_core.daq.backend import DeviceTimeout
+        from sma_core.daq.device import Measurement
+        if self.k + 1 >= len(self.frames):
+            self.done.set()
+            while not self.stop.is_set():
+                time.sleep(0.001)
+            raise DeviceTimeout("end of the script")
+        self.k += 1
+        age = self.frames[self.k][0]
+        now = time.monotonic()
+        return Measurement(self.k, 0, now - age, now, now - age, 0.0, 0.0, 40.0, 40.0,
+                           math.nan, math.nan, 0, {})
+
+    def backlog(self):
+        return self.frames[self.k][1]
+
+    def apply(self, u, currents):
+        self.events.append((self.k, "apply"))
+        return currents, u
+
+    def hold_safe(self):
+        self.events.append((self.k, "hold_safe"))
+
+    def safe(self, confirm=True):
+        self.events.append((self.k, "safe"))
+        return True
+
+    def safe_after(self, detected, confirm):
+        return self.safe(confirm)
+
+    def close(self):
+        pass
+
+
+def test_stale_readings_hold_the_outputs_safe_and_fresh_ones_resume():
+    # docs/faults.md, section 1 (the host behind its device): a reading older than
+    # stale_after cuts at once and holds DEVICE_FAULT; the drive comes back only on a fresh
+    # reading with no older frame queued (drained to the newest).
+    fresh, stale, very_stale = 0.0, 0.1, 0.5                  # s, reading ages
+    frames = ([(fresh, False)] * 5                            # 0-4: enabled (after 1 held)
+              + [(stale, True)] * 3                           # 5-7: behind: cut, held
+              + [(very_stale, True)]                          # 8: skipped (max_latency)
+              + [(fresh, True)]                               # 9: fresh, yet a frame waits
+              + [(fresh, False)] * 5)                         # 10-14: caught up: enabled
+    daq = AgedDaq(frames)
+    samples, logs = [], []
+    cm = load_channel_map(default_map_path("bench_serial"))
+    drv = DaqDriver(cm, samples.append, rate=RATE, recovery_samples=1, daq=daq,
+                    stale_after=0.05, max_latency=0.2,  # s: 50 ms of margin on a loaded host
+                    poll_commands=lambda: [1.0], log=lambda level, msg: logs.append((level, msg)))
+    daq.stop = drv._stop
+    drv.configure()
+    drv.activate()
+    try:
+        assert daq.done.wait(10.0), "the driver did not read every frame"
+    finally:
+        drv.shutdown()
+    by_frame = {s.sequence: s for s in samples}
+    assert 8 not in by_frame                                  # skipped, counted as a gap
+    assert by_frame[9].sequence == 9 and drv.stats.skipped == 1
+    cut = {k for k, s in by_frame.items() if s.safety & SafetyBits.DEVICE_FAULT}
+    assert cut == {0, 5, 6, 7, 9}, cut
+    for k, s in by_frame.items():
+        assert (s.safety == 0) == (k not in cut)
+        if k in cut:
+            assert (s.current_a, s.current_b) == (0.0, 0.0) and math.isnan(s.u)
+    # The cut reached the device when the first stale reading came, before anything else,
+    # and no enabled drive was written from then until the reading after the drained queue.
+    first = [e for e in daq.events if e[0] == 5]
+    assert first[0] == (5, "safe")
+    assert not [e for e in daq.events if 5 <= e[0] <= 9 and e[1] == "apply"]
+    assert [e for e in daq.events if e[0] == 10] == [(10, "apply")]
+    assert drv.behind_events == 1 and drv.behind_worst >= very_stale
+    warned = [m for level, m in logs if level == "warn"]
+    assert len(warned) == 1 and "the host is behind the device" in warned[0]
+    assert re.match(r"readings 1\d\d ms old", warned[0]), warned[0]

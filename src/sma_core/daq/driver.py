@@ -14,9 +14,15 @@ polled: one per tick of the back-end's schedule)::
 
     m = daq.read()                         # SI measurement; on error outputs already safe
     safety.command(u, m.t_sample)          # every command received since the last tick
-    d = safety.update(m.t_sample, T_a, T_b, device_fault=holding)
+    d = safety.update(m.t_sample, T_a, T_b, device_fault=holding or behind)
     daq.apply(d.u, d.currents) if d.enabled else daq.hold_safe()
     publish(sample)
+
+A reading older than ``stale_after`` when the loop gets it means the host is
+behind its device, which keeps applying the last drive meanwhile: the outputs
+are driven safe at once and held with ``DEVICE_FAULT`` ("readings N ms old: the
+host is behind the device") until a fresh reading with no older frame queued
+behind it (drained to the newest frame).
 
 Errors: every :class:`DeviceError` has already driven the outputs safe (see
 :meth:`Daq.read`). Then a lost link (timeout, unavailable) closes the device
@@ -99,6 +105,12 @@ class DaqDriver:
         already waiting (the host fell behind the device), is skipped: counted as
         dropped (a gap in the sequence) instead of acting on stale data and staying
         behind. The newest waiting sample is always used.
+    stale_after : float
+        s. A reading older than this when the loop gets it
+        (``time.monotonic() - m.t_sample``: the host is behind its device) drives
+        the outputs safe and holds them with ``DEVICE_FAULT`` until a reading no
+        older than this arrives with no frame waiting behind it (the queue
+        drained to the newest frame). Default 10 ms: 5 periods at 500 Hz.
     log : callable(level, message), level in "info", "warn", "error"; errors are
         throttled to one line per second with a count of those suppressed.
     daq : Daq, optional (default: built from ``cmap``).
@@ -117,7 +129,7 @@ class DaqDriver:
     def __init__(self, cmap: ChannelMap, publish: Callable[[DriverSample], None], *,
                  rate: float = 500.0, rig: Rig | None = None, limits: SafetyLimits | None = None,
                  recovery_samples: int = 50, reconnect_after: float = 0.5,
-                 max_latency: float = 0.1,
+                 max_latency: float = 0.1, stale_after: float = 0.01,
                  backoff: Backoff | None = None, log: Callable[[str, str], None] | None = None,
                  daq: Daq | None = None, realtime_priority: int = 0,
                  poll_commands: Callable[[], "list[float]"] | None = None):
@@ -139,6 +151,14 @@ class DaqDriver:
         self.recovery_samples = int(recovery_samples)
         self.reconnect_after = float(reconnect_after)
         self.max_latency = float(max_latency)
+        if not (math.isfinite(stale_after) and stale_after > 0):
+            raise ValueError(f"stale_after must be a positive number of s, got {stale_after!r}")
+        self.stale_after = float(stale_after)
+        self.behind = False          # holding the drive off: the host is behind the device
+        self.behind_events = 0       # times the host fell behind (readings older than stale_after)
+        self.behind_worst = 0.0      # s, oldest reading seen
+        self._behind_log_t = -math.inf
+        self._behind_suppressed = 0
         self.backoff = backoff if backoff is not None else Backoff()
         self._log = log or (lambda level, msg: None)
         self.stats = DaqStats(1.0 / self.rate)
@@ -184,6 +204,7 @@ class DaqDriver:
         self._stop.clear()
         self._active = True
         self._hold = self.recovery_samples
+        self.behind = False
         self.state = "active"
         self._thread = threading.Thread(target=self._run, name="daq-sampling", daemon=True)
         self._thread.start()
@@ -317,8 +338,13 @@ class DaqDriver:
                 continue
             self._last_good = m.host_time
             backlog = getattr(self.daq.backend, "backlog", None)
-            if (backlog is not None and time.monotonic() - m.t_sample > self.max_latency
-                    and backlog()):
+            # Age of the reading, s: how far the host runs behind the device it drives.
+            age = time.monotonic() - m.t_sample
+            if age > self.stale_after:
+                self._fell_behind(age)
+            elif self.behind and not (backlog is not None and backlog()):
+                self._caught_up(age)
+            if backlog is not None and age > self.max_latency and backlog():
                 self.stats.skipped += 1
                 self._skipped_pending += 1
                 continue
@@ -330,6 +356,37 @@ class DaqDriver:
                 self._error(exc)
         with self._drive_lock:
             self.daq.safe()
+
+    def _fell_behind(self, age: float) -> None:
+        """A reading ``age`` s old: outputs safe now, held with DEVICE_FAULT until caught up."""
+        self.behind_worst = max(self.behind_worst, age)
+        if self.behind:
+            return
+        self.behind = True
+        self.behind_events += 1
+        with self._drive_lock:
+            if self._active:
+                # Cut at once (never raises): the device applies the last drive until told.
+                self.daq.safe()
+        msg = (f"readings {age * 1e3:.0f} ms old: the host is behind the device; outputs "
+               f"held safe (DEVICE_FAULT) until a reading within {self.stale_after * 1e3:g} ms")
+        self.stats.last_error = msg
+        now = time.monotonic()
+        if now - self._behind_log_t >= 1.0:
+            more = (f" ({self._behind_suppressed} more times in the last second)"
+                    if self._behind_suppressed else "")
+            self._log("warn", msg + more)
+            self._behind_log_t = now
+            self._behind_suppressed = 0
+        else:
+            self._behind_suppressed += 1
+
+    def _caught_up(self, age: float) -> None:
+        self.behind = False
+        if time.monotonic() - self._behind_log_t < 1.0 and self._behind_suppressed:
+            return
+        self._log("info", f"caught up with the device: reading {age * 1e3:.1f} ms old, "
+                          "no frame waiting; the drive may be enabled again")
 
     def _tick(self, m: Measurement) -> bool:
         if self._poll_commands is not None:
@@ -345,7 +402,9 @@ class DaqDriver:
         holding = self._hold > 0
         if holding:
             self._hold -= 1
-        d = self.safety.update(m.t_sample, m.temperature_a, m.temperature_b, device_fault=holding)
+        # Stale readings (older than stale_after, s) never enable the drive.
+        d = self.safety.update(m.t_sample, m.temperature_a, m.temperature_b,
+                               device_fault=holding or self.behind)
         with self._drive_lock:
             if not self._active:
                 return False
