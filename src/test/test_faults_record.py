@@ -15,6 +15,7 @@ backwards, sequence gaps, killed writers, driver restarts). Here:
 * the memory a CSV and a bag take to load, against the guard's factors.
 """
 
+import json
 import os
 import subprocess
 import sys
@@ -97,12 +98,38 @@ def _corrupt(kind):
         lines[600] = _set_cell(lines[600], names, "theta", "")
         return lines, "theta", 601
 
+    def stuck_sensor(lines, names):
+        # samples 3000..4499 (3 s) of T_a frozen at a value no neighbour has: lines 3002-4501
+        return _freeze(lines, names, "T_a", 3000, 4500), "T_a", 3002
+
+    def clock_jump_forward(lines, names):
+        # the driver's sequence column, and the clock set 6 ms forward at sample 5000: a
+        # step of 4 periods, shorter than a gap, which only the sequence shows
+        lines[0] = lines[0].rstrip("\n") + ",sequence\n"
+        for k in range(1, len(lines)):
+            cells = lines[k].rstrip("\n").split(",")
+            if k - 1 >= 5000:
+                cells[names.index("t")] = repr(float(cells[names.index("t")]) + 3 / RATE)
+            lines[k] = ",".join(cells) + f",{k - 1}\n"
+        return lines, "t", "sample 5000"
+
     return {"nan-burst": nan_burst, "duplicated-timestamp": duplicate, "clock-jump-back": clock_back,
-            "dropout": dropout, "truncated-row": truncated_row, "empty-cell": empty_cell}[kind]
+            "dropout": dropout, "truncated-row": truncated_row, "empty-cell": empty_cell,
+            "stuck-sensor": stuck_sensor, "clock-jump-forward": clock_jump_forward}[kind]
+
+
+def _freeze(lines, names, column, k0, k1):
+    """Samples ``k0:k1`` of ``column`` (CSV lines k0+2 ..) set to one value off the
+    quantisation grid, so that the stuck run is exactly those samples."""
+    value = repr(float(lines[k0 + 1].rstrip("\n").split(",")[names.index(column)]) + 1.234567e-7)
+    for k in range(k0, k1):
+        lines[k + 1] = _set_cell(lines[k + 1], names, column, value)
+    return lines
 
 
 @pytest.mark.parametrize("kind", ["nan-burst", "duplicated-timestamp", "clock-jump-back", "dropout",
-                                  "truncated-row", "empty-cell"])
+                                  "truncated-row", "empty-cell", "stuck-sensor",
+                                  "clock-jump-forward"])
 def test_sma_identify_refuses_bad_records_naming_the_place_and_writes_nothing(
         tmp_path, rec, capsys, kind):
     path = _csv(tmp_path, rec)
@@ -114,10 +141,35 @@ def test_sma_identify_refuses_bad_records_naming_the_place_and_writes_nothing(
     code, err = _identify(["fit", str(path), "--out", str(out), "--quiet", "--workers", "1"],
                           capsys)
     assert code == 2, err
-    assert f"{path}" in err and f"line {line}" in err, err
+    place = f"line {line}" if isinstance(line, int) else line
+    assert f"{path}" in err and place in err, err
     if column is not None:
         assert f"column {column!r}" in err, err
+    what = {"stuck-sensor": ("stuck", "--on-stuck split"),
+            "clock-jump-forward": ("clock jump", "--on-jump split")}.get(kind, ())
+    for words in what:                      # found by sma_core.record_checks, not the loader
+        assert words in err, err            # what is wrong, and the option that repairs it
     assert not out.exists(), "a refused record must leave no report behind"
+
+
+@pytest.mark.parametrize("choice", ["split", "ignore"])
+def test_sma_identify_on_stuck_split_or_ignore_goes_on(tmp_path, capsys, choice):
+    """The user's choice of repair: the stuck stretch cut out (two segments) or kept."""
+    short = simulated_record(Model(), duration=6.0, seed=5)
+    path = _csv(tmp_path, short)
+    names = path.read_text().splitlines()[0].split(",")
+    _edit_rows(path, lambda ls: _freeze(ls, names, "T_b", 1500, 2250))
+    out = tmp_path / "report"
+    args = ["fit", str(path), "--out", str(out), "--workers", "1", "--no-diagnosis",
+            "--free", "C"]
+    code, err = _identify(args, capsys)
+    assert code == 2 and "stuck" in err and not out.exists(), err
+    code, err = _identify(args + ["--on-stuck", choice], capsys)
+    assert code == 0, err
+    assert ("stuck sensor, cut out" if choice == "split" else "stuck sensor, kept as it is") in err
+    assert "'T_b' stuck at" in err and "lines 1502-2251" in err, err
+    report = json.loads((out / "report.json").read_text())
+    assert len(report["segments"]["pieces"]) == (2 if choice == "split" else 1)
 
 
 def test_a_gap_split_is_the_users_choice_and_each_piece_is_its_own_segment(tmp_path, rec):

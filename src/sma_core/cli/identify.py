@@ -6,6 +6,11 @@
 A RECORD is one CSV (shared/spec/data-format.md), a rosbag2 directory, or
 several files that form one experiment (wire test files included). Writes
 DIR/report.json, PNG plots and DIR/report.html; progress lines go to stderr.
+Before the fit each record is checked for what a loader cannot see
+(sma_core.record_checks): a file too large for the memory available, values in
+the wrong units, a stuck sensor (--on-stuck refuse|split|ignore) and
+a clock jump (--on-jump refuse|split, in a record with the driver's sequence
+column, as the recorder's bags have); refused by default.
 Exit status: 0 done, 2 bad input (the message names what is wrong; nothing is
 written), 1 another failure.
 """
@@ -17,7 +22,13 @@ import sys
 
 from ..effects import UnknownEffectError
 from ..record import RecordError
+from ..record_checks import ON_JUMP, ON_STUCK
 from ..rig import RigError
+
+
+#: How sma_core.record_checks names a repair, and the option that chooses it here.
+_REPAIRS = (("on_stuck='split'", "--on-stuck split"), ("on_stuck='ignore'", "--on-stuck ignore"),
+            ("on_jump='split'", "--on-jump split"))
 
 
 def _effects(text: str | None) -> list[str]:
@@ -45,6 +56,15 @@ def _parser() -> argparse.ArgumentParser:
     common.add_argument("--on-gap", choices=("refuse", "split"), default="refuse",
                         help="a gap longer than 10 sample periods: refuse the record (default) "
                              "or split it into segments")
+    common.add_argument("--on-stuck", choices=ON_STUCK, default="refuse",
+                        help="a sensor stuck at one value (a frozen converter, a loose "
+                             "thermocouple, an input at its rail): refuse the record (default), "
+                             "split it (cut the stuck stretches out; the pieces become segments) "
+                             "or ignore it (fit it as it is)")
+    common.add_argument("--on-jump", choices=ON_JUMP, default="refuse",
+                        help="a clock jump (a time step that does not match the driver's "
+                             "sequence column, as in the recorder's bags): refuse the record "
+                             "(default) or split it into segments there")
     common.add_argument("--workers", type=int, default=None,
                         help="processes for the fit (default: every core)")
     common.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -72,9 +92,11 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         rig = load_rig(args.rig) if args.rig else None
+        api.check_sizes(args.records)
         record = load_record(args.records, on_gap=args.on_gap, rig=rig)
         kw = dict(effects=_effects(args.effects), fraction=args.fraction, workers=args.workers,
-                  free=_effects(args.free) or None)
+                  free=_effects(args.free) or None, on_stuck=args.on_stuck,
+                  on_jump=args.on_jump)
         if args.command == "diagnose":
             report = api.diagnose(record, args.out, rig, progress,
                                   extra_candidates=_effects(args.candidates),
@@ -84,6 +106,10 @@ def main(argv: list[str] | None = None) -> int:
     except (RecordError, RigError, UnknownEffectError, FileExistsError, KeyError, ValueError,
             TypeError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        if isinstance(exc, RecordError):    # the record checks name their repairs as keywords
+            msg = str(msg)
+            for keyword, option in _REPAIRS:
+                msg = msg.replace(keyword, option)
         print(f"sma-identify: error: {msg}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

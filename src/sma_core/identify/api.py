@@ -11,7 +11,12 @@ writes the same report for it (its diagnosis included unless
 
 Everything the user gave is checked before any work starts (the record, the
 rig file, the effect names, the free parameter names), so bad input fails in
-a second with a message naming what is wrong, and nothing is written. The
+a second with a message naming what is wrong, and nothing is written. A file
+too large for the memory available is refused before it is read
+(:func:`sma_core.record_checks.check_size`); a loaded measurement record goes
+through :func:`sma_core.record_checks.check_for_fit` (values in the wrong
+units always refused; stuck sensors and clock jumps refused unless the caller
+passes ``on_stuck="split"`` / ``"ignore"`` or ``on_jump="split"``). The
 report directory is written atomically (:func:`sma_core.identify.report.write_report`).
 """
 
@@ -24,6 +29,7 @@ from typing import Callable, Sequence
 
 from ..effects import EffectLike, resolve_effects
 from ..model import Model
+from .. import record_checks
 from ..record import Record, WireExperiment, load_record
 from ..rig import Rig, load_rig
 from .ladder import climb
@@ -44,12 +50,20 @@ def _rig(rig, record) -> Rig:
     return load_rig(rig)
 
 
+def check_sizes(paths) -> None:
+    """:func:`~sma_core.record_checks.check_size` of each path that exists (a missing one
+    is left to the loader, whose message names it)."""
+    for p in paths:
+        if Path(p).exists():
+            record_checks.check_size(p)
+
+
 def _record(record, rig):
     if isinstance(record, (Record, WireExperiment)):
         return record
-    if isinstance(record, (str, os.PathLike)):
-        return load_record([record], rig=rig)
-    return load_record(list(record), rig=rig)
+    paths = [record] if isinstance(record, (str, os.PathLike)) else list(record)
+    check_sizes(paths)
+    return load_record(paths, rig=rig)
 
 
 def _name(record) -> str:
@@ -82,9 +96,16 @@ def _check_out(out_dir) -> Path:
 def run(record, out_dir, rig=None, progress: Progress | None = None, *,
         effects: Sequence[EffectLike] = (), extra_candidates: Sequence[EffectLike] = (),
         free: Sequence[str] | None = None, max_steps: int = 2, fraction: float = 0.7,
-        workers: int | None = None, mode: str = "diagnose") -> dict:
+        workers: int | None = None, on_stuck: str = "refuse", on_jump: str = "refuse",
+        mode: str = "diagnose") -> dict:
     """Fit, diagnose and climb (``max_steps`` additions; 0: diagnose the given model only);
-    ``max_steps < 0``: fit only, no diagnosis. Writes the report; returns it."""
+    ``max_steps < 0``: fit only, no diagnosis. Writes the report; returns it.
+
+    A measurement record is first checked by
+    :func:`~sma_core.record_checks.check_for_fit` with ``on_stuck`` (one of
+    ``record_checks.ON_STUCK``) and ``on_jump`` (``record_checks.ON_JUMP``);
+    a refusal is a :class:`~sma_core.record.RecordError`, raised before
+    anything is written."""
     t0 = time.perf_counter()
     say = _timed(progress)
     out = _check_out(out_dir)
@@ -96,6 +117,10 @@ def run(record, out_dir, rig=None, progress: Progress | None = None, *,
         return wire_report(rec, out, effects=effects, progress=say, fraction=fraction)
     if rig is None and rec.rig is not None:
         rig_obj = rec.rig if isinstance(rec.rig, Rig) else load_rig(rec.rig)
+    rec = record_checks.check_for_fit(rec, on_stuck=on_stuck, on_jump=on_jump, rig=rig_obj)
+    for line in rec.meta.get("stuck", []):
+        say(("stuck sensor, cut out: " if on_stuck == "split" else "stuck sensor, kept as it is: ")
+            + line)
     model = Model(rig_obj, list(effects))
     if free is not None:
         for n in free:
@@ -130,7 +155,8 @@ def diagnose(record, out_dir, rig=None, progress: Progress | None = None, **kw) 
     (default: the record's, else the documented defaults). ``progress``:
     called with one line at a time. Keywords: ``effects`` (start model),
     ``extra_candidates`` (user effects to try), ``free``, ``max_steps``
-    (default 2), ``fraction`` (fit share, default 0.7), ``workers``.
+    (default 2), ``fraction`` (fit share, default 0.7), ``workers``,
+    ``on_stuck`` / ``on_jump`` (the record checks' choices, default ``"refuse"``).
     Returns the report dict (also written to ``out_dir/report.json``).
     """
     return run(record, out_dir, rig, progress, **kw)
