@@ -235,6 +235,7 @@ def test_any_start_order_comes_up_and_the_bag_keeps_every_run(start_executable, 
     wait_running(probe, None, seconds=2.0)
     took = (time.time_ns() - began) * 1e-9
     rec_proc = running['recorder']
+    rec_proc.wait_for_log(r'first message on /sma/sample', timeout=60)
     stopped = time.time_ns()
     rec_proc.send_signal(signal.SIGINT)
     assert rec_proc.wait(30) == 0

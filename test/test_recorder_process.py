@@ -232,6 +232,9 @@ def test_records_the_simulated_plant_in_closed_loop(start_executable, tmp_path):
     bag = tmp_path / "bag_plant"
     rec_proc = _start_recorder(start_executable, bag)
     plant = start_executable("sma_plant", "plant")
+    # The claim below is about samples the recorder could hear: start the sine
+    # recorder once the recorder has matched the plant (discovery can take seconds).
+    rec_proc.wait_for_log(r"first message on /sma/sample", timeout=60)
     npz = tmp_path / "sine.npz"
     sine = start_executable("sma_plant", "sine_recorder", "--ros-args", "-p", "duration:=8.0",
                             "-p", f"out:={npz}", "-p", "amplitude:=3.0", "-p", "frequency:=0.5")

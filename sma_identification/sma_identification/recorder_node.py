@@ -294,11 +294,16 @@ class RecorderNode(Node):
                          reliability=reliability, durability=DurabilityPolicy.VOLATILE)
         cls = _message_class(self._topics[topic])
 
+        heard = [False]
+
         def on_message(data, topic=topic):
             stamp = self.get_clock().now().nanoseconds
             with self._lock:
                 if self._recording is not None:
                     self._recording.offer(topic, stamp, data)
+            if not heard[0]:
+                heard[0] = True
+                self.get_logger().info(f"first message on {topic}")
 
         # No QoS event handlers: each would add a waitable that the executor
         # rebuilds into its wait set on every message (measured: the largest

@@ -189,8 +189,9 @@ class Data:
                         "held_out": [float(p.t[p.cut]), float(p.t[-1])]})
         return {"fit_fraction": self.fraction,
                 "text": (f"each segment's first {self.fraction:.0%} of duration is fitted; the "
-                         f"remaining {1 - self.fraction:.0%} is held out and every reported figure "
-                         "is computed there, on a free-run simulation continued from the fit part"),
+                         f"remaining {1 - self.fraction:.0%} is the held-out segment: every "
+                         "reported figure is computed there, on a free-run simulation continued "
+                         "from the fit part"),
                 "pieces": out}
 
     # ------------------------------------------------------------------
