@@ -172,6 +172,21 @@ def test_sma_identify_on_stuck_split_or_ignore_goes_on(tmp_path, capsys, choice)
     assert len(report["segments"]["pieces"]) == (2 if choice == "split" else 1)
 
 
+def test_the_api_checks_only_when_asked_as_the_recorder_node_calls_it(tmp_path):
+    """sma_core.identify.api without on_stuck/on_jump (the recorder node's ~/fit) fits the
+    record as given; with either, the record checks run (the other one: refuse)."""
+    from sma_core.identify import api
+    short = simulated_record(Model(), duration=6.0, seed=5)
+    T = np.array(short["T_b"])
+    T[1500:2250] = T[1500] + 1.234567e-7
+    bad = Record(short.t, {**short.channels, "T_b": T}, sources=["frozen.csv"], rig=short.rig)
+    with pytest.raises(RecordError, match="stuck"):
+        api.fit(bad, tmp_path / "checked", free=["C"], diagnosis=False, on_jump="split")
+    assert not (tmp_path / "checked").exists()
+    report = api.fit(bad, tmp_path / "as_given", free=["C"], diagnosis=False, workers=1)
+    assert len(report["segments"]["pieces"]) == 1
+
+
 def test_a_gap_split_is_the_users_choice_and_each_piece_is_its_own_segment(tmp_path, rec):
     path = _edit_rows(_csv(tmp_path, rec), lambda ls: ls[:4000] + ls[4100:])
     with pytest.raises(RecordError, match="gap of"):

@@ -13,11 +13,14 @@ Everything the user gave is checked before any work starts (the record, the
 rig file, the effect names, the free parameter names), so bad input fails in
 a second with a message naming what is wrong, and nothing is written. A file
 too large for the memory available is refused before it is read
-(:func:`sma_core.record_checks.check_size`); a loaded measurement record goes
-through :func:`sma_core.record_checks.check_for_fit` (values in the wrong
-units always refused; stuck sensors and clock jumps refused unless the caller
-passes ``on_stuck="split"`` / ``"ignore"`` or ``on_jump="split"``). The
-report directory is written atomically (:func:`sma_core.identify.report.write_report`).
+(:func:`sma_core.record_checks.check_size`). With ``on_stuck`` / ``on_jump``
+given (sma-identify always gives them, default ``"refuse"``), a measurement
+record goes through :func:`sma_core.record_checks.check_for_fit`: values in
+the wrong units always refused, stuck sensors and clock jumps refused unless
+the caller chose ``on_stuck="split"`` / ``"ignore"`` or ``on_jump="split"``.
+Without them the record is fitted as the caller gave it, as before the checks
+existed: the recorder node's ~/fit calls it so (it loads the bag itself, with
+its own on_gap choice). The report directory is written atomically (:func:`sma_core.identify.report.write_report`).
 """
 
 from __future__ import annotations
@@ -96,16 +99,16 @@ def _check_out(out_dir) -> Path:
 def run(record, out_dir, rig=None, progress: Progress | None = None, *,
         effects: Sequence[EffectLike] = (), extra_candidates: Sequence[EffectLike] = (),
         free: Sequence[str] | None = None, max_steps: int = 2, fraction: float = 0.7,
-        workers: int | None = None, on_stuck: str = "refuse", on_jump: str = "refuse",
+        workers: int | None = None, on_stuck: str | None = None, on_jump: str | None = None,
         mode: str = "diagnose") -> dict:
     """Fit, diagnose and climb (``max_steps`` additions; 0: diagnose the given model only);
     ``max_steps < 0``: fit only, no diagnosis. Writes the report; returns it.
 
-    A measurement record is first checked by
-    :func:`~sma_core.record_checks.check_for_fit` with ``on_stuck`` (one of
-    ``record_checks.ON_STUCK``) and ``on_jump`` (``record_checks.ON_JUMP``);
-    a refusal is a :class:`~sma_core.record.RecordError`, raised before
-    anything is written."""
+    When ``on_stuck`` (one of ``record_checks.ON_STUCK``) or ``on_jump`` (one of
+    ``record_checks.ON_JUMP``) is given, a measurement record is first checked by
+    :func:`~sma_core.record_checks.check_for_fit` (the one not given: its default,
+    ``"refuse"``); a refusal is a :class:`~sma_core.record.RecordError`, raised
+    before anything is written. Neither given (default): no record checks."""
     t0 = time.perf_counter()
     say = _timed(progress)
     out = _check_out(out_dir)
@@ -117,10 +120,12 @@ def run(record, out_dir, rig=None, progress: Progress | None = None, *,
         return wire_report(rec, out, effects=effects, progress=say, fraction=fraction)
     if rig is None and rec.rig is not None:
         rig_obj = rec.rig if isinstance(rec.rig, Rig) else load_rig(rec.rig)
-    rec = record_checks.check_for_fit(rec, on_stuck=on_stuck, on_jump=on_jump, rig=rig_obj)
-    for line in rec.meta.get("stuck", []):
-        say(("stuck sensor, cut out: " if on_stuck == "split" else "stuck sensor, kept as it is: ")
-            + line)
+    if on_stuck is not None or on_jump is not None:
+        on_stuck, on_jump = on_stuck or "refuse", on_jump or "refuse"
+        rec = record_checks.check_for_fit(rec, on_stuck=on_stuck, on_jump=on_jump, rig=rig_obj)
+        for line in rec.meta.get("stuck", []):
+            say(("stuck sensor, cut out: " if on_stuck == "split"
+                 else "stuck sensor, kept as it is: ") + line)
     model = Model(rig_obj, list(effects))
     if free is not None:
         for n in free:
@@ -156,7 +161,7 @@ def diagnose(record, out_dir, rig=None, progress: Progress | None = None, **kw) 
     called with one line at a time. Keywords: ``effects`` (start model),
     ``extra_candidates`` (user effects to try), ``free``, ``max_steps``
     (default 2), ``fraction`` (fit share, default 0.7), ``workers``,
-    ``on_stuck`` / ``on_jump`` (the record checks' choices, default ``"refuse"``).
+    ``on_stuck`` / ``on_jump`` (the record checks' choices; default: no checks).
     Returns the report dict (also written to ``out_dir/report.json``).
     """
     return run(record, out_dir, rig, progress, **kw)
