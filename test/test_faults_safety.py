@@ -214,8 +214,12 @@ def overshoot_bound(a, hottest, round_trip=0.0):
     return worst, widest
 
 
-def check_hostile_run(a, phases, what, jitter_ns=0, round_trip=0.0):
-    """The invariants of the module docstring over every sample of one driver's run."""
+def check_hostile_run(a, phases, what, jitter_ns=0, round_trip=0.0, require_limit=True):
+    """The invariants of the module docstring over every sample of one driver's run.
+
+    ``require_limit=False``: the run may end without reaching the limit (the caller
+    decides, after its own checks, what that means).
+    """
     bits = a['safety']
     cut = bits != 0
     hottest = np.maximum(a['T_a'], a['T_b'])
@@ -240,13 +244,13 @@ def check_hostile_run(a, phases, what, jitter_ns=0, round_trip=0.0):
     assert np.all(np.isfinite(a['u'][~cut])) and np.all(np.abs(a['u'][~cut]) <= U_MAX)
     # Temperature: no reading over the limit without the bit, none enabled over it.
     over = hottest > LIMIT
-    # (DriveSafety does not judge the temperature while DEVICE_FAULT holds the drive off.)
-    assert np.all(bits[over] & (OVER_TEMPERATURE | DEVICE_FAULT)), \
-        'a reading over the limit without the cut'
+    # (Judged during DEVICE_FAULT too: docs/faults.md, section 1.)
+    assert np.all(bits[over] & OVER_TEMPERATURE), 'a reading over the limit without the bit'
     assert not np.any(over & ~cut)
     excess, bound = overshoot_bound(a, hottest, round_trip)
     print(f'{what}: hottest reading {excess:.2f} degC over the limit (largest bound {bound:.2f})')
-    assert np.any(bits & OVER_TEMPERATURE), 'the floods never reached the limit'
+    if require_limit:
+        assert np.any(bits & OVER_TEMPERATURE), 'the floods never reached the limit'
     # INVALID exactly when the last command was not finite (once any command came),
     # and every kind of garbage reached the driver.
     k0 = int(np.flatnonzero(~np.isnan(a['u_requested']) | ((bits & INVALID) != 0))[0])
@@ -311,12 +315,7 @@ class BenchWatcher:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize('backend', [
-    pytest.param('serial', marks=pytest.mark.xfail(
-        strict=False, reason='docs/faults.md Open 1: under heavy load the DAQ driver handles '
-        'serial frames 150-500 ms late and the true wire overshoots the limit; the driver '
-        'does not yet hold the outputs safe while its readings are stale')),
-    'modbus'])
+@pytest.mark.parametrize('backend', ['serial', 'modbus'])
 def test_daq_driver_holds_the_wires_safe_against_a_hostile_controller(
         start_executable, ros_env, samples, tmp_path, backend):
     from sma_core.daq.hil_bench import BenchProcess
@@ -358,7 +357,12 @@ def test_daq_driver_holds_the_wires_safe_against_a_hostile_controller(
         print(f'daq_driver: {faults} device-fault cuts during the run')
         np.savez(tmp_path / 'daq_samples.npz', truth=truth, **a)
         print(f'samples and bench truth saved to {tmp_path / "daq_samples.npz"}')
-        bound = check_hostile_run(a, phases, 'daq_driver', jitter_ns=2e6, round_trip=1 / 500)
+        # A driver behind its device (readings older than stale_after) holds the drive off
+        # (DEVICE_FAULT): on a starved machine that can last through the floods, so that the
+        # wire never reaches the limit. Judged last, after every safety check below.
+        bound = check_hostile_run(a, phases, 'daq_driver', jitter_ns=2e6, round_trip=1 / 500,
+                                  require_limit=False)
+        reached = bool(np.any(a['safety'] & OVER_TEMPERATURE))
         # The truth, from the device's side.
         t, ia, ib, Ta, Tb = truth.T
         print(f'bench truth: {len(t)} polls, hottest wire {max(Ta.max(), Tb.max()):.2f} degC, '
@@ -371,3 +375,9 @@ def test_daq_driver_holds_the_wires_safe_against_a_hostile_controller(
         assert final and final[-1].safety & DEVICE_FAULT, \
             'the shutdown sample (DEVICE_FAULT, currents 0) did not reach this reader'
         assert final[-1].current_a == pytest.approx(0, abs=CURRENT_ZERO)
+        if not reached:
+            behind = driver.read_log().count('the host is behind the device')
+            pytest.xfail(f'safe, but the floods never reached the {LIMIT} degC limit: the driver '
+                         f'held the drive off while behind its device ({behind} log lines) or '
+                         'its link was down; the over-temperature cut was not exercised '
+                         '(docs/faults.md, section 1)')

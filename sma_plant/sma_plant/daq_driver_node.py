@@ -49,6 +49,7 @@ from rcl_interfaces.msg import IntegerRange
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import TransitionCallbackReturn
@@ -171,6 +172,12 @@ class DaqDriverNode(LifecycleNode):
             'A device-clocked sample older than this (s) when read, with newer ones waiting '
             '(the host fell behind), is skipped and counted as dropped, so the loop never acts '
             'on stale data.', floating=(0.002, 10.0), read_only=True)).value
+        p['stale_after'] = self.declare_parameter('stale_after', 0.01, _descriptor(
+            'A reading older than this (s) when the driver gets it means the host is behind '
+            'the device, which keeps applying the last drive: both currents are cut and held '
+            'off (Sample.SAFETY_DEVICE_FAULT, "readings N ms old: the host is behind the '
+            'device") until a reading within this age with no older frame queued. Default '
+            '10 ms: 5 periods at 500 Hz.', floating=(1e-3, 10.0), read_only=True)).value
         p['backoff_initial'] = self.declare_parameter('backoff_initial', 0.05, _descriptor(
             'First reconnection delay, s; doubles on each failure.', floating=(0.001, 60.0))).value
         p['backoff_max'] = self.declare_parameter('backoff_max', 2.0, _descriptor(
@@ -247,7 +254,7 @@ class DaqDriverNode(LifecycleNode):
         self.driver = DaqDriver(
             cmap, self._publish_sample, rate=p['rate_hz'], rig=rig, limits=self._limits(),
             recovery_samples=p['recovery_samples'], reconnect_after=p['reconnect_after'],
-            max_latency=p['max_latency'],
+            max_latency=p['max_latency'], stale_after=p['stale_after'],
             backoff=Backoff(p['backoff_initial'], p['backoff_max']), log=self._log,
             realtime_priority=p['realtime_priority'], poll_commands=self._take_commands)
         try:
@@ -408,6 +415,13 @@ class DaqDriverNode(LifecycleNode):
             self._publish_sample(final)
         self._publish_diagnostics(message='drive off: shut down')
 
+    def wait_for_delivery(self, timeout=1.0):
+        """Wait (at most ``timeout`` s) until every reader acknowledged the last sample."""
+        pubs = self._pubs
+        if pubs is None:
+            return True
+        return pubs['sample'].wait_for_all_acked(Duration(seconds=timeout))
+
     # ------------------------------------------------------------ diagnostics
     def _publish_diagnostics(self, message=None):
         array = DiagnosticArray()
@@ -477,6 +491,9 @@ class DaqDriverNode(LifecycleNode):
             ('sequence_gaps', st['gaps']), ('late_samples', st['late']),
             ('repeated_device_samples', st['repeated']),
             ('skipped_stale_samples', st['skipped']),
+            # Times the readings got older than stale_after (drive held off), and the oldest.
+            ('behind_device_events', drv.behind_events),
+            ('behind_device_worst_ms', f'{1e3 * drv.behind_worst:.3f}'),
             ('latency_p50_ms', f'{1e3 * lat["p50"]:.3f}'),
             ('latency_p99_ms', f'{1e3 * lat["p99"]:.3f}'),
             ('latency_max_ms', f'{1e3 * lat["max"]:.3f}'))]
@@ -488,6 +505,8 @@ class DaqDriverNode(LifecycleNode):
         elif bits & ~int(SafetyBits.STALE_COMMAND) or not drv.connected:
             drive.level = DiagnosticStatus.ERROR
             drive.message = 'currents cut: ' + (describe(bits) if drv.connected else 'device lost')
+            if drv.connected and drv.behind:
+                drive.message += ' (the host is behind the device: stale readings)'
         elif bits:
             drive.level = DiagnosticStatus.WARN
             drive.message = 'currents cut: ' + describe(bits)
@@ -570,6 +589,11 @@ def main(args=None):
         if node.driver is not None:
             node.driver.shutdown()
             node.publish_shutdown()
+            # The last sample reaches the readers before the node goes (bounded, s).
+            if not node.wait_for_delivery(1.0):
+                node.get_logger().info('shutdown: the last sample was sent; not every reader '
+                                       'acknowledged it within 1 s (DDS acks ride on the '
+                                       'writer\'s heartbeat)')
         node.get_logger().info('stopped: outputs safe, device closed')
         executor.shutdown(timeout_sec=2.0)
         node.destroy_node()

@@ -46,6 +46,7 @@ from rcl_interfaces.msg import IntegerRange
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
+from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import SingleThreadedExecutor
@@ -618,6 +619,11 @@ def main(args=None):
     try:
         node.run(stop)
     finally:
+        # The last sample (currents 0) reaches the readers before the node goes (bounded, s).
+        if rclpy.ok() and not node._sample_pub.wait_for_all_acked(Duration(seconds=1.0)):
+            node.get_logger().info('shutdown: the last sample was sent; not every reader '
+                                   'acknowledged it within 1 s (DDS acks ride on the '
+                                   'writer\'s heartbeat)')
         executor.shutdown(timeout_sec=2.0)
         spinner.join(timeout=2.0)
         node.destroy_node()
