@@ -20,7 +20,8 @@ the wrong units always refused, stuck sensors and clock jumps refused unless
 the caller chose ``on_stuck="split"`` / ``"ignore"`` or ``on_jump="split"``.
 Without them the record is fitted as the caller gave it, as before the checks
 existed: the recorder node's ~/fit calls it so (it loads the bag itself, with
-its own on_gap choice). The report directory is written atomically (:func:`sma_core.identify.report.write_report`).
+its own on_gap choice). The report directory is written atomically
+(:func:`sma_core.identify.report.write_report`).
 """
 
 from __future__ import annotations
