@@ -18,11 +18,12 @@ faults a loader cannot see:
   one a fraction of a second.
 * **clock jumps** (:func:`find_clock_jumps`): in a record that carries the
   driver's ``sequence`` (a bag of the suite's recorder), a step in time that
-  does not match the samples counted: ``t[k] - t[k-1]`` off
-  ``(seq[k] - seq[k-1]) * period`` by more than half a period. Lost samples
-  (a sequence gap) are not a jump; a clock set forward or back while
-  recording is, even when it is shorter than a gap (10 periods), which the
-  loader lets through.
+  does not match the samples counted: the clock's offset against the count,
+  ``t[k] - seq[k] * period``, median-filtered over ``JUMP_WINDOW`` samples,
+  steps by more than half a period. Lost samples (a sequence gap) are not a
+  jump, nor is the stamp jitter of a host-stamped driver (it does not last);
+  a clock set forward or back while recording is, even when it is shorter
+  than a gap (10 periods), which the loader lets through.
 * **implausible values** (:func:`find_implausible`): numbers that cannot be
   the spec's units: a shaft angle beyond +-2 pi rad (degrees?), wire
   temperatures all above 200 degC (kelvin?) or below -50 degC, currents
@@ -50,6 +51,7 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 import numpy as np
+from scipy.ndimage import median_filter
 
 from .record import CHANNELS, Record, RecordError, Segment
 
@@ -63,8 +65,11 @@ _LONG_RUN = 20
 ON_STUCK = ("refuse", "split", "ignore")
 #: ``on_jump`` choices of :func:`check_for_fit`.
 ON_JUMP = ("refuse", "split")
-#: A time step off the sample count by more than this share of a period is a clock jump.
+#: A step of the clock against the sample count by more than this share of a period,
+#: lasting longer than half of JUMP_WINDOW samples, is a clock jump.
 JUMP_PERIODS = 0.5
+#: Samples of the median filter that separates a clock jump from stamp jitter (odd).
+JUMP_WINDOW = 25
 #: Peak memory growth of loading a file, (bytes per byte of file, fixed bytes): measured
 #: peak resident growth, in a fresh process, 51 / 76 MB for CSVs of 14 / 58 MB (the
 #: 65 536-row chunk of cells is the fixed part) and 39 / 110 MB for bags of 15 / 59 MB;
@@ -191,15 +196,36 @@ def find_clock_jumps(record: Record) -> list[ClockJump]:
         ts, ss = t[seg.start:seg.stop], seq[seg.start:seg.stop]
         if ts.size < 3:
             continue
-        dt, ds = np.diff(ts), np.diff(ss)
-        ok = ds > 0
-        if not ok.any():
+        ds = np.diff(ss)
+        if not (ds > 0).any():
             continue
-        period = float(np.median(dt[ok] / ds[ok]))
-        bad = np.flatnonzero(ok & (np.abs(dt - ds * period) > JUMP_PERIODS * period))
-        for k in bad:
-            i = seg.start + int(k) + 1
-            out.append(ClockJump(i, float(t[i]), float(dt[k]), float(ds[k] * period), seg.source))
+        lag = min(JUMP_WINDOW, ts.size - 1)
+        dl = ss[lag:] - ss[:-lag]
+        period = float(np.median((ts[lag:] - ts[:-lag])[dl > 0] / dl[dl > 0]))
+        # Clock offset against the sample count, s: r = t - seq * period. A jump is a step
+        # in r that stays; the jitter of a host-stamped driver (a polled DAQ) is not. The
+        # step across a window, d[k] = med(r after k) - med(r before k), is compared with
+        # half a period, or with 6 standard deviations of d where the stamps jitter (a
+        # step smaller than that cannot be told from jitter).
+        r = ts - ss * period
+        w = min(JUMP_WINDOW, r.size | 1)
+        h = w // 2
+        rf = median_filter(r, size=w, mode="nearest")
+        sigma = 1.4826 * float(np.median(np.abs(r - rf)))
+        limit = max(JUMP_PERIODS * period, 6.0 * math.sqrt(2.0) * 1.2533 * sigma / math.sqrt(w))
+        d = np.zeros(r.size)
+        d[h:r.size - h] = rf[2 * h:] - rf[:r.size - 2 * h]
+        over = np.abs(d) > limit
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], over.astype(np.int8), [0]])))
+        for a, b in zip(edges[::2], edges[1::2]):
+            # the edge of the step: where the filtered offset moves most within the run
+            k = a + int(np.argmax(np.abs(rf[a:b] - rf[a - 1:b - 1]))) if a > 0 else a
+            if h > 0 and not h < k < r.size - h:
+                continue  # within half a window of the segment's ends: a start-up, not a jump
+            i = seg.start + k
+            expected = float((ss[k] - ss[k - 1]) * period) if k > 0 else period
+            out.append(ClockJump(i, float(t[i]), expected + float(rf[k] - rf[k - 1]), expected,
+                                 seg.source))
     return out
 
 

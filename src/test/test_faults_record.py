@@ -393,3 +393,35 @@ def test_loading_memory_stays_within_the_guards_factor(tmp_path, kind):
     print(f"{kind}: {size / 1e6:.1f} MB on disk, peak resident growth {growth / 1e6:.1f} MB; "
           f"guard {(per_byte * size + fixed) / 1e6:.1f} MB")
     assert growth <= per_byte * size + fixed
+
+
+def _late_stamps(n, jitter, seed, step_at=0, step=0.0):
+    """Host stamps of samples each late by up to ``jitter`` periods, a clock stepped by
+    ``step`` periods from sample ``step_at``; stamped in the order received (a late sample
+    delays the next ones), 1 us apart at least."""
+    late = np.random.default_rng(seed).uniform(0.0, jitter, n)
+    t = (np.arange(n) + late + np.where(np.arange(n) >= step_at, step, 0.0)) / RATE
+    k = np.arange(n) * 1e-6
+    return np.maximum.accumulate(t - k) + k
+
+
+@settings(max_examples=30, deadline=None)
+@given(jitter=st.floats(0.0, 5.0), seed=st.integers(0, 2**31 - 1))
+def test_property_stamp_jitter_is_no_clock_jump(rec, jitter, seed):
+    """Stamps of a host-stamped driver (a polled DAQ), each late by up to ``jitter`` periods
+    and in the order received, carry no clock jump."""
+    n = len(rec)
+    t = _late_stamps(n, jitter, seed)
+    assert find_clock_jumps(_with_sequence(rec, np.arange(n), t)) == []
+
+
+@settings(max_examples=30, deadline=None)
+@given(jitter=st.floats(0.0, 0.5), seed=st.integers(0, 2**31 - 1),
+       jump=st.sampled_from([-0.8, 1.0, 3.0, 10.0]))
+def test_property_a_lasting_clock_step_is_found_through_jitter(rec, jitter, seed, jump):
+    """The same stamps with the clock stepped by ``jump`` periods at sample 6000: one jump,
+    there."""
+    n = len(rec)
+    t = _late_stamps(n, jitter, seed, step_at=6000, step=jump)
+    jumps = find_clock_jumps(_with_sequence(rec, np.arange(n), t))
+    assert len(jumps) == 1 and abs(jumps[0].index - 6000) <= 2, jumps
