@@ -50,6 +50,9 @@ sys.path.insert(0, str(ROOT / "test"))
 
 RATE = 500.0
 TIMEOUT = 0.1
+#: Samples the watcher keeps for the events to look back on: 12 s at 500 Hz, more than an
+#: event's 5.3 s look-back plus a late plant.
+RECENT = 6000
 CURRENT_ZERO = 1e-3
 
 
@@ -112,7 +115,7 @@ class Watcher:
         self._rx = None          # (stamp ns, u) of the last tick seen to take a new command
         self._prev_req = math.nan
         self.diag = []
-        self.recent = []        # (stamp_ns, seq, safety, hottest, u_requested) of the last 4 s
+        self.recent = []        # (stamp_ns, seq, safety, hottest, u_requested, arrival), last 12 s
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
@@ -155,8 +158,8 @@ class Watcher:
                     self.stale_samples += bool(s.safety & 1)
                     self.recent.append((stamp_to_ns(s.header.stamp), s.sequence, s.safety, hot,
                                         s.u_requested, arrival))
-                if self.recent and len(self.recent) > 2000:
-                    del self.recent[:len(self.recent) - 2000]
+                if self.recent and len(self.recent) > RECENT:
+                    del self.recent[:len(self.recent) - RECENT]
             if not got:
                 time.sleep(5e-4)
 
