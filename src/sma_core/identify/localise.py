@@ -54,6 +54,9 @@ from .statistics import cross_correlation, whiteness
 #: Lags of the residual tests, s (at the residual rate).
 RESID_LAGS_S = 1.0
 #: An excess error (see the module docstring) below this is "as good as the sensor allows".
+#: It is the link tests' resolution: on clean 40 s benches the fitted baseline's
+#: temperature-driven excess reaches 0.011 (seed 211), so a hidden effect whose error is
+#: smaller (thermal_expansion: 0.010-0.016) is named by its refit, not by a link test.
 EXCESS_OK = 0.02
 
 
@@ -238,11 +241,16 @@ def where_it_fails(data: Data, model: Model, comparison: Comparison | None = Non
             summary.append(f"The phase/tension/mechanics links fail: driven by the measured "
                            f"temperatures, the angle still leaves {downstream:.1%} unexplained "
                            "beyond the noise.")
-        elif chain > EXCESS_OK and not faulty:
+        elif chain > EXCESS_OK and not faulty and downstream <= EXCESS_OK / 2:
             faulty += ["heat", "temperature"]
             summary.append("Driven by the measured temperatures the angle is right, free-run it is "
                            f"not ({chain:.1%} unexplained): the error enters through the heat "
                            "balance.")
+        elif chain > EXCESS_OK and not faulty:
+            summary.append(f"The free-run angle leaves {chain:.1%} unexplained beyond the noise, "
+                           f"the temperature-driven one {downstream:.1%}: too close to the "
+                           f"{EXCESS_OK:.0%} resolution of the link tests to assign the error to "
+                           "a link.")
     elif mech and chain > EXCESS_OK and not temps:
         summary.append(f"The angle leaves {chain:.1%} unexplained beyond the noise; without "
                        "measured temperatures the error cannot be assigned to a link.")
