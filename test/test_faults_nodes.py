@@ -213,7 +213,8 @@ def test_any_start_order_comes_up_and_the_bag_keeps_every_run(start_executable, 
                                                               tmp_path, order):
     """Each step waits a moment (processes start in any order, not all at once); after the
     last the loop must come up by itself, and the bag must hold, for every plant run
-    it saw, a contiguous run of samples (none lost by sequence number)."""
+    it saw, a contiguous run of samples (none lost by sequence number inside a run; a
+    restarted run may start late, by what discovery took, counted as lost)."""
     from sma_core.bag import read_bag
     from sma_core.record import RecordError
     bag = tmp_path / 'bag'
@@ -255,9 +256,14 @@ def test_any_start_order_comes_up_and_the_bag_keeps_every_run(start_executable, 
     print(f'{order}: loop up {took:.1f} s after the last step; bag {len(rec)} samples in '
           f'{len(rec.segments)} segment(s) (sequence runs '
           f'{[(int(p[0]), int(p[-1])) for p in pieces]}), lost {rec.meta.get("lost_samples")}')
-    assert rec.meta.get('lost_samples', 0) == 0
     assert len(pieces) == seen_runs, f'the bag holds {len(pieces)} plant run(s), {seen_runs} seen'
     for piece in pieces:
         assert np.all(np.diff(piece) == 1), 'samples missing inside one plant run'
+    # A restarted plant's first samples, published before DDS discovery matched it with the
+    # recorder, reach no reader (the topic is volatile): the only loss allowed, counted by
+    # read_bag, and bounded by one discovery announcement period (3 s = 1500 samples).
+    late_starts = [int(p[0]) for p in pieces[1:]]
+    assert rec.meta.get('lost_samples', 0) == sum(late_starts)
+    assert all(k < 1500 for k in late_starts), late_starts
     # The enabled stretch at the end was recorded too.
     assert np.any(np.asarray(rec.extra['safety']) == 0)
