@@ -86,7 +86,10 @@ def test_controller_killed_the_driver_goes_safe_and_a_restart_is_bumpless(start_
     ctrl = start_controller(start_executable)
     wait_running(probe, None, seconds=6.0)
     killed = kill(ctrl)
-    time.sleep(1.5)
+    # 1.5 s of the plant's samples after the kill, however late they reach this process.
+    probe.wait_for(lambda: probe.messages('sample') and stamp_to_ns(
+        probe.messages('sample')[-1][0].header.stamp) >= killed + 1.5e9, 60,
+        "the plant's samples of the 1.5 s after the kill")
     a = sample_arrays(probe.messages('sample'))
     # The last tick that took a new command (the controller's u changes every period).
     new = np.flatnonzero(np.isfinite(a['u_requested'][1:])
@@ -170,7 +173,10 @@ def test_driver_killed_the_controller_goes_safe_says_why_and_resumes(start_execu
     ctrl = start_controller(start_executable)
     wait_running(probe, None, seconds=2.0)
     killed = kill(plant)
-    time.sleep(1.0)
+    # The controller's states of the 1 s after the kill, however late they reach this process.
+    probe.wait_for(lambda: probe.messages('state') and stamp_to_ns(
+        probe.messages('state')[-1][0].header.stamp) >= killed + 1e9, 60,
+        "the controller's states of the 1 s after the kill")
     last_sample = max(t for _, t in probe.messages('sample'))
     st = state_arrays(probe.messages('state'))
     after = st['arrival'] > last_sample
