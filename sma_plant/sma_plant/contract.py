@@ -14,6 +14,7 @@ Every driver (the simulated plant, the DAQ driver, replay) and every client
   100. A reliable writer also serves best-effort readers (rviz, plotjuggler).
 """
 
+from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy
 from rclpy.qos import HistoryPolicy
 from rclpy.qos import QoSProfile
@@ -47,6 +48,18 @@ COMMAND_QOS = _reliable(10)
 MIRROR_QOS = _reliable(100)
 DIAGNOSTICS_QOS = _reliable(10)
 CLOCK_QOS = _reliable(10)
+
+
+def deliver_last_sample(publisher, logger, timeout=1.0):
+    """Wait (at most ``timeout`` s) until every reader acknowledged the driver's last sample.
+
+    A driver's shutdown publishes a last sample (currents 0) and then waits here, so it
+    reaches the readers before the node goes; says so when the acknowledgements did not
+    all come (DDS acks ride on the writer's heartbeat).
+    """
+    if not publisher.wait_for_all_acked(Duration(seconds=timeout)):
+        logger.info(f'shutdown: the last sample was sent; not every reader acknowledged it '
+                    f'within {timeout:g} s (DDS acks ride on the writer\'s heartbeat)')
 
 
 def stamp_to_ns(stamp):

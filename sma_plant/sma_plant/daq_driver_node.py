@@ -49,7 +49,6 @@ from rcl_interfaces.msg import IntegerRange
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
-from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import TransitionCallbackReturn
@@ -75,6 +74,7 @@ from sma_msgs.msg import Sample
 
 from .contract import COMMAND_QOS
 from .contract import COMMAND_TOPIC
+from .contract import deliver_last_sample
 from .contract import DIAGNOSTICS_QOS
 from .contract import DIAGNOSTICS_TOPIC
 from .contract import JOINT_NAME
@@ -415,13 +415,6 @@ class DaqDriverNode(LifecycleNode):
             self._publish_sample(final)
         self._publish_diagnostics(message='drive off: shut down')
 
-    def wait_for_delivery(self, timeout=1.0):
-        """Wait (at most ``timeout`` s) until every reader acknowledged the last sample."""
-        pubs = self._pubs
-        if pubs is None:
-            return True
-        return pubs['sample'].wait_for_all_acked(Duration(seconds=timeout))
-
     # ------------------------------------------------------------ diagnostics
     def _publish_diagnostics(self, message=None):
         array = DiagnosticArray()
@@ -589,11 +582,8 @@ def main(args=None):
         if node.driver is not None:
             node.driver.shutdown()
             node.publish_shutdown()
-            # The last sample reaches the readers before the node goes (bounded, s).
-            if not node.wait_for_delivery(1.0):
-                node.get_logger().info('shutdown: the last sample was sent; not every reader '
-                                       'acknowledged it within 1 s (DDS acks ride on the '
-                                       'writer\'s heartbeat)')
+            if node._pubs is not None:
+                deliver_last_sample(node._pubs['sample'], node.get_logger(), 1.0)
         node.get_logger().info('stopped: outputs safe, device closed')
         executor.shutdown(timeout_sec=2.0)
         node.destroy_node()

@@ -46,7 +46,6 @@ from rcl_interfaces.msg import IntegerRange
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
-from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import SingleThreadedExecutor
@@ -77,6 +76,7 @@ from .contract import CLOCK_QOS
 from .contract import CLOCK_TOPIC
 from .contract import COMMAND_QOS
 from .contract import COMMAND_TOPIC
+from .contract import deliver_last_sample
 from .contract import DIAGNOSTICS_QOS
 from .contract import DIAGNOSTICS_TOPIC
 from .contract import JOINT_NAME
@@ -619,11 +619,8 @@ def main(args=None):
     try:
         node.run(stop)
     finally:
-        # The last sample (currents 0) reaches the readers before the node goes (bounded, s).
-        if rclpy.ok() and not node._sample_pub.wait_for_all_acked(Duration(seconds=1.0)):
-            node.get_logger().info('shutdown: the last sample was sent; not every reader '
-                                   'acknowledged it within 1 s (DDS acks ride on the '
-                                   'writer\'s heartbeat)')
+        if rclpy.ok():
+            deliver_last_sample(node._sample_pub, node.get_logger(), 1.0)
         executor.shutdown(timeout_sec=2.0)
         spinner.join(timeout=2.0)
         node.destroy_node()
