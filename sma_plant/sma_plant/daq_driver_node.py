@@ -233,7 +233,7 @@ class DaqDriverNode(LifecycleNode):
             if q.name in self._p:
                 self._p[q.name] = q.value
         if self.driver is not None:
-            self.driver.safety.set_limits(self._limits())
+            self.driver.set_limits(self._limits())
 
     def _limits(self):
         return SafetyLimits(self._p['command_timeout'], self._p['temperature_limit'],
@@ -525,7 +525,8 @@ class DaqDriverNode(LifecycleNode):
             ('commands_refused', drv.commands_refused),
             ('command_timeout', f'{lim.command_timeout:g}'),
             ('temperature_limit', f'{lim.temperature_limit:g}'),
-            ('temperature_hysteresis', f'{lim.temperature_hysteresis:g}'))]
+            ('temperature_hysteresis', f'{lim.temperature_hysteresis:g}'),
+            ('device_trip', drv.trip_status()))]
         array.status = [conn, timing, drive]
         self._diag_pub.publish(array)
 

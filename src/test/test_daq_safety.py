@@ -16,6 +16,7 @@ import pytest
 
 from sma_core.daq.channels import default_map_path, load_channel_map
 from sma_core.daq.driver import DaqDriver
+from sma_core.daq.trip import DISARM
 from sma_core.daq.hil_bench import BenchProcess
 from sma_core.safety import SafetyBits, SafetyLimits
 
@@ -182,6 +183,15 @@ class AgedDaq:
         from sma_core.daq.backend import DeviceInfo
         return DeviceInfo("aged frames", 1.0 / rate, True, True)
 
+    # A device without a trip of its own.
+    trips_armed = frozenset()
+
+    def set_temperature_trip(self, limit, hysteresis):
+        return {}
+
+    def set_trips(self, trips):
+        pass
+
     def read(self):
         from sma_core.daq.backend import DeviceTimeout
         from sma_core.daq.device import Measurement
@@ -256,6 +266,98 @@ def test_stale_readings_hold_the_outputs_safe_and_fresh_ones_resume():
     assert not [e for e in daq.events if 5 <= e[0] <= 9 and e[1] == "apply"]
     assert [e for e in daq.events if e[0] == 10] == [(10, "apply")]
     assert drv.behind_events == 1 and drv.behind_worst >= very_stale
-    warned = [m for level, m in logs if level == "warn"]
+    # (This stand-in has no device trip: that warning is not the one judged here.)
+    warned = [m for level, m in logs if level == "warn" and not m.startswith("device trip none")]
     assert len(warned) == 1 and "the host is behind the device" in warned[0]
     assert re.match(r"readings 1\d\d ms old", warned[0]), warned[0]
+
+
+#: Adiabatic heating of a wire at the full 0.8 A on the default rig, degC/s
+#: (i^2 R / (m' c_p); test/test_faults_safety.py derives the same figure).
+HEAT_RATE = 113.2
+#: A reading's noise allowance (5 sigma of 0.1 degC) plus half its 0.1 degC code, degC.
+READING = 0.5 + 0.05
+
+
+def stall_at_full_drive(bench, kind, limit, seconds=0.8, trip=True):
+    """Open a bare session (trip for ``limit``), write full drive on wire a, then stall:
+    neither read nor write for ``seconds`` (the device watchdog set to 0.5 s: through the
+    transformation the wire heats only a few degC in the default 0.1 s). Returns the
+    trips the device confirmed and asked, the bench's state after the stall, its hottest
+    true wire temperature and samples read after it. ``trip=False``: a device without
+    one (serial: an older firmware, the bench's ``no_trip``; Modbus: its trip disarmed)."""
+    from sma_core.daq.device import Daq
+    cm = load_channel_map(default_map_path(f"bench_{kind}"))
+    port = bench.modbus_port if kind == "modbus" else bench.serial_path
+    cm = dataclasses.replace(cm, device={**cm.device, "port": port, "watchdog": 0.5})
+    daq = Daq(cm)
+    if trip or kind == "serial":
+        trips = daq.set_temperature_trip(limit, 2.0)
+    else:
+        trips = {n: DISARM for n in ("temperature_a", "temperature_b")}
+        daq.backend.set_trips(trips)
+    try:
+        daq.open(RATE)
+        for _ in range(10):
+            daq.read()
+        codes, applied, _ = daq.output_codes(4.0, (I_MAX, 0.0))
+        assert applied[0] == pytest.approx(I_MAX, abs=1e-3)
+        bench.request(cmd="reset_peak")
+        daq.backend.write(codes)
+        time.sleep(seconds)
+        st = bench.state(kind)
+        after = [daq.backend.read() for _ in range(20)]
+        return daq.backend.trips_armed, trips, st, max(st["peak"].values()), after
+    finally:
+        daq.safe()
+        daq.close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["serial", "modbus"])
+def test_a_stalled_host_is_cut_by_the_devices_own_trip(bench, kind):
+    """The host stalls right after an enabled write: only the device can cut then.
+
+    With the trip the device cuts on the sample whose reading passes the limit,
+    so the true wire ends at most one sample period of full heating plus a
+    reading's error above it. Without it (an older firmware, the same stall),
+    the device watchdog alone lets the wire run far past the limit: the trip is
+    what bounds it.
+    """
+    t0 = max(bench.state(kind)["T_a"], bench.state(kind)["T_b"])
+    limit = t0 + 3.0
+    events0 = bench.state(kind)["trip_events"]
+    armed, trips, st, peak, after = stall_at_full_drive(bench, kind, limit)
+    assert armed == set(trips) == {"temperature_a", "temperature_b"}
+    assert st["trip_events"] > events0 and (st["i_a"], st["i_b"]) == (0.0, 0.0)
+    bound = HEAT_RATE / RATE + READING
+    print(f"\n{kind}: wire from {t0:.2f} degC, limit {limit:.2f}, hottest true wire "
+          f"{peak:.2f} degC ({peak - limit:+.2f}, bound {bound:.2f}); trip codes {trips}")
+    assert peak - limit <= bound
+    if kind == "serial":
+        # The device reports the trip on exactly the frames the host judges over the limit.
+        from sma_core.daq import serial_protocol as sp
+        cal = load_channel_map(default_map_path("bench_serial")).inputs["temperature_a"]
+        for s in after:
+            if cal.to_si(s.values["temperature_a"]) > limit:
+                assert s.status & sp.STATUS_TRIP, (s.sequence, s.values, s.status)
+            if s.status & sp.STATUS_TRIP:
+                assert (s.outputs["current_a"], s.outputs["current_b"]) == (0, 0), s.outputs
+    # Cool down, then the same stall on a device without the trip.
+    wait(lambda: max(bench.state(kind)["T_a"], bench.state(kind)["T_b"]) < t0 + 0.5, 60.0,
+         "the wire back near its start")
+    if kind == "serial":
+        bench.fault(kind, "no_trip", on=True)
+    try:
+        armed, _, st, peak_off, _ = stall_at_full_drive(bench, kind, limit, trip=False)
+    finally:
+        if kind == "serial":
+            bench.fault(kind, "no_trip", on=False)
+    print(f"{kind}: without the device trip, hottest true wire {peak_off:.2f} degC "
+          f"({peak_off - limit:+.2f}); the device watchdog cut it")
+    assert st["watchdog_trips"] > 0 and st["trip"] == {}
+    if kind == "serial":
+        assert armed == frozenset()
+    assert peak_off - limit > 3 * bound
+    wait(lambda: max(bench.state(kind)["T_a"], bench.state(kind)["T_b"]) < t0 + 0.5, 60.0,
+         "the wire back near its start")

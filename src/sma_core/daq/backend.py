@@ -14,6 +14,11 @@ Life of a back-end::
     b.safe()                # both currents off (also on every error path)
     b.close()
 
+``b.set_trips({...})`` asks the device for its own over-temperature trip (raw
+codes, :mod:`sma_core.daq.trip`), armed at once if open and again at every
+``open``; ``b.trips_armed`` says which inputs the device confirmed (a device
+without a trip of its own confirms none).
+
 Every failure is a :class:`DeviceError`; its subclasses say what kind, so the
 caller can count them (diagnostics) and decide to reconnect.
 """
@@ -106,6 +111,18 @@ class Backend(abc.ABC):
     kind: str = ""
     #: time.monotonic() when the last safe command was handed to the link (None: never).
     last_safe_sent: float | None = None
+    #: The device trip asked for: input name -> (trip code, rearm code).
+    trips: Mapping[str, tuple[int, int]] = {}
+    #: Inputs whose trip (as in ``trips``) the device has confirmed.
+    trips_armed: frozenset = frozenset()
+
+    def set_trips(self, trips: Mapping[str, tuple[int, int]]) -> None:
+        """Ask for the device's own trip: armed now if open, and at every ``open``.
+
+        The base device has none: ``trips_armed`` stays empty. Raises
+        :class:`DeviceError` only if the link fails while arming.
+        """
+        self.trips = dict(trips)
 
     @abc.abstractmethod
     def open(self, rate: float) -> DeviceInfo:

@@ -20,6 +20,8 @@ commanded SI value becomes an output code::
         register: 2
         calibration:
           table: [[0, -20.0], [32768, 80.0], [65535, 180.0]]   # piecewise linear raw -> SI
+        trip_register: 40         # optional: the device's own over-temperature trip
+                                  # (trip code at 40, rearm code at 41; sma_core.daq.trip)
     outputs:
       current_a: {register: 10, calibration: {gain: 2.4414e-4, offset: 0.0}, limits: [0.0, 0.8]}
       current_b: {register: 11, ...}
@@ -329,6 +331,7 @@ class InputChannel:
     stuck_after: int = 0
     status_register: int | None = None
     description: str = ""
+    trip_register: int | None = None  # modbus: the device's trip code here, its rearm code next
 
     def to_si(self, raw: float) -> float:
         """SI value of one raw code (NaN outside a table)."""
@@ -434,6 +437,8 @@ class ChannelMap:
                 d["stuck_after"] = ch.stuck_after
             if ch.status_register is not None:
                 d["status_register"] = ch.status_register
+            if ch.trip_register is not None:
+                d["trip_register"] = ch.trip_register
             if ch.description:
                 d["description"] = ch.description
             inputs[name] = d
@@ -547,7 +552,7 @@ def _description(m, where: _Where) -> str:
 def _input(name, value, where: _Where, backend: str) -> InputChannel:
     addr_key = "register" if backend == "modbus" else "field"
     m = _mapping(value, where, (addr_key, "type", "calibration", "limits", "stuck_after",
-                                "status_register", "description"))
+                                "status_register", "trip_register", "description"))
     address = _address(m, where, backend, name)
     raw_type = _raw_type(m, where, backend)
     if "calibration" not in m:
@@ -560,7 +565,16 @@ def _input(name, value, where: _Where, backend: str) -> InputChannel:
         if backend != "modbus":
             raise where.child(m, "status_register").error("only Modbus inputs have a status register")
         status = _integer(m["status_register"], where.child(m, "status_register"), 0, 65535)
-    return InputChannel(name, address, cal, raw_type, limits, stuck, status, _description(m, where))
+    trip = None
+    if "trip_register" in m:
+        w = where.child(m, "trip_register")
+        if backend != "modbus":
+            raise w.error("only Modbus inputs name a trip register (a serial device takes the TRIP frame)")
+        if name not in ("temperature_a", "temperature_b"):
+            raise w.error(f"a trip register is for the wire temperatures, not {name}")
+        trip = _integer(m["trip_register"], w, 0, 65534)
+    return InputChannel(name, address, cal, raw_type, limits, stuck, status, _description(m, where),
+                        trip)
 
 
 def _output(name, value, where: _Where, backend: str) -> OutputChannel:

@@ -27,6 +27,7 @@ from . import serial_protocol as sp
 from .backend import (Backend, DeviceError, DeviceInfo, DeviceTimeout, DeviceUnavailable,
                       ProtocolError, SensorFault)
 from .channels import ChannelMap
+from .trip import temperature_trips
 
 
 def make_backend(cmap: ChannelMap) -> Backend:
@@ -237,6 +238,17 @@ class Daq:
                            si.get("torque", nan), si["temperature_a"], si["temperature_b"],
                            si.get("current_a", nan), si.get("current_b", nan), raw.status,
                            dict(raw.values))
+
+    def set_temperature_trip(self, limit: float, hysteresis: float) -> dict[str, tuple[int, int]]:
+        """Ask the device to cut by itself past ``limit`` degC, rearm below ``limit - hysteresis``.
+
+        The raw codes (:func:`sma_core.daq.trip.temperature_trips`) make the device
+        judge each sample as the host's safety does. ValueError if a limit is outside
+        an input's calibration; DeviceError if the link fails while arming.
+        """
+        trips = temperature_trips(self.cmap.inputs, limit, hysteresis)
+        self.backend.set_trips(trips)
+        return trips
 
     # ------------------------------------------------------------ outputs
     def output_codes(self, u: float, currents: tuple[float, float]) -> tuple[dict, tuple[float, float], float]:

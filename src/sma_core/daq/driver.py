@@ -34,7 +34,11 @@ link cannot toggle the currents.
 
 The safety logic is :class:`sma_core.safety.DriveSafety`, the same as the
 simulated plant's: command watchdog, over-temperature cut-off with hysteresis,
-refusal of NaN/inf commands.
+refusal of NaN/inf commands. The over-temperature limit is also handed to the
+device as its own trip (:mod:`sma_core.daq.trip`: raw codes that judge every
+sample as the host does), armed at every open and when the limits change: it
+cuts in the device's sample period even while this host is stalled. A device
+without one is logged (warn) and shown in the diagnostics.
 """
 
 from __future__ import annotations
@@ -53,6 +57,7 @@ from .backend import DeviceError, DeviceTimeout, DeviceUnavailable, ProtocolErro
 from .channels import ChannelMap
 from .device import Backoff, Daq, Measurement, confirmable
 from .stats import DaqStats
+from .trip import DISARM
 
 
 @dataclasses.dataclass(frozen=True)
@@ -180,11 +185,60 @@ class DaqDriver:
         self._err_t = 0.0
         self._err_suppressed = 0
         self.last_sample: DriverSample | None = None
+        self.trips: dict[str, tuple[int, int]] = {}
+        self._trip_report: str | None = None
+        self._arm_trip()
+
+    # ------------------------------------------------------------ limits
+    def set_limits(self, limits: SafetyLimits) -> None:
+        """New safety thresholds: the host's at once, the device's trip re-armed."""
+        self.safety.set_limits(limits)
+        with self._drive_lock:
+            try:
+                self._arm_trip()
+            except DeviceError as exc:
+                self._log("error", f"re-arming the device trip failed: {exc}")
+
+    def _arm_trip(self) -> None:
+        lim = self.safety.limits
+        try:
+            self.trips = self.daq.set_temperature_trip(lim.temperature_limit,
+                                                       lim.temperature_hysteresis)
+        except ValueError as exc:
+            self.trips = {}
+            self.daq.backend.set_trips({n: DISARM for n in ("temperature_a", "temperature_b")
+                                        if n in self.cmap.inputs})
+            self._log("warn", f"no device trip: {exc}")
+
+    def trip_status(self) -> str:
+        """What the device's own trip is: armed codes, or why there is none."""
+        armed = self.daq.backend.trips_armed
+        if self.trips and armed >= set(self.trips):
+            cal = {n: self.cmap.inputs[n].to_si for n in self.trips}
+            return "armed: " + "; ".join(
+                f"{n} past code {t} ({cal[n](t):.2f} degC), rearm at {r} ({cal[n](r):.2f} degC)"
+                for n, (t, r) in self.trips.items())
+        if self.trips and armed:
+            return f"partly armed ({', '.join(sorted(armed))} of {', '.join(self.trips)})"
+        return "none: the device has no over-temperature trip of its own"
+
+    def _report_trip(self) -> None:
+        status = self.trip_status()
+        if status == self._trip_report:
+            return
+        self._trip_report = status
+        if status.startswith("armed"):
+            self._log("info", f"device trip {status}")
+        else:
+            self._log("warn", f"device trip {status}: only this host cuts an over-temperature, "
+                              "and a host stalled after an enabled write is stopped only by the "
+                              f"device watchdog ({self.cmap.device.get('watchdog', 'none')} s)")
 
     # ------------------------------------------------------------ lifecycle
     def configure(self) -> str:
         """Open and check the device; returns its description. Raises DeviceError."""
         self.info = self.daq.open(self.rate)
+        self._report_trip()
         self.stats = DaqStats(self.info.period)
         self.connected = True
         self.state = "inactive"
@@ -294,6 +348,7 @@ class DaqDriver:
         self._last_good = time.monotonic()
         self._last_seq = None
         self._log("info", f"DAQ reconnected: {self.info.description}")
+        self._report_trip()
 
     def _set_priority(self) -> None:
         if not self.realtime_priority:

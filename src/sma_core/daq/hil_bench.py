@@ -10,7 +10,11 @@ to end over the real protocols, with the model as the physics:
   quantisation) turned into raw codes by inverting the channel map's
   calibration (that is the quantisation). A device-side watchdog cuts both
   currents when no output write came for ``watchdog`` s, as an ADAM module's
-  host-idle "safety value" or the serial firmware's watchdog do.
+  host-idle "safety value" or the serial firmware's watchdog do. An armed
+  over-temperature trip (:class:`sma_core.daq.trip.TripLatch`, set by the host
+  with the serial ``TRIP`` frame or the Modbus trip registers) cuts every output
+  on the sample whose reading passes it, judged at every sample instant (every
+  ``sample_period`` s) even while no sample is sent or polled.
 * :class:`ModbusBench`: a pymodbus TCP server on 127.0.0.1 laid out as the
   channel map says (inputs, their status registers, outputs, enable coil,
   identity, sequence/timestamp/watchdog registers).
@@ -31,6 +35,7 @@ Modbus port and the serial path::
     sma-hil-bench --modbus-map bench_modbus --serial-map bench_serial --rig rig.yaml
     {"cmd": "fault", "backend": "serial", "fault": "garbage", "n": 5}
     {"cmd": "state"}
+    {"cmd": "reset_peak"}      # start the hottest-wire record (state's "peak") anew
 """
 
 from __future__ import annotations
@@ -58,6 +63,7 @@ from ..rig import Rig, load_rig
 from ..sensors import Sensors
 from . import serial_protocol as sp
 from .channels import RAW_TYPES, ChannelMap, load_channel_map, default_map_path
+from .trip import TripLatch
 
 #: SCHED_FIFO priority of the bench's threads (0: normal), see :func:`realtime`.
 REALTIME_PRIORITY = 0
@@ -98,6 +104,14 @@ class BenchPlant:
         self.watchdog = float(watchdog)
         self._lock = threading.RLock()
         self.t = time.monotonic()
+        #: The device's own over-temperature trip, judged every ``sample_period`` s.
+        self.trip = TripLatch()
+        self.trip_support = True
+        self.sample_period = 0.002
+        self._judged_t = self.t
+        obs0 = self.stepper.observe()
+        #: The hottest true wire temperatures since the start or reset_peak(), degC.
+        self.peak = {"T_a": obs0["T_a"], "T_b": obs0["T_b"]}
         self.codes: dict[str, int] = dict(self._safe_codes())
         self.last_write = -math.inf
         self.watchdog_trips = 0
@@ -137,7 +151,7 @@ class BenchPlant:
     # -------------------------------------------------------------- physics
     def currents(self) -> tuple[float, float]:
         """Wire currents (A) the outputs command now (0 when disabled or the watchdog tripped)."""
-        if self.tripped:
+        if self.tripped or self.trip.latched:
             return 0.0, 0.0
         c, out = self.codes, self.cmap.outputs
         if self.cmap.enable is not None and c.get("enable") != self.cmap.enable.code(True):
@@ -154,10 +168,63 @@ class BenchPlant:
                 self.tripped = True
                 self.watchdog_trips += 1
                 self._log_safe(now, "watchdog")
-            dt = now - self.t
-            if dt > 0:
-                self.stepper.advance(dt, currents=self.currents())
-                self.t = now
+            # The firmware samples on its timer whether or not a frame goes out: the trip
+            # is judged at every sample instant since the last one (noise-free readings).
+            while self.trip.trips and self._judged_t + self.sample_period < now:
+                t_k = self._judged_t + self.sample_period
+                if t_k > self.t:
+                    self._step(t_k)
+                self._judge_trip(self._codes(self.stepper.observe(), self.trip.trips), t_k)
+            if now > self.t:
+                self._step(now)
+
+    def _step(self, t: float) -> None:
+        """Integrate to ``t`` at the present currents; keep the hottest wire temperatures
+        (the currents are constant over a step, so a step's extreme is at one of its ends)."""
+        self.stepper.advance(t - self.t, currents=self.currents())
+        self.t = t
+        obs = self.stepper.observe()
+        for k in ("T_a", "T_b"):
+            self.peak[k] = max(self.peak[k], obs[k])
+
+    def reset_peak(self) -> None:
+        """Start the hottest-temperature record anew (``state()["peak"]``)."""
+        with self._lock:
+            obs = self.stepper.observe()
+            self.peak = {"T_a": obs["T_a"], "T_b": obs["T_b"]}
+
+    def _judge_trip(self, codes: Mapping[str, int], now: float) -> None:
+        self._judged_t = now
+        if self.trip.trips:
+            self.trip.judge(codes)
+            self._log_safe(now, "trip")
+
+    def set_trip(self, signal: str, trip: int, rearm: int) -> None:
+        """Arm the trip of one input (raw codes; equal codes disarm it); ValueError if no such input."""
+        if signal not in self.cmap.inputs:
+            raise ValueError(f"no input {signal!r}; inputs: {', '.join(self.cmap.inputs)}")
+        with self._lock:
+            self.trip.set(signal, trip, rearm)
+            self._judged_t = max(self._judged_t, self.t)
+
+    def _codes(self, reading: Mapping[str, float], only=None) -> dict[str, int]:
+        """Raw input codes of readings (by model signal), clipped to each input's raw range
+        (``only``: just these inputs)."""
+        codes = {}
+        for c in self._reading_names:
+            name = _SIGNAL[c]
+            if only is not None and name not in only:
+                continue
+            raw = float(self.cmap.inputs[name].calibration.to_raw(reading[c]))
+            lo, hi = self._raw_ranges[name]
+            codes[name] = hi if not math.isfinite(raw) else int(min(max(round(raw), lo), hi))
+        codes.update({k: v for k, v in self.stuck_codes.items() if only is None or k in only})
+        return codes
+
+    def in_force(self) -> dict[str, int]:
+        """The output codes in force now (the safe codes while the watchdog or the trip holds)."""
+        with self._lock:
+            return dict(self._safe_codes()) if (self.tripped or self.trip.latched) else dict(self.codes)
 
     def _log_safe(self, now, why):
         """Record each change from driving a current to both currents off, and why."""
@@ -192,15 +259,9 @@ class BenchPlant:
             now = time.monotonic() if now is None else now
             self.advance(now)
             obs = self.stepper.observe()
-            reading = self.sensors.read(obs, self._reading_names)
-            codes = {}
-            for c in self._reading_names:
-                name = _SIGNAL[c]
-                ch = self.cmap.inputs[name]
-                raw = float(ch.calibration.to_raw(reading[c]))
-                lo, hi = self._raw_ranges[name]
-                codes[name] = hi if not math.isfinite(raw) else int(min(max(round(raw), lo), hi))
-            codes.update(self.stuck_codes)
+            codes = self._codes(self.sensors.read(obs, self._reading_names))
+            # The trip judges the very codes this sample reports (as the host will).
+            self._judge_trip(codes, now)
             return now, codes, obs
 
     def state(self) -> dict:
@@ -210,6 +271,9 @@ class BenchPlant:
             return {"t": self.t, "i_a": ia, "i_b": ib, "codes": dict(self.codes),
                     "tripped": self.tripped, "watchdog_trips": self.watchdog_trips,
                     "last_write": self.last_write, "commands": self.commands,
+                    "trip": {k: list(v) for k, v in self.trip.trips.items()},
+                    "trip_latched": self.trip.latched, "trip_events": self.trip.events,
+                    "peak": dict(self.peak),
                     "theta": obs["theta"], "T_a": obs["T_a"], "T_b": obs["T_b"],
                     "safe_log": list(self.safe_log)}
 
@@ -232,10 +296,11 @@ class ModbusBench:
         self._faults = {"garbage": 0, "exceptions": 0, "delay": (0.0, 0), "frozen": False}
         self._seq = 0
         self._frozen_regs: dict[int, int] | None = None
+        self._trip_regs: dict[str, list[int]] = {}
         self.requests = 0
         regs = 256
         for ch in [*cmap.inputs.values(), *cmap.outputs.values()]:
-            regs = max(regs, ch.address + 2)
+            regs = max(regs, ch.address + 2, (getattr(ch, "trip_register", None) or 0) + 2)
         for key in ("sequence_register", "timestamp_register", "watchdog_register"):
             if d.get(key) is not None:
                 regs = max(regs, d[key] + 3)
@@ -329,6 +394,7 @@ class ModbusBench:
         if not on:
             self._frozen_regs = None
 
+
     # ------------------------------------------------------------ data
     def _trace_packet(self, sending: bool, data: bytes) -> bytes:
         if sending and self._faults["garbage"] > 0:
@@ -352,6 +418,7 @@ class ModbusBench:
             return None
         if values is not None and fc in (6, 16):
             codes = {}
+            tripped = set()
             for k, v in enumerate(values):
                 a = address + k
                 if d.get("watchdog_register") == a:
@@ -359,6 +426,17 @@ class ModbusBench:
                 for name, ch in self.plant.cmap.outputs.items():
                     if ch.address == a:
                         codes[name] = v - 65536 if ch.raw_type == "int16" and v >= 32768 else v
+                for name, ch in self.plant.cmap.inputs.items():
+                    if ch.trip_register is not None and a in (ch.trip_register, ch.trip_register + 1):
+                        self._trip_regs.setdefault(name, [0, 0])[a - ch.trip_register] = (
+                            v - 65536 if ch.raw_type == "int16" and v >= 32768 else v)
+                        tripped.add(name)
+            # Trip registers (trip code, rearm code): armed when the two differ, off when equal.
+            for name in tripped:
+                trip, rearm = self._trip_regs[name]
+                if not self.plant.trip_support:
+                    continue
+                self.plant.set_trip(name, trip, rearm)
             if codes:
                 self.plant.write(codes, reason="command" if not _all_safe(self.plant, codes)
                                  else "host_safe")
@@ -400,6 +478,14 @@ _EPOCH = time.monotonic()
 
 def _all_safe(plant: BenchPlant, codes) -> bool:
     return all(plant.cmap.outputs[n].safe_code() == c for n, c in codes.items() if n in plant.cmap.outputs)
+
+
+def _no_trip(plant: BenchPlant, on: bool) -> None:
+    """An older firmware: no over-temperature trip (the host's requests are refused or ignored)."""
+    with plant._lock:
+        plant.trip_support = not on
+        if on:
+            plant.trip.clear()
 
 
 def _stuck(plant: BenchPlant, signal: str, on: bool) -> None:
@@ -489,6 +575,9 @@ class SerialBench:
             self._master, self._slave = master, slave
             self._pending = b""
             self.streaming = False
+        # A re-plugged device boots: no trip armed until the host sends one.
+        with self.plant._lock:
+            self.plant.trip.clear()
 
     def close_pty(self) -> None:
         """Unplug: close the pty; the host's reads and writes fail (EIO), the path dangles."""
@@ -532,6 +621,10 @@ class SerialBench:
     def freeze(self, on: bool = True) -> None:
         """Repeat the last frame forever, sequence number included (a hung firmware loop)."""
         self._faults["frozen"] = b"" if on else None
+
+    def no_trip(self, on: bool = True) -> None:
+        """A firmware without the TRIP frame: answered ``ERR,SYNTAX,unknown-frame``."""
+        _no_trip(self.plant, on)
 
     # ------------------------------------------------------------ device
     def _send(self, data: bytes) -> bool:
@@ -600,6 +693,7 @@ class SerialBench:
                 self._reply("ERR", "RANGE", "rate")
                 return
             self.rate = rate
+            self.plant.sample_period = 1.0 / rate
             self._reply("OK", "RATE", f"{rate:g}")
         elif f.kind == "WDOG":
             try:
@@ -608,6 +702,14 @@ class SerialBench:
                 self._reply("ERR", "SYNTAX", "wdog")
                 return
             self._reply("OK", "WDOG", f.fields[0])
+        elif f.kind == "TRIP" and self.plant.trip_support:
+            try:
+                field, trip, rearm = f.fields[0], int(f.fields[1]), int(f.fields[2])
+                self.plant.set_trip(self._in_signal[field], trip, rearm)
+            except (IndexError, ValueError, KeyError):
+                self._reply("ERR", "RANGE", "trip")
+                return
+            self._reply("OK", "TRIP", field, trip, rearm)
         elif f.kind == "SAFE":
             self.plant.make_safe(reason="host_safe")
             self._reply("OK", "SAFE")
@@ -696,12 +798,15 @@ class SerialBench:
         self._status_extra = 0
         if p.tripped:
             status |= sp.STATUS_WATCHDOG | sp.STATUS_SAFE
+        if p.trip.latched:
+            status |= sp.STATUS_TRIP | sp.STATUS_SAFE
         if p.currents() == (0.0, 0.0):
             status |= sp.STATUS_SAFE
         clock = p.cmap.device["clock"]
         t_us = int(t * 1e6) if clock == "host_monotonic" else int((t - _EPOCH) * 1e6)
         self._seq = (self._seq + 1) % (1 << 32)
-        outputs = tuple(p.codes.get(self._out_signal[o], 0) for o in self.outputs)
+        in_force = p.in_force()
+        outputs = tuple(in_force.get(self._out_signal[o], 0) for o in self.outputs)
         return sp.SampleFrame(self._seq, t_us % (1 << 32), tuple(codes[self._in_signal[f]] for f in self.inputs),
                               outputs, self._cseq, status).encode()
 
@@ -781,6 +886,7 @@ class HilBench:
                 "silence": lambda: bench.silence(float(request["seconds"])),
                 "stuck": lambda: bench.stuck(request["signal"], bool(request.get("on", True))),
                 "freeze": lambda: bench.freeze(bool(request.get("on", True))),
+                "no_trip": lambda: bench.no_trip(bool(request.get("on", True))),
             }
             if fault not in actions or not hasattr(bench, fault):
                 have = ", ".join(f for f in actions if hasattr(bench, f))
@@ -791,9 +897,13 @@ class HilBench:
             except (KeyError, ValueError, TypeError) as exc:
                 return {"ok": False, "error": f"{fault}: {exc}"}
             return {"ok": True, "t": t}
+        if cmd == "reset_peak":
+            for p in self.plants:
+                p.reset_peak()
+            return {"ok": True, "t": time.monotonic()}
         if cmd == "quit":
             return {"ok": True, "quit": True}
-        return {"ok": False, "error": f"unknown cmd {cmd!r}; cmds: state, fault, quit"}
+        return {"ok": False, "error": f"unknown cmd {cmd!r}; cmds: state, fault, reset_peak, quit"}
 
 
 class BenchProcess:

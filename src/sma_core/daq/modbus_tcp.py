@@ -23,7 +23,10 @@ bench; an ADAM has none): ``sequence_register`` (a uint16 counter the device
 advances per conversion: it tells a fresh sample from a repeated one),
 ``timestamp_register`` (uint32 microseconds, two registers, high word first)
 and ``watchdog_register`` (the device's host-idle timeout in ms: no output
-write for that long and it drives its outputs safe by itself).
+write for that long and it drives its outputs safe by itself). Per temperature
+input, ``trip_register``: the device's own over-temperature trip, the trip code
+at that register and the rearm code at the next (:mod:`sma_core.daq.trip`),
+written at every open and when the limits change; equal codes disarm it.
 """
 
 from __future__ import annotations
@@ -176,6 +179,7 @@ class ModbusBackend(Backend):
                 if d["watchdog_register"] is not None:
                     self._call("write watchdog", client.write_register, d["watchdog_register"],
                                int(round(d["watchdog"] * 1000)))
+                self._write_trips(client)
                 for start, count in self._read_runs:
                     self._read_registers(start, count)
             self.safe()
@@ -189,6 +193,25 @@ class ModbusBackend(Backend):
         return DeviceInfo(f"modbus tcp {self.host}:{self.port} unit {self.unit}, polled at {rate:g} Hz",
                           self.period, d["timestamp_register"] is not None and d["clock"] != "none",
                           d["sequence_register"] is not None)
+
+    def _write_trips(self, client) -> None:
+        """The trip codes into each input's trip registers (those without one: no trip)."""
+        armed = set()
+        for name, (trip, rearm) in self.trips.items():
+            reg = self.cmap.inputs[name].trip_register
+            if reg is None:
+                continue
+            self._call(f"write trip of {name}", client.write_registers, reg,
+                       [int(trip) & 0xFFFF, int(rearm) & 0xFFFF])
+            armed.add(name)
+        self.trips_armed = frozenset(armed)
+
+    def set_trips(self, trips: Mapping[str, tuple[int, int]]) -> None:
+        self.trips = dict(trips)
+        self.trips_armed = frozenset()
+        if self.is_open:
+            with self._lock:
+                self._write_trips(self._client)
 
     def read(self) -> RawSample:
         now = time.monotonic()

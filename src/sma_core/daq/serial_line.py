@@ -63,6 +63,7 @@ class SerialBackend(Backend):
         self.period = 0.0
         self.ignored_frames = 0
         self.last_safe_sent: float | None = None
+        self.trip_supported = True
 
     # ------------------------------------------------------------------ I/O
     @property
@@ -140,7 +141,8 @@ class SerialBackend(Backend):
                                     f"{self.handshake_timeout:g} s (is it an SMA-DAQ device?)") from None
             if what == "HELLO" and f.kind == "HELLO":
                 return f
-            if f.kind == "ERR" and f.fields and f.fields[0] in (what, "VERSION", "SYNTAX"):
+            if f.kind == "ERR" and f.fields and (f.fields[0] in (what, "VERSION", "SYNTAX")
+                                                 or f.fields[-1] == what.lower()):
                 raise ProtocolError(f"{self.port}: device refused {what}: {','.join(f.fields)}",
                                     "version" if "VERSION" in f.fields else "refused")
             if f.kind == "OK" and f.fields and f.fields[0] == what:
@@ -176,6 +178,7 @@ class SerialBackend(Backend):
             ok = self._request(sp.encode("RATE", f"{rate:g}"), "RATE")
             actual = float(ok.fields[1]) if len(ok.fields) > 1 else rate
             self._request(sp.encode("WDOG", int(round(dev["watchdog"] * 1000))), "WDOG")
+            self._arm_trips()
             self._request(sp.encode("SAFE"), "SAFE")
             self._request(sp.encode("START"), "START")
         except (DeviceError, ValueError):
@@ -186,6 +189,39 @@ class SerialBackend(Backend):
         return DeviceInfo(f"serial {self.port}: {hello.device} firmware {hello.firmware}, "
                           f"protocol v{hello.version}, {actual:g} Hz",
                           self.period, dev["clock"] != "none", True)
+
+    def _arm_trips(self) -> None:
+        """The handshake's TRIP frames; a firmware without them (``ERR,SYNTAX``) arms none."""
+        self.trips_armed = frozenset()
+        self.trip_supported = True
+        armed = set()
+        for name, (trip, rearm) in self.trips.items():
+            field = self.cmap.inputs[name].address
+            try:
+                ok = self._request(sp.trip(field, trip, rearm), "TRIP")
+            except ProtocolError as exc:
+                if "SYNTAX,unknown-frame" in str(exc):
+                    self.trip_supported = False
+                    return
+                raise
+            if tuple(ok.fields[1:]) == (field, str(trip), str(rearm)):
+                armed.add(name)
+        self.trips_armed = frozenset(armed)
+
+    def set_trips(self, trips: Mapping[str, tuple[int, int]]) -> None:
+        """While streaming the TRIP frames go out at once; read() takes their OK answers."""
+        self.trips = dict(trips)
+        self.trips_armed = frozenset()
+        if self._hello is not None and self.is_open and self.trip_supported:
+            for name, (trip, rearm) in self.trips.items():
+                self._send(sp.trip(self.cmap.inputs[name].address, trip, rearm))
+
+    def _trip_answer(self, f: sp.Frame) -> None:
+        by_field = {self.cmap.inputs[n].address: n for n in self.trips}
+        if len(f.fields) == 4 and f.fields[1] in by_field:
+            name = by_field[f.fields[1]]
+            if tuple(str(c) for c in self.trips[name]) == tuple(f.fields[2:]):
+                self.trips_armed = self.trips_armed | {name}
 
     def _discard(self, duration: float) -> None:
         end = time.monotonic() + duration
@@ -230,6 +266,9 @@ class SerialBackend(Backend):
             f = self._frame(deadline)
             if f.kind == "S":
                 break
+            if f.kind == "OK" and tuple(f.fields[:1]) == ("TRIP",):
+                self._trip_answer(f)
+                continue
             if f.kind == "ERR":
                 raise ProtocolError(f"{self.port}: device error {','.join(f.fields)}", "device_error")
             self.ignored_frames += 1

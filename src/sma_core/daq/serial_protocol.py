@@ -30,8 +30,9 @@ STATUS_SAFE = 2         # outputs in the safe state (SAFE/STOP/watchdog/boot)
 STATUS_BAD_COMMAND = 4  # a command frame with a bad checksum or syntax arrived since the last sample
 STATUS_ADC_FAULT = 8    # the device's converter reported an error
 STATUS_OVERRUN = 16     # the device missed its sample deadline (a sequence gap follows)
+STATUS_TRIP = 32        # outputs held safe by the device's own input trip (TRIP frame)
 STATUS_NAMES = {STATUS_WATCHDOG: "watchdog", STATUS_SAFE: "safe", STATUS_BAD_COMMAND: "bad_command",
-                STATUS_ADC_FAULT: "adc_fault", STATUS_OVERRUN: "overrun"}
+                STATUS_ADC_FAULT: "adc_fault", STATUS_OVERRUN: "overrun", STATUS_TRIP: "trip"}
 
 
 class FrameError(ValueError):
@@ -154,6 +155,12 @@ def command(cseq: int, outputs) -> bytes:
     return encode("C", cseq % (1 << 32), *(int(o) for o in outputs))
 
 
+def trip(field: str, trip_code: int, rearm_code: int) -> bytes:
+    """``TRIP,field,trip,rearm``: the device cuts every output while ``field`` is past ``trip``
+    (latched until every tripped input is back at ``rearm``); ``sma_core.daq.trip``."""
+    return encode("TRIP", field, int(trip_code), int(rearm_code))
+
+
 def status_text(status: int) -> str:
     """Names of the status bits set (``"ok"`` for 0)."""
     names = [name for bit, name in STATUS_NAMES.items() if status & bit]
@@ -164,4 +171,4 @@ def status_text(status: int) -> str:
 
 
 __all__ = ["FrameError", "Frame", "Hello", "MAX_LINE", "SampleFrame", "VERSION", "command",
-           "crc16", "decode", "encode", "integer", "status_text"]
+           "crc16", "decode", "encode", "integer", "status_text", "trip"]

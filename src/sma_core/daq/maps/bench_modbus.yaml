@@ -1,7 +1,8 @@
 # Channel map of the hardware-in-the-loop bench's Modbus server (sma-hil-bench):
 # the ADAM-6024 layout plus what a fast microcontroller Modbus device can add:
 # a sample counter (30), a microsecond clock (31-32, on this host's monotonic
-# clock) and a host-idle watchdog register (33, ms).
+# clock), a host-idle watchdog register (33, ms) and an over-temperature trip per
+# wire (40-41, 42-43: trip and rearm codes, sma_core.daq.trip).
 version: 1
 device:
   backend: modbus
@@ -39,12 +40,14 @@ inputs:
     limits: [-45.0, 245.0]
     stuck_after: 250
     status_register: 22
+    trip_register: 40
   temperature_b:
     register: 3
     calibration: {gain: 0.1, offset: -50.0}   # 0.1 degC per code, as the simulated plant's
     limits: [-45.0, 245.0]
     stuck_after: 250
     status_register: 23
+    trip_register: 42
 outputs:
   current_a:
     register: 10
