@@ -209,7 +209,7 @@ def overshoot_bound(a, hottest, round_trip=0.0):
             f'the limit; the drive was last on at sample {a["seq"][j]}, '
             f'{(a["stamp"][k] - a["stamp"][j]) * 1e-6:.1f} ms before, for one interval of '
             f'{dt * 1e3:.1f} ms (bound {bound:.2f} degC): the wire kept heating after the cut '
-            '(a DAQ host behind its device: docs/faults.md, Open 1)')
+            '(docs/faults.md, section 1)')
         worst, widest = max(worst, hottest[k] - LIMIT), max(widest, bound)
     return worst, widest
 
@@ -330,6 +330,7 @@ def test_daq_driver_holds_the_wires_safe_against_a_hostile_controller(
                                   '-p', f'command_timeout:={TIMEOUT}',
                                   '-p', 'publish_mirrors:=false')
         samples.wait_for_first(60)
+        bench.request(cmd='reset_peak')
         watcher = BenchWatcher(bench, backend, period=0.05)
         try:
             phases = run_commander(ros_env, tmp_path)
@@ -365,13 +366,17 @@ def test_daq_driver_holds_the_wires_safe_against_a_hostile_controller(
         reached = bool(np.any(a['safety'] & OVER_TEMPERATURE))
         # The truth, from the device's side.
         t, ia, ib, Ta, Tb = truth.T
-        print(f'bench truth: {len(t)} polls, hottest wire {max(Ta.max(), Tb.max()):.2f} degC, '
-              f'largest current {max(ia.max(), ib.max()):.4f} A')
+        # The bench keeps the hottest true wire temperature of every integration step.
+        peak = max(bench.state(backend)['peak'].values())
+        print(f'bench truth: {len(t)} polls, hottest wire {peak:.2f} degC (polled '
+              f'{max(Ta.max(), Tb.max()):.2f}), largest current {max(ia.max(), ib.max()):.4f} A')
         assert len(t) > 50
         assert max(ia.max(), ib.max()) <= I_MAX + 1e-9 and min(ia.min(), ib.min()) >= 0.0
         # The true wire, at most the readings' bound over the limit (its noise allowance
-        # stands for the model-to-reading difference and the polling of this truth).
-        assert max(Ta.max(), Tb.max()) - LIMIT <= bound
+        # stands for the model-to-reading difference): the device's own trip cuts in its
+        # sample period even while the host is stalled (docs/faults.md, section 1).
+        assert peak - LIMIT <= bound
+        assert 'device trip armed' in driver.read_log()
         assert final and final[-1].safety & DEVICE_FAULT, \
             'the shutdown sample (DEVICE_FAULT, currents 0) did not reach this reader'
         assert final[-1].current_a == pytest.approx(0, abs=CURRENT_ZERO)

@@ -192,3 +192,24 @@ def test_channel_map_from_mapping_accepts_plain_dicts():
     data["inputs"]["theta"]["stuck_after"] = -1
     with pytest.raises(ChannelMapError, match=r"inline: inputs.theta.stuck_after: must be an integer"):
         channel_map_from_mapping(data, "inline")
+
+
+def test_trip_register_only_on_modbus_wire_temperatures_and_round_trips(tmp_path):
+    text = GOOD.replace("    calibration: {gain: 0.005, offset: -50.0}\n",
+                        "    calibration: {gain: 0.005, offset: -50.0}\n    trip_register: 40\n")
+    cmap = load_channel_map(write(tmp_path, text))
+    assert cmap.inputs["temperature_b"].trip_register == 40
+    assert cmap.inputs["temperature_a"].trip_register is None
+    out = tmp_path / "out.yaml"
+    dump_channel_map(cmap, out)
+    assert load_channel_map(out).inputs["temperature_b"].trip_register == 40
+    on_theta = GOOD.replace("    limits: [-3.0, 3.0]\n", "    limits: [-3.0, 3.0]\n    trip_register: 40\n")
+    with pytest.raises(ChannelMapError, match=r"map.yaml:11: inputs.theta.trip_register: a trip "
+                                              r"register is for the wire temperatures, not theta"):
+        load_channel_map(write(tmp_path, on_theta))
+    with pytest.raises(ChannelMapError, match=r"trip_register: must be an integer in \[0, 65534\]"):
+        load_channel_map(write(tmp_path, text.replace("trip_register: 40", "trip_register: 65535")))
+    serial = load_channel_map(default_map_path("bench_serial")).to_yaml()
+    serial["inputs"]["temperature_a"]["trip_register"] = 40
+    with pytest.raises(ChannelMapError, match="only Modbus inputs name a trip register"):
+        channel_map_from_mapping(serial)

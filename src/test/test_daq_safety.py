@@ -361,3 +361,46 @@ def test_a_stalled_host_is_cut_by_the_devices_own_trip(bench, kind):
     assert peak_off - limit > 3 * bound
     wait(lambda: max(bench.state(kind)["T_a"], bench.state(kind)["T_b"]) < t0 + 0.5, 60.0,
          "the wire back near its start")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["serial", "modbus"])
+def test_the_driver_arms_the_device_trip_and_rearms_it_when_the_limits_change(bench, kind):
+    samples, logs = [], []
+    drv = driver_on(bench, kind, samples, log=lambda level, m: logs.append((level, m)),
+                    limits=SafetyLimits(temperature_limit=60.0, temperature_hysteresis=2.0))
+    try:
+        wait(lambda: len(samples) > 20, 10.0, "samples")
+        assert drv.trip_status().startswith("armed: temperature_a past code")
+        assert bench.state(kind)["trip"] == {n: list(c) for n, c in drv.trips.items()}
+        assert ("info", f"device trip {drv.trip_status()}") in logs
+        old = dict(drv.trips)
+        drv.set_limits(SafetyLimits(temperature_limit=50.0, temperature_hysteresis=5.0))
+        assert drv.trips != old
+        wait(lambda: bench.state(kind)["trip"] == {n: list(c) for n, c in drv.trips.items()},
+             2.0, "the device re-armed at the new codes")
+        wait(lambda: drv.trip_status().startswith("armed"), 2.0, "the device confirmed them")
+        lim = load_channel_map(default_map_path(f"bench_{kind}")).inputs["temperature_a"]
+        trip, rearm = drv.trips["temperature_a"]
+        assert lim.to_si(trip) > 50.0 >= lim.to_si(trip - 1)
+        assert lim.to_si(rearm) < 45.0 <= lim.to_si(rearm + 1)
+    finally:
+        drv.shutdown()
+
+
+@pytest.mark.slow
+def test_a_firmware_without_the_trip_is_used_and_reported(bench):
+    samples, logs = [], []
+    bench.fault("serial", "no_trip", on=True)
+    try:
+        drv = driver_on(bench, "serial", samples, log=lambda level, m: logs.append((level, m)))
+        try:
+            wait(lambda: len(samples) > 20, 10.0, "samples from a device without the trip")
+            assert drv.trip_status() == "none: the device has no over-temperature trip of its own"
+            warned = [m for level, m in logs if level == "warn" and m.startswith("device trip none")]
+            assert len(warned) == 1 and "device watchdog (0.1 s)" in warned[0]
+            assert bench.state("serial")["trip"] == {}
+        finally:
+            drv.shutdown()
+    finally:
+        bench.fault("serial", "no_trip", on=False)

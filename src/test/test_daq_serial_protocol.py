@@ -72,3 +72,22 @@ def test_any_single_bit_flip_is_caught(fields, k, bit):
     line[k] ^= 1 << bit
     with pytest.raises(sp.FrameError):
         sp.decode(bytes(line))
+
+
+def test_every_frame_of_the_documented_session_decodes_with_its_checksum():
+    """docs/serial-protocol.md's example session: real checksums, and its TRIP codes
+    are those the host computes for maps/serial.yaml at 45 degC, 2 degC hysteresis."""
+    from pathlib import Path
+
+    from sma_core.daq.channels import default_map_path, load_channel_map
+    from sma_core.daq.trip import temperature_trips
+    doc = Path(__file__).resolve().parents[2] / "docs" / "serial-protocol.md"
+    lines = [ln.strip()[2:] for ln in doc.read_text().splitlines()
+             if ln.startswith("    > ") or ln.startswith("    < ")]
+    frames = [sp.decode(ln.encode() + b"\n") for ln in lines]
+    assert len(frames) >= 14
+    trips = {f.fields[0]: (int(f.fields[1]), int(f.fields[2])) for f in frames if f.kind == "TRIP"}
+    cm = load_channel_map(default_map_path("serial"))
+    expect = {cm.inputs[n].address: codes
+              for n, codes in temperature_trips(cm.inputs, 45.0, 2.0).items()}
+    assert trips == expect
