@@ -280,6 +280,10 @@ def test_device_pulled_away_over_dds(start_executable, client, tmp_path, backend
         client.until(lambda got: client.status('drive') is not None and
                      client.status('drive')[1] == 'drive enabled', 5.0,
                      'diagnostics back to drive enabled', u=1.0)
+        # The device's own trip is armed again after the reconnect (a re-plugged serial
+        # device boots without one: the driver sends it in the new handshake).
+        assert client.status('drive')[2]['device_trip'].startswith('armed: temperature_a')
+        assert set(bench.state(backend)['trip']) == {'temperature_a', 'temperature_b'}
         assert node.poll() is None, 'the node died'
 
 
