@@ -219,8 +219,8 @@ def test_any_start_order_comes_up_and_the_bag_keeps_every_run(start_executable, 
                                                               tmp_path, order):
     """Each step waits a moment (processes start in any order, not all at once); after the
     last the loop must come up by itself, and the bag must hold, for every plant run
-    it saw, a contiguous run of samples (none lost by sequence number inside a run; a
-    restarted run may start late, by what discovery took, counted as lost)."""
+    it saw, a contiguous run of samples (none lost by sequence number inside a run), and
+    every run the plant started during the recording from its first sample."""
     from sma_core.bag import read_bag
     from sma_core.record import RecordError
     bag = tmp_path / 'bag'
@@ -251,7 +251,7 @@ def test_any_start_order_comes_up_and_the_bag_keeps_every_run(start_executable, 
     except RecordError as error:
         pytest.fail(f'the bag of a recording across a driver restart is refused: {error} '
                     '(a recorder that matched the new driver late has no sequence 0 for its '
-                    'run: docs/faults.md, Open 8)')
+                    'run: docs/faults.md, section 3)')
     # The plant runs this probe saw published while the recorder was recording (a plant
     # killed before it ever published, as on a loaded machine, is no run to record).
     seen = [m.sequence for m, t in probe.messages('sample') if recording_from + 1e9 <= t < stopped]
@@ -266,10 +266,12 @@ def test_any_start_order_comes_up_and_the_bag_keeps_every_run(start_executable, 
     for piece in pieces:
         assert np.all(np.diff(piece) == 1), 'samples missing inside one plant run'
     # A restarted plant's first samples, published before DDS discovery matched it with the
-    # recorder, reach no reader (the topic is volatile): the only loss allowed, counted by
-    # read_bag, and bounded by one discovery announcement period (3 s = 1500 samples).
-    late_starts = [int(p[0]) for p in pieces[1:]]
-    assert rec.meta.get('lost_samples', 0) == sum(late_starts)
-    assert all(k < 1500 for k in late_starts), late_starts
+    # recorder, come from the plant's transient-local history (docs/driver-contract.md):
+    # every restarted run starts at sequence 0, nothing lost.
+    steps = ORDERS[order]
+    started_during = 0 if steps.index('recorder') < steps.index('plant') else 1
+    late_starts = [int(p[0]) for p in pieces[started_during:]]
+    assert late_starts == [0] * len(late_starts), f'restarted runs start late: {late_starts}'
+    assert rec.meta.get('lost_samples', 0) == 0
     # The enabled stretch at the end was recorded too.
     assert np.any(np.asarray(rec.extra['safety']) == 0)

@@ -260,3 +260,57 @@ def test_records_the_simulated_plant_in_closed_loop(start_executable, tmp_path):
     assert inside.size > 0.9 * cmd_t.size
     assert np.all(np.min(np.abs(inside[:, None] - rec.t[None, :]), axis=1) < 1e-9)
     assert rec.has("T_a") and "currents" in rec.inputs()
+
+
+def test_fit_refuses_a_stuck_sensor_naming_the_parameter_that_repairs_it(start_executable, ros_env,
+                                                                          tmp_path):
+    """~/fit runs the record checks as sma-identify does; the repair is the user's parameter."""
+    from sma_core.bag import write_bag
+    from sma_core.model import Model
+    from sma_core.identify.synthetic import simulated_record
+    from sma_core.record import Record
+    rec = simulated_record(Model(), duration=6.0, seed=5)
+    T = np.array(rec["T_b"])
+    T[1500:2250] = T[1500] + 1.234567e-7      # 1.5 s frozen at one value: a stuck converter
+    bag = write_bag(Record(rec.t, {**rec.channels, "T_b": T}, rig=rec.rig), tmp_path / "stuck")
+    rec_proc = start_executable("sma_identification", "recorder", "--ros-args",
+                                "-p", f"output_dir:={tmp_path / 'recs'}")
+    rec_proc.wait_for_log(r"subscribed to", timeout=30)
+    client = subprocess.run([sys.executable, "-c", STUCK_CLIENT, str(bag)], env=ros_env,
+                            cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert client.returncode == 0, client.stdout + client.stderr
+    lines = dict(line.split("=", 1) for line in client.stdout.splitlines() if "=" in line)
+    assert lines["fit_success"] == "False"
+    assert lines["fit_message"].startswith("record refused:"), lines["fit_message"]
+    assert "T_b" in lines["fit_message"] and "fit_on_stuck:=split" in lines["fit_message"]
+    assert not (tmp_path / "stuck_fit").exists()
+    assert lines["bad_param"].startswith("False") and "fit_on_stuck must be one of" in lines["bad_param"]
+    assert lines["good_param"] == "True"
+    assert "refused" in rec_proc.read_log()
+
+
+STUCK_CLIENT = r"""
+import sys, rclpy
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from sma_msgs.srv import FitRecording
+rclpy.init()
+node = rclpy.create_node('recorder_client')
+def call(srv, name, req, timeout=120):
+    cli = node.create_client(srv, name)
+    assert cli.wait_for_service(timeout_sec=30), name
+    fut = cli.call_async(req)
+    rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
+    assert fut.done(), name
+    return fut.result()
+f = call(FitRecording, '/recorder/fit', FitRecording.Request(path=sys.argv[1]))
+print(f'fit_success={f.success}'); print(f'fit_message={f.message}')
+def set_param(value):
+    p = Parameter(name='fit_on_stuck', value=ParameterValue(
+        type=ParameterType.PARAMETER_STRING, string_value=value))
+    r = call(SetParameters, '/recorder/set_parameters', SetParameters.Request(parameters=[p]))
+    return r.results[0]
+bad = set_param('maybe')
+print(f'bad_param={bad.successful} {bad.reason}')
+print(f'good_param={set_param("split").successful}')
+"""

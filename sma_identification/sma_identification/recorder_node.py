@@ -20,7 +20,11 @@ Services (sma_msgs/srv):
   ``/sma/identification/summary`` (sma_msgs/FitSummary, transient local, so a
   late subscriber gets the last one). Answers "not available" when that
   function is not installed. Served by a second node (``recorder_fit``) spun
-  in its own thread, so a long fit never stalls the subscriptions.
+  in its own thread, so a long fit never stalls the subscriptions. The record
+  checks run first, as in ``sma-identify``: a stuck sensor or a clock jump
+  refuses the record, naming the place and the repair (``fit_on_stuck``,
+  ``fit_on_jump``: the user's choice); gaps split the record into segments
+  (a driver restart starts a new one).
 
 SIGINT and SIGTERM stop the recording and finalise the bag before the process
 exits. A SIGKILL leaves the bag without metadata.yaml; the chunks closed before
@@ -29,6 +33,7 @@ it (one per ``chunk_seconds``) stay readable by :func:`sma_core.bag.read_bag`.
 
 from __future__ import annotations
 
+import collections
 import datetime
 import importlib
 import queue
@@ -46,6 +51,8 @@ from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
 from sma_core import bag as smabag
+from sma_core.record import RecordError
+from sma_core.record_checks import ON_JUMP, ON_STUCK, name_repairs
 
 #: Types of the suite's topics (other topics: "name:pkg/msg/Type" in ``topics``).
 KNOWN_TYPES = {
@@ -62,6 +69,10 @@ KNOWN_TYPES = {
 
 DEFAULT_TOPICS = ["/sma/sample", "/sma/command", "/sma/controller/state", "/diagnostics"]
 RELIABILITY = ("auto", "reliable", "best_effort")
+DURABILITY = ("auto", "transient_local", "volatile")
+#: Recent /sma/sample messages (their bytes) kept to drop one delivered again: more than
+#: a driver's transient-local history (sma_plant.contract.SAMPLE_HISTORY).
+DEDUP_WINDOW = 20000
 STORAGES = ("mcap", "sqlite3")
 _STOP = object()
 
@@ -101,7 +112,10 @@ class _Recording:
         self.received = {t: 0 for t in topics}
         self.dropped = {t: 0 for t in topics}
         self.sequence_gaps = 0
+        self.duplicates = 0
         self.last_sequence: int | None = None
+        self._recent: collections.deque = collections.deque()
+        self._recent_keys: set = set()
         self.max_queue = 0
         self.error: str | None = None
         self.started = time.monotonic()
@@ -133,9 +147,9 @@ class _Recording:
                 continue
             topic, stamp_ns, data = item
             try:
+                if topic == smabag.SAMPLE_TOPIC and not self._check_sample(data):
+                    continue
                 self.writer.write(topic, stamp_ns, data)
-                if topic == smabag.SAMPLE_TOPIC:
-                    self._check_sequence(data)
             except Exception as exc:  # keep draining; report once
                 self.error = f"{type(exc).__name__}: {exc}"
                 self.logger.error(f"bag writer failed, recording lost from here: {self.error}")
@@ -143,11 +157,22 @@ class _Recording:
             if q > self.max_queue:
                 self.max_queue = q
 
-    def _check_sequence(self, data: bytes) -> None:
+    def _check_sample(self, data: bytes) -> bool:
+        """Count sequence gaps; False for a sample already written (byte for byte: delivered
+        again from a driver's transient-local history after a re-subscription)."""
+        key = bytes(data)
+        if key in self._recent_keys:
+            self.duplicates += 1
+            return False
+        self._recent.append(key)
+        self._recent_keys.add(key)
+        if len(self._recent) > DEDUP_WINDOW:
+            self._recent_keys.discard(self._recent.popleft())
         seq = int(self._store.deserialize_cdr(data, smabag.SAMPLE_TYPE).sequence)
         if self.last_sequence is not None and seq > self.last_sequence + 1:
             self.sequence_gaps += seq - self.last_sequence - 1
         self.last_sequence = seq
+        return True
 
     def finish(self) -> None:
         """Drain the queue, stop the thread and finalise the bag."""
@@ -156,6 +181,7 @@ class _Recording:
         try:
             self.writer.set_custom_data("sma.dropped", str(sum(self.dropped.values())))
             self.writer.set_custom_data("sma.sample_sequence_gaps", str(self.sequence_gaps))
+            self.writer.set_custom_data("sma.sample_duplicates_dropped", str(self.duplicates))
             self.writer.close()
         except Exception as exc:  # e.g. disk full: say so, keep what is on disk
             self.error = self.error or f"closing the bag: {type(exc).__name__}: {exc}"
@@ -170,7 +196,7 @@ class _Recording:
         parts = [f"{t} {self.writer.counts.get(t, 0)}" for t in self.received if self.received[t]]
         return (f"{self.written} messages in {dt:.1f} s ({', '.join(parts) or 'none yet'}); "
                 f"dropped {sum(self.dropped.values())}, lost upstream "
-                f"{self.sequence_gaps}, "
+                f"{self.sequence_gaps}, re-delivered (dropped) {self.duplicates}, "
                 f"queue max {self.max_queue}")
 
 
@@ -186,6 +212,7 @@ class RecorderNode(Node):
         self._last_bag: Path | None = None
         self._subs = {}
         self._sub_reliability = {}
+        self._sub_durability = {}
         self._topics = {}
 
         from sma_msgs.srv import StartRecording, StopRecording
@@ -194,7 +221,7 @@ class RecorderNode(Node):
             name, typ = _parse_topic(entry)
             self._topics[name] = typ
         for name in self._topics:
-            self._subscribe(name, self._choose_reliability(name))
+            self._subscribe(name, self._choose_reliability(name), self._choose_durability(name))
 
         self.create_service(StartRecording, "~/start", self._srv_start)
         self.create_service(StopRecording, "~/stop", self._srv_stop)
@@ -236,14 +263,26 @@ class RecorderNode(Node):
         self.declare_parameter("qos_reliability", "auto", desc(
             "reliability of the subscriptions: reliable, best_effort, or auto (reliable unless a "
             "publisher offers best effort, re-checked every second)", read_only=True))
+        self.declare_parameter("qos_durability", "auto", desc(
+            "durability of the subscriptions: transient_local (get a driver's last samples "
+            "published before this recorder matched it), volatile, or auto (transient_local if "
+            "every publisher offers it, volatile if one does not; with no publisher yet, "
+            "transient_local on /sma/sample only; re-checked every second)", read_only=True))
         self.declare_parameter("write_csv", False, desc(
             "on stop, also write the record as <bag>.csv (shared/spec/data-format.md)"))
         self.declare_parameter("rig_file", "", desc(
             "rig YAML for ~/fit when the request gives none ('' = suite defaults)"))
+        self.declare_parameter("fit_on_stuck", "refuse", desc(
+            "~/fit of a record with a sensor stuck at one value: refuse (default), split "
+            "(fit the pieces around it) or ignore (fit it as it is), one of " + ", ".join(ON_STUCK)))
+        self.declare_parameter("fit_on_jump", "refuse", desc(
+            "~/fit of a record whose clock jumps against its sample count: refuse (default) or "
+            "split at the jump, one of " + ", ".join(ON_JUMP)))
         self.declare_parameter("stats_period", 5.0, desc(
             "seconds between progress lines in the log while recording", read_only=True,
             floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0, step=0.0)]))
-        names = ("topics", "output_dir", "storage", "qos_reliability")
+        names = ("topics", "output_dir", "storage", "qos_reliability", "qos_durability",
+                 "fit_on_stuck", "fit_on_jump")
         reason = self._check({n: self.get_parameter(n).value for n in names})
         if reason:
             raise ValueError(f"bad parameter: {reason}")
@@ -254,6 +293,8 @@ class RecorderNode(Node):
             return f"storage must be one of {STORAGES}, got {values['storage']!r}"
         if "qos_reliability" in values and values["qos_reliability"] not in RELIABILITY:
             return f"qos_reliability must be one of {RELIABILITY}, got {values['qos_reliability']!r}"
+        if "qos_durability" in values and values["qos_durability"] not in DURABILITY:
+            return f"qos_durability must be one of {DURABILITY}, got {values['qos_durability']!r}"
         if "topics" in values:
             try:
                 for entry in values["topics"]:
@@ -264,6 +305,9 @@ class RecorderNode(Node):
                 return "topics must name at least one topic"
         if "output_dir" in values and not str(values["output_dir"]).strip():
             return "output_dir must not be empty"
+        for name, choices in (("fit_on_stuck", ON_STUCK), ("fit_on_jump", ON_JUMP)):
+            if name in values and values[name] not in choices:
+                return f"{name} must be one of {', '.join(choices)}, got {values[name]!r}"
         return None
 
     def _on_set_parameters(self, params) -> SetParametersResult:
@@ -284,14 +328,30 @@ class RecorderNode(Node):
             return ReliabilityPolicy.BEST_EFFORT
         return ReliabilityPolicy.RELIABLE
 
-    def _subscribe(self, topic: str, reliability: ReliabilityPolicy) -> None:
+    def _choose_durability(self, topic: str) -> DurabilityPolicy:
+        mode = self.get_parameter("qos_durability").value
+        if mode != "auto":
+            return DurabilityPolicy[mode.upper()]
+        offered = [p.qos_profile.durability for p in self.get_publishers_info_by_topic(topic)]
+        if not offered:
+            # The drivers offer /sma/sample transient-local (sma_plant.contract); the rest of
+            # the suite's topics are volatile, and a volatile writer never matches a
+            # transient-local reader.
+            return (DurabilityPolicy.TRANSIENT_LOCAL if topic == smabag.SAMPLE_TOPIC
+                    else DurabilityPolicy.VOLATILE)
+        if all(d == DurabilityPolicy.TRANSIENT_LOCAL for d in offered):
+            return DurabilityPolicy.TRANSIENT_LOCAL
+        return DurabilityPolicy.VOLATILE
+
+    def _subscribe(self, topic: str, reliability: ReliabilityPolicy,
+                   durability: DurabilityPolicy) -> None:
         from rclpy.event_handler import SubscriptionEventCallbacks
         old = self._subs.pop(topic, None)
         if old is not None:
             self.destroy_subscription(old)
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST,
                          depth=self.get_parameter("qos_depth").value,
-                         reliability=reliability, durability=DurabilityPolicy.VOLATILE)
+                         reliability=reliability, durability=durability)
         cls = _message_class(self._topics[topic])
 
         heard = [False]
@@ -312,18 +372,22 @@ class RecorderNode(Node):
             cls, topic, on_message, qos, raw=True,
             event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
         self._sub_reliability[topic] = reliability
+        self._sub_durability[topic] = durability
 
     def _adapt_qos(self) -> None:
-        if self.get_parameter("qos_reliability").value != "auto":
+        if (self.get_parameter("qos_reliability").value != "auto"
+                and self.get_parameter("qos_durability").value != "auto"):
             return
         for topic in self._topics:
             if not self.get_publishers_info_by_topic(topic):
                 continue
-            want = self._choose_reliability(topic)
-            if want != self._sub_reliability.get(topic):
-                self.get_logger().info(f"{topic}: a publisher offers {want.name.lower()}: "
+            want = (self._choose_reliability(topic), self._choose_durability(topic))
+            have = (self._sub_reliability.get(topic), self._sub_durability.get(topic))
+            if want != have:
+                self.get_logger().info(f"{topic}: the publishers offer "
+                                       f"{want[0].name.lower()}, {want[1].name.lower()}: "
                                        "subscribing with it")
-                self._subscribe(topic, want)
+                self._subscribe(topic, *want)
 
     def _qos_record(self, topic: str) -> list[dict]:
         """The QoS the topic's publishers offer (what rosbag2 stores for ``ros2 bag
@@ -335,7 +399,7 @@ class RecorderNode(Node):
                      "durability": q.durability.name.lower()} for q in offered]
         return [{"history": "keep_last", "depth": self.get_parameter("qos_depth").value,
                  "reliability": self._sub_reliability[topic].name.lower(),
-                 "durability": "volatile"}]
+                 "durability": self._sub_durability[topic].name.lower()}]
 
     # --- recording ----------------------------------------------------------------
     def _new_bag_path(self) -> Path:
@@ -480,12 +544,21 @@ class FitServer(Node):
             from sma_core.record import load_record
             record = load_record([path], on_gap="split", rig=rig)
             log = self.get_logger()
-            kwargs = {"effects": list(request.effects)}
+            # The record checks (stuck sensor, clock jump) as sma-identify runs them.
+            kwargs = {"effects": list(request.effects),
+                      "on_stuck": self._recorder.get_parameter("fit_on_stuck").value,
+                      "on_jump": self._recorder.get_parameter("fit_on_jump").value}
             if mode == "fit":
                 kwargs["diagnosis"] = False
             log.info(f"{mode} of {path} into {out_dir}")
             result = run(record, out_dir, rig=record.rig, progress=log.info, **kwargs)
             report = _report_of(result, out_dir)
+        except RecordError as exc:
+            # A refused record: its reason, with the repairs named as this node's parameters.
+            msg = name_repairs(str(exc), lambda key, value: f"fit_{key}:={value}")
+            self.get_logger().error(f"fit of {path} refused: {msg}")
+            response.success, response.message = False, f"record refused: {msg}"
+            return response
         except Exception as exc:
             self.get_logger().error(f"fit of {path} failed:\n{traceback.format_exc()}")
             response.success, response.message = False, f"fit failed: {type(exc).__name__}: {exc}"

@@ -3,11 +3,16 @@
 Every driver (the simulated plant, the DAQ driver, replay) and every client
 (controller, recorder) uses these, so a recorder keeps every sample at 500 Hz:
 
-- ``SAMPLE_QOS``: reliable (a lost UDP datagram is resent, not dropped),
-  volatile (a late joiner gets no stale history: a controller must never act on
-  old samples), keep-last 1000 (2 s at 500 Hz: the writer can resend anything a
-  subscriber missed while it stalled for up to 2 s; a driver never blocks on a
-  slow reader, older samples are overwritten and show as a sequence gap).
+- ``SAMPLE_QOS`` (readers): reliable (a lost UDP datagram is resent, not
+  dropped), volatile (a late joiner gets no stale history: a controller must
+  never act on old samples), keep-last 1000 (2 s at 500 Hz: the writer can
+  resend anything a subscriber missed while it stalled for up to 2 s; a driver
+  never blocks on a slow reader, older samples are overwritten and show as a
+  sequence gap).
+- ``SAMPLE_WRITER_QOS`` (the drivers' writer): reliable, keep-last 5000 (10 s),
+  offered transient-local: a transient-local reader (the recorder) that matches
+  the driver late, DDS discovery taking seconds here, still gets the last 10 s
+  published before the match; a volatile reader (a controller) gets none of it.
 - ``COMMAND_QOS``: reliable, volatile, keep-last 10: every command arrives, and
   a burst after a controller stall is short; the driver only uses the latest.
 - ``MIRROR_QOS``: the standard-message mirrors, reliable, volatile, keep-last
@@ -35,6 +40,8 @@ JOINT_NAME = 'sma_shaft'
 WIRE_FRAMES = ('sma_wire_a', 'sma_wire_b')
 
 SAMPLE_DEPTH = 1000
+#: The drivers' writer history: 10 s at 500 Hz (discovery took up to 2.8 s here).
+SAMPLE_HISTORY = 5000
 
 
 def _reliable(depth):
@@ -44,6 +51,9 @@ def _reliable(depth):
 
 
 SAMPLE_QOS = _reliable(SAMPLE_DEPTH)
+SAMPLE_WRITER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SAMPLE_HISTORY,
+                               reliability=ReliabilityPolicy.RELIABLE,
+                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
 COMMAND_QOS = _reliable(10)
 MIRROR_QOS = _reliable(100)
 DIAGNOSTICS_QOS = _reliable(10)

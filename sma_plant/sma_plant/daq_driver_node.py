@@ -82,7 +82,7 @@ from .contract import JOINT_STATES_TOPIC
 from .contract import LOAD_CELL_TOPIC
 from .contract import MIRROR_QOS
 from .contract import ns_to_stamp
-from .contract import SAMPLE_QOS
+from .contract import SAMPLE_WRITER_QOS
 from .contract import SAMPLE_TOPIC
 from .contract import SHAFT_FRAME
 from .contract import WIRE_FRAMES
@@ -267,7 +267,7 @@ class DaqDriverNode(LifecycleNode):
             return FAILURE
         self._config_error = ''
         self._pubs = {
-            'sample': self.create_lifecycle_publisher(Sample, SAMPLE_TOPIC, SAMPLE_QOS),
+            'sample': self.create_lifecycle_publisher(Sample, SAMPLE_TOPIC, SAMPLE_WRITER_QOS),
             'joint': self.create_lifecycle_publisher(JointState, JOINT_STATES_TOPIC, MIRROR_QOS),
             'wrench': (self.create_lifecycle_publisher(WrenchStamped, LOAD_CELL_TOPIC, MIRROR_QOS)
                        if 'torque' in cmap.inputs else None),

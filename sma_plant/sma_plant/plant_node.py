@@ -84,7 +84,7 @@ from .contract import JOINT_STATES_TOPIC
 from .contract import LOAD_CELL_TOPIC
 from .contract import MIRROR_QOS
 from .contract import ns_to_stamp
-from .contract import SAMPLE_QOS
+from .contract import SAMPLE_WRITER_QOS
 from .contract import SAMPLE_TOPIC
 from .contract import SHAFT_FRAME
 from .contract import stamp_to_ns
@@ -341,7 +341,7 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------ topics
     def _make_interfaces(self):
-        self._sample_pub = self.create_publisher(Sample, SAMPLE_TOPIC, SAMPLE_QOS)
+        self._sample_pub = self.create_publisher(Sample, SAMPLE_TOPIC, SAMPLE_WRITER_QOS)
         self._joint_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, MIRROR_QOS)
         self._wrench_pub = (self.create_publisher(WrenchStamped, LOAD_CELL_TOPIC, MIRROR_QOS)
                             if self._config['load_cell'] else None)

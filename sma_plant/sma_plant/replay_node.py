@@ -59,7 +59,7 @@ from .contract import JOINT_STATES_TOPIC
 from .contract import LOAD_CELL_TOPIC
 from .contract import MIRROR_QOS
 from .contract import ns_to_stamp
-from .contract import SAMPLE_QOS
+from .contract import SAMPLE_WRITER_QOS
 from .contract import SAMPLE_TOPIC
 from .contract import SHAFT_FRAME
 from .contract import WIRE_FRAMES
@@ -152,7 +152,7 @@ class ReplayNode(Node):
         self.record = rec
         self.t, self.seq, self.fields = playback_rows(rec, rig)
         self.has_torque = rec.has('torque')
-        self._sample_pub = self.create_publisher(Sample, SAMPLE_TOPIC, SAMPLE_QOS)
+        self._sample_pub = self.create_publisher(Sample, SAMPLE_TOPIC, SAMPLE_WRITER_QOS)
         self._joint_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, MIRROR_QOS)
         self._wrench_pub = (self.create_publisher(WrenchStamped, LOAD_CELL_TOPIC, MIRROR_QOS)
                             if self.has_torque else None)

@@ -65,6 +65,16 @@ _LONG_RUN = 20
 ON_STUCK = ("refuse", "split", "ignore")
 #: ``on_jump`` choices of :func:`check_for_fit`.
 ON_JUMP = ("refuse", "split")
+#: The repairs a refusal names, as ``key='value'`` in its message.
+REPAIRS = (("on_stuck", "split"), ("on_stuck", "ignore"), ("on_jump", "split"))
+
+
+def name_repairs(message: str, spell) -> str:
+    """``message`` with each repair it names (``on_stuck='split'``, ...) spelled
+    ``spell(key, value)``: the option or parameter that chooses it where the user is."""
+    for key, value in REPAIRS:
+        message = message.replace(f"{key}='{value}'", spell(key, value))
+    return message
 #: A step of the clock against the sample count by more than this share of a period,
 #: lasting longer than half of JUMP_WINDOW samples, is a clock jump.
 JUMP_PERIODS = 0.5
@@ -410,7 +420,7 @@ def check_size(path: str | os.PathLike, available: int | None = None) -> int:
     return need
 
 
-__all__ = ["ClockJump", "JUMP_PERIODS", "LOAD_MEMORY", "ON_JUMP", "ON_STUCK", "STUCK_FALSE_ALARM", "STUCK_SECONDS", "StuckRun",
-           "available_memory", "check_for_fit", "check_size", "find_clock_jumps", "find_implausible",
-           "find_stuck",
-           "load_memory"]
+__all__ = ["ClockJump", "JUMP_PERIODS", "LOAD_MEMORY", "ON_JUMP", "ON_STUCK", "REPAIRS",
+           "STUCK_FALSE_ALARM", "STUCK_SECONDS", "StuckRun", "available_memory", "check_for_fit",
+           "check_size", "find_clock_jumps", "find_implausible", "find_stuck", "load_memory",
+           "name_repairs"]

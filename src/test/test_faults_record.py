@@ -172,9 +172,10 @@ def test_sma_identify_on_stuck_split_or_ignore_goes_on(tmp_path, capsys, choice)
     assert len(report["segments"]["pieces"]) == (2 if choice == "split" else 1)
 
 
-def test_the_api_checks_only_when_asked_as_the_recorder_node_calls_it(tmp_path):
-    """sma_core.identify.api without on_stuck/on_jump (the recorder node's ~/fit) fits the
-    record as given; with either, the record checks run (the other one: refuse)."""
+def test_the_api_checks_only_when_asked(tmp_path):
+    """sma_core.identify.api without on_stuck/on_jump fits the record as given; with either,
+    the record checks run (the other one: refuse). sma-identify and the recorder node's
+    ~/fit always ask (refuse by default)."""
     from sma_core.identify import api
     short = simulated_record(Model(), duration=6.0, seed=5)
     T = np.array(short["T_b"])

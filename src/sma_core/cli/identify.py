@@ -22,13 +22,9 @@ import sys
 
 from ..effects import UnknownEffectError
 from ..record import RecordError
-from ..record_checks import ON_JUMP, ON_STUCK
+from ..record_checks import ON_JUMP, ON_STUCK, name_repairs
 from ..rig import RigError
 
-
-#: How sma_core.record_checks names a repair, and the option that chooses it here.
-_REPAIRS = (("on_stuck='split'", "--on-stuck split"), ("on_stuck='ignore'", "--on-stuck ignore"),
-            ("on_jump='split'", "--on-jump split"))
 
 
 def _effects(text: str | None) -> list[str]:
@@ -107,9 +103,7 @@ def main(argv: list[str] | None = None) -> int:
             TypeError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         if isinstance(exc, RecordError):    # the record checks name their repairs as keywords
-            msg = str(msg)
-            for keyword, option in _REPAIRS:
-                msg = msg.replace(keyword, option)
+            msg = name_repairs(str(msg), lambda key, value: f"--{key.replace('_', '-')} {value}")
         print(f"sma-identify: error: {msg}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
