@@ -175,9 +175,9 @@ def test_services_start_stop_csv_and_fit(start_executable, ros_env, tmp_path):
         assert lines["fit_message"].startswith("not available")
 
 
-SERVICE_CLIENT = r"""
-import subprocess, sys, time, rclpy
-from sma_msgs.srv import StartRecording, StopRecording, FitRecording
+#: The start of each service-client script: a node and call(srv, name, request).
+CLIENT_PRELUDE = r"""
+import rclpy
 rclpy.init()
 node = rclpy.create_node('recorder_client')
 def call(srv, name, req, timeout=120):
@@ -187,6 +187,11 @@ def call(srv, name, req, timeout=120):
     rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
     assert fut.done(), name
     return fut.result()
+"""
+
+SERVICE_CLIENT = CLIENT_PRELUDE + r"""
+import subprocess, sys, time
+from sma_msgs.srv import StartRecording, StopRecording, FitRecording
 r = call(StartRecording, '/recorder/start', StartRecording.Request())
 assert r.success, r.message
 r2 = call(StartRecording, '/recorder/start', StartRecording.Request())
@@ -289,20 +294,11 @@ def test_fit_refuses_a_stuck_sensor_naming_the_parameter_that_repairs_it(start_e
     assert "refused" in rec_proc.read_log()
 
 
-STUCK_CLIENT = r"""
-import sys, rclpy
+STUCK_CLIENT = CLIENT_PRELUDE + r"""
+import sys
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from sma_msgs.srv import FitRecording
-rclpy.init()
-node = rclpy.create_node('recorder_client')
-def call(srv, name, req, timeout=120):
-    cli = node.create_client(srv, name)
-    assert cli.wait_for_service(timeout_sec=30), name
-    fut = cli.call_async(req)
-    rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
-    assert fut.done(), name
-    return fut.result()
 f = call(FitRecording, '/recorder/fit', FitRecording.Request(path=sys.argv[1]))
 print(f'fit_success={f.success}'); print(f'fit_message={f.message}')
 def set_param(value):

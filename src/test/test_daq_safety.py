@@ -31,11 +31,15 @@ def bench(tmp_path_factory):
         yield b
 
 
-def driver_on(bench, kind, samples, **kw):
+def bench_map(bench, kind, **device):
+    """The shipped bench channel map of ``kind``, pointed at this bench (``device``: more keys)."""
     cm = load_channel_map(default_map_path(f"bench_{kind}"))
     port = bench.modbus_port if kind == "modbus" else bench.serial_path
-    cm = dataclasses.replace(cm, device={**cm.device, "port": port})
-    drv = DaqDriver(cm, samples.append, rate=RATE, recovery_samples=10, **kw)
+    return dataclasses.replace(cm, device={**cm.device, "port": port, **device})
+
+
+def driver_on(bench, kind, samples, **kw):
+    drv = DaqDriver(bench_map(bench, kind), samples.append, rate=RATE, recovery_samples=10, **kw)
     drv.configure()
     drv.activate()
     return drv
@@ -287,10 +291,7 @@ def stall_at_full_drive(bench, kind, limit, seconds=0.8, trip=True):
     true wire temperature and samples read after it. ``trip=False``: a device without
     one (serial: an older firmware, the bench's ``no_trip``; Modbus: its trip disarmed)."""
     from sma_core.daq.device import Daq
-    cm = load_channel_map(default_map_path(f"bench_{kind}"))
-    port = bench.modbus_port if kind == "modbus" else bench.serial_path
-    cm = dataclasses.replace(cm, device={**cm.device, "port": port, "watchdog": 0.5})
-    daq = Daq(cm)
+    daq = Daq(bench_map(bench, kind, watchdog=0.5))
     if trip or kind == "serial":
         trips = daq.set_temperature_trip(limit, 2.0)
     else:
