@@ -75,6 +75,12 @@ OUTPUT_SIGNALS = ("current_a", "current_b", "u", "enable")
 UNITS = {"theta": "rad", "torque": "N*m", "temperature_a": "degC", "temperature_b": "degC",
          "current_a": "A", "current_b": "A", "u": "-", "enable": "-"}
 RAW_TYPES = {"uint16": (0, 65535), "int16": (-32768, 32767)}
+
+
+def register_code(value: int, raw_type: str | None) -> int:
+    """The raw code a 16-bit Modbus register holds (two's complement for ``int16``)."""
+    return value - 65536 if raw_type == "int16" and value >= 32768 else value
+
 CLOCKS = ("device", "host_monotonic", "none")
 
 # Defaults of the device section, per back-end (key: (default, kind, doc)).

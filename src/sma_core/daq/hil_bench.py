@@ -62,7 +62,7 @@ from ..model import Model
 from ..rig import Rig, load_rig
 from ..sensors import Sensors
 from . import serial_protocol as sp
-from .channels import RAW_TYPES, ChannelMap, load_channel_map, default_map_path
+from .channels import RAW_TYPES, ChannelMap, default_map_path, load_channel_map, register_code
 from .trip import TripLatch
 
 #: SCHED_FIFO priority of the bench's threads (0: normal), see :func:`realtime`.
@@ -109,9 +109,9 @@ class BenchPlant:
         self.trip_support = True
         self.sample_period = 0.002
         self._judged_t = self.t
-        obs0 = self.stepper.observe()
         #: The hottest true wire temperatures since the start or reset_peak(), degC.
-        self.peak = {"T_a": obs0["T_a"], "T_b": obs0["T_b"]}
+        self.peak: dict[str, float] = {}
+        self.reset_peak()
         self.codes: dict[str, int] = dict(self._safe_codes())
         self.last_write = -math.inf
         self.watchdog_trips = 0
@@ -425,18 +425,16 @@ class ModbusBench:
                     self.plant.watchdog = int(v) / 1000.0
                 for name, ch in self.plant.cmap.outputs.items():
                     if ch.address == a:
-                        codes[name] = v - 65536 if ch.raw_type == "int16" and v >= 32768 else v
+                        codes[name] = register_code(v, ch.raw_type)
                 for name, ch in self.plant.cmap.inputs.items():
                     if ch.trip_register is not None and a in (ch.trip_register, ch.trip_register + 1):
                         self._trip_regs.setdefault(name, [0, 0])[a - ch.trip_register] = (
-                            v - 65536 if ch.raw_type == "int16" and v >= 32768 else v)
+                            register_code(v, ch.raw_type))
                         tripped.add(name)
             # Trip registers (trip code, rearm code): armed when the two differ, off when equal.
-            for name in tripped:
-                trip, rearm = self._trip_regs[name]
-                if not self.plant.trip_support:
-                    continue
-                self.plant.set_trip(name, trip, rearm)
+            if self.plant.trip_support:
+                for name in tripped:
+                    self.plant.set_trip(name, *self._trip_regs[name])
             if codes:
                 self.plant.write(codes, reason="command" if not _all_safe(self.plant, codes)
                                  else "host_safe")
@@ -478,14 +476,6 @@ _EPOCH = time.monotonic()
 
 def _all_safe(plant: BenchPlant, codes) -> bool:
     return all(plant.cmap.outputs[n].safe_code() == c for n, c in codes.items() if n in plant.cmap.outputs)
-
-
-def _no_trip(plant: BenchPlant, on: bool) -> None:
-    """An older firmware: no over-temperature trip (the host's requests are refused or ignored)."""
-    with plant._lock:
-        plant.trip_support = not on
-        if on:
-            plant.trip.clear()
 
 
 def _stuck(plant: BenchPlant, signal: str, on: bool) -> None:
@@ -624,7 +614,10 @@ class SerialBench:
 
     def no_trip(self, on: bool = True) -> None:
         """A firmware without the TRIP frame: answered ``ERR,SYNTAX,unknown-frame``."""
-        _no_trip(self.plant, on)
+        with self.plant._lock:
+            self.plant.trip_support = not on
+            if on:
+                self.plant.trip.clear()
 
     # ------------------------------------------------------------ device
     def _send(self, data: bytes) -> bool:

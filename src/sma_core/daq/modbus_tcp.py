@@ -42,7 +42,7 @@ from pymodbus.exceptions import ConnectionException, ModbusException, ModbusIOEx
 
 from .backend import (Backend, DeviceError, DeviceInfo, DeviceTimeout, DeviceUnavailable,
                       ProtocolError, RawSample, unwrap)
-from .channels import ChannelMap
+from .channels import ChannelMap, register_code
 from .serial_line import nearest_wrap
 
 MAX_REGISTERS_PER_READ = 125  # Modbus limit of FC3/FC4
@@ -58,10 +58,6 @@ def register_runs(addresses, merge_gap: int = 0,
         else:
             runs.append([a, 1])
     return [(s, c) for s, c in runs]
-
-
-def _signed(value: int, raw_type: str | None) -> int:
-    return value - 65536 if raw_type == "int16" and value >= 32768 else value
 
 
 class ModbusBackend(Backend):
@@ -238,7 +234,7 @@ class ModbusBackend(Backend):
         values = {}
         flagged = []
         for name, ch in self.cmap.inputs.items():
-            values[name] = _signed(regs[ch.address], ch.raw_type)
+            values[name] = register_code(regs[ch.address], ch.raw_type)
             if ch.status_register is not None and regs[ch.status_register]:
                 flagged.append(name)
         dev_seq = None
