@@ -271,7 +271,9 @@ def test_device_pulled_away_over_dds(start_executable, client, tmp_path, backend
                      f'{kind} on /diagnostics', u=1.0)
         level, message, values = client.status('connection')
         assert values['realtime'] == 'true'
+        assert float(values['gil_switch_interval_ms']) == pytest.approx(0.25)  # 2 ms / 8
         assert int(values['safe_events']) >= 1
+        print(f"\n{backend} {kind}: safe_latency_max_ms {values['safe_latency_max_ms']}")
         assert float(values['safe_latency_max_ms']) < 2.0
         if remove is not None:
             bench.fault(backend, **remove)

@@ -449,6 +449,7 @@ class DaqDriverNode(LifecycleNode):
         conn.values = [KeyValue(key=k, value=str(v)) for k, v in (
             ('connected', str(drv.connected).lower()), ('state', drv.state),
             ('backend', self.cmap.backend), ('realtime', str(drv.realtime).lower()),
+            ('gil_switch_interval_ms', f'{1e3 * drv.switch_interval:.3f}'),
             ('disconnects', st['disconnects']),
             ('reconnects', st['reconnects']), ('connect_failures', st['connect_failures']),
             ('errors', ', '.join(f'{k}={v}' for k, v in errors.items()) or 'none'),

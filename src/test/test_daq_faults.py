@@ -19,6 +19,7 @@ The bench (pymodbus server, pty device, model) runs in its own process
 import collections
 import dataclasses
 import gc
+import sys
 import threading
 import time
 import tracemalloc
@@ -215,10 +216,14 @@ def test_over_temperature_cut_by_the_driver(bench):
 
 @pytest.mark.slow
 def test_deactivate_makes_the_outputs_safe_first(bench):
+    before = sys.getswitchinterval()
     with Running(bench, "modbus") as run:
         run.wait(run.driving, 10.0, "drive enabled")
+        # While sampling, the GIL is handed over within an eighth of the sample period.
+        assert sys.getswitchinterval() == pytest.approx(run.driver.info.period / 8.0)
         took = run.driver.deactivate()
         assert took
+        assert sys.getswitchinterval() == pytest.approx(before)
         # Synchronously: when deactivate returns, the device has both currents off.
         st = run.device.state()
         assert (st["i_a"], st["i_b"]) == (0.0, 0.0)

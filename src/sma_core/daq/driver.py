@@ -47,6 +47,7 @@ import collections
 import dataclasses
 import math
 import os
+import sys
 import threading
 import time
 from typing import Callable
@@ -176,6 +177,8 @@ class DaqDriver:
         self._active = False
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self.switch_interval = sys.getswitchinterval()  # s, the GIL's while sampling
+        self._switch_interval_before: float | None = None
         self._hold = self.recovery_samples
         self._last_good = time.monotonic()
         self._last_seq: int | None = None
@@ -260,8 +263,26 @@ class DaqDriver:
         self._hold = self.recovery_samples
         self.behind = False
         self.state = "active"
+        self._set_switch_interval()
         self._thread = threading.Thread(target=self._run, name="daq-sampling", daemon=True)
         self._thread.start()
+
+    def _set_switch_interval(self) -> None:
+        """GIL switch interval of the process: an eighth of the sample period.
+
+        Every blocking call of the sampling thread (a socket write, a wait for a
+        frame) releases the GIL, and taking it back waits until the thread that
+        holds it (the node's executor) is asked to let go: up to the interval,
+        5 ms by default, longer than the 2 ms period at 500 Hz and also under
+        SCHED_FIFO. ``test/bench/gil_switch.py`` on a 2-core host, one busy Python
+        thread: a 20-byte socket write by a SCHED_FIFO thread took up to 10.1 ms
+        (99th percentile 5.2 ms) at 5 ms, up to 0.3 ms (0.02 ms) at 0.25 ms.
+        Restored at :meth:`deactivate`.
+        """
+        if self._switch_interval_before is None:
+            self._switch_interval_before = sys.getswitchinterval()
+        self.switch_interval = min(self._switch_interval_before, self.info.period / 8.0)
+        sys.setswitchinterval(self.switch_interval)
 
     def deactivate(self) -> bool:
         """Outputs safe first, then stop sampling. True if the device took the safe state."""
@@ -272,6 +293,9 @@ class DaqDriver:
         if self._thread is not None:
             self._thread.join(timeout=5.0)
             self._thread = None
+        if self._switch_interval_before is not None:
+            sys.setswitchinterval(self._switch_interval_before)
+            self._switch_interval_before = None
         self.state = "inactive" if self.connected else "unconfigured"
         return took
 
