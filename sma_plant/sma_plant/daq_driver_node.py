@@ -75,6 +75,7 @@ from sma_msgs.msg import Sample
 from .contract import COMMAND_QOS
 from .contract import COMMAND_TOPIC
 from .contract import deliver_last_sample
+from .outbox import Outbox
 from .contract import DIAGNOSTICS_QOS
 from .contract import DIAGNOSTICS_TOPIC
 from .contract import JOINT_NAME
@@ -204,6 +205,9 @@ class DaqDriverNode(LifecycleNode):
         self._command_sub = None
         self._previous = None
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        # Every publish goes through it: neither the sampling thread nor the executor waits
+        # on DDS (the sampling thread would wait for the GIL a blocked publish holds).
+        self.outbox = Outbox(logger=self.get_logger())
         self._diag_timer = self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -316,6 +320,7 @@ class DaqDriverNode(LifecycleNode):
 
     def _destroy_interfaces(self):
         if self._pubs is not None:
+            self.outbox.flush(1.0)
             for key in ('sample', 'joint', 'wrench'):
                 if self._pubs[key] is not None:
                     self.destroy_lifecycle_publisher(self._pubs[key])
@@ -360,7 +365,7 @@ class DaqDriverNode(LifecycleNode):
         msg.u = s.u
         msg.u_requested = s.u_requested
         msg.safety = s.safety
-        pubs['sample'].publish(msg)
+        self.outbox.publish(pubs['sample'], msg)
         self._log_transition(s)
         if not self._p['publish_mirrors']:
             self._previous = s
@@ -373,13 +378,13 @@ class DaqDriverNode(LifecycleNode):
         dt = s.t_sample - prev.t_sample if prev is not None else 0.0
         # The DAQ measures no velocity: backward difference of the measured angle.
         joint.velocity = [(s.theta - prev.theta) / dt if dt > 0 else 0.0]
-        pubs['joint'].publish(joint)
+        self.outbox.publish(pubs['joint'], joint)
         if pubs['wrench'] is not None:
             wrench = WrenchStamped()
             wrench.header.stamp = stamp
             wrench.header.frame_id = SHAFT_FRAME
             wrench.wrench.torque.z = s.torque
-            pubs['wrench'].publish(wrench)
+            self.outbox.publish(pubs['wrench'], wrench)
         for pub, frame, value in zip(pubs['temps'], WIRE_FRAMES,
                                      (s.temperature_a, s.temperature_b)):
             temp = Temperature()
@@ -387,7 +392,7 @@ class DaqDriverNode(LifecycleNode):
             temp.header.frame_id = frame
             temp.temperature = value
             temp.variance = 0.0  # unknown (sensor_msgs convention)
-            pub.publish(temp)
+            self.outbox.publish(pub, temp)
         self._previous = s
 
     def _log_transition(self, s):
@@ -433,7 +438,7 @@ class DaqDriverNode(LifecycleNode):
             timing.message = 'not sampling'
             drive.message = 'outputs safe (not configured)'
             array.status = [conn, timing, drive]
-            self._diag_pub.publish(array)
+            self.outbox.publish(self._diag_pub, array)
             return
         st = drv.stats.snapshot()
         errors = {k: v for k, v in st['errors'].items() if v}
@@ -464,12 +469,16 @@ class DaqDriverNode(LifecycleNode):
         rate = st['rate']
         lat = st['latency']
         active = drv.state in ('active', 'reconnecting')
+        outbox, held_up = self.outbox.diagnostics()
         if not active:
             timing.level = DiagnosticStatus.OK
             timing.message = 'inactive: not sampling'
         elif not (rate == rate) or rate < 0.95 * target:
             timing.level = DiagnosticStatus.WARN
             timing.message = f'publishing {rate:.1f} Hz of {target:g} Hz'
+        elif held_up:
+            timing.level = DiagnosticStatus.WARN
+            timing.message = held_up
         else:
             timing.level = DiagnosticStatus.OK
             timing.message = f'publishing {rate:.1f} Hz'
@@ -490,7 +499,7 @@ class DaqDriverNode(LifecycleNode):
             ('behind_device_worst_ms', f'{1e3 * drv.behind_worst:.3f}'),
             ('latency_p50_ms', f'{1e3 * lat["p50"]:.3f}'),
             ('latency_p99_ms', f'{1e3 * lat["p99"]:.3f}'),
-            ('latency_max_ms', f'{1e3 * lat["max"]:.3f}'))]
+            ('latency_max_ms', f'{1e3 * lat["max"]:.3f}')) + tuple(outbox)]
         last = drv.last_sample
         bits = last.safety if last is not None else int(SafetyBits.STALE_COMMAND)
         if not active:
@@ -529,7 +538,7 @@ class DaqDriverNode(LifecycleNode):
             ('temperature_hysteresis', f'{lim.temperature_hysteresis:g}'),
             ('device_trip', drv.trip_status()))]
         array.status = [conn, timing, drive]
-        self._diag_pub.publish(array)
+        self.outbox.publish(self._diag_pub, array)
 
 
 class Autostart:
@@ -584,8 +593,9 @@ def main(args=None):
         if node.driver is not None:
             node.driver.shutdown()
             node.publish_shutdown()
-            if node._pubs is not None:
+            if node._pubs is not None and node.outbox.flush(1.0):
                 deliver_last_sample(node._pubs['sample'], node.get_logger(), 1.0)
+        node.outbox.close(0.5)
         node.get_logger().info('stopped: outputs safe, device closed')
         executor.shutdown(timeout_sec=2.0)
         node.destroy_node()

@@ -77,6 +77,7 @@ from .contract import CLOCK_TOPIC
 from .contract import COMMAND_QOS
 from .contract import COMMAND_TOPIC
 from .contract import deliver_last_sample
+from .outbox import Outbox
 from .contract import DIAGNOSTICS_QOS
 from .contract import DIAGNOSTICS_TOPIC
 from .contract import JOINT_NAME
@@ -351,6 +352,8 @@ class PlantNode(Node):
                                                DIAGNOSTICS_QOS)
         self._clock_pub = (None if self.real_time else
                            self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS))
+        # In real time the loop never waits on DDS; faster than real time it publishes itself.
+        self.outbox = Outbox(logger=self.get_logger(), threaded=self.real_time)
         self._commands = collections.deque()
         self._last_command_stamp_ns = -1
         self._commands_received = 0
@@ -386,7 +389,7 @@ class PlantNode(Node):
         stamp = ns_to_stamp(stamp_ns, self._stamp)
         if self._clock_pub is not None:
             self._clock_msg.clock = stamp
-            self._clock_pub.publish(self._clock_msg)
+            self.outbox.publish(self._clock_pub, self._clock_msg)
         msg = self._sample
         msg.header.stamp = stamp
         msg.sequence = s['sequence']
@@ -399,7 +402,7 @@ class PlantNode(Node):
         msg.u = s['u']
         msg.u_requested = s['u_requested']
         msg.safety = s['safety']
-        self._sample_pub.publish(msg)
+        self.outbox.publish(self._sample_pub, msg)
         if not self.publish_mirrors:
             self._previous_theta = None
             return
@@ -410,17 +413,17 @@ class PlantNode(Node):
         previous = self._previous_theta
         joint.velocity = [0.0 if previous is None else (s['theta'] - previous) * self.daq.rate_hz]
         self._previous_theta = s['theta']
-        self._joint_pub.publish(joint)
+        self.outbox.publish(self._joint_pub, joint)
         if self._wrench_pub is not None:
             self._wrench.header.stamp = stamp
             self._wrench.wrench.torque.z = s['torque']
-            self._wrench_pub.publish(self._wrench)
+            self.outbox.publish(self._wrench_pub, self._wrench)
         for pub, temp, channel in zip(self._temp_pubs, self._temps, ('T_a', 'T_b')):
             temp.header.stamp = stamp
             temp.temperature = s[channel]
             std = self.sensors.channels[channel].noise_std if self.sensors.noise else 0.0
             temp.variance = std * std
-            pub.publish(temp)
+            self.outbox.publish(pub, temp)
 
     # ------------------------------------------------------------ diagnostics
     def _publish_diagnostics(self, s, stamp_ns, stats, message=None):
@@ -454,9 +457,13 @@ class PlantNode(Node):
         timing.hardware_id = 'simulated'
         target = self.daq.rate_hz
         achieved = stats['rate_hz']
+        outbox, held_up = self.outbox.diagnostics()
         if self.real_time and achieved < 0.99 * target:
             timing.level = DiagnosticStatus.WARN
             timing.message = f'publishing {achieved:.1f} Hz of {target:g} Hz'
+        elif held_up:
+            timing.level = DiagnosticStatus.WARN
+            timing.message = held_up
         else:
             timing.level = DiagnosticStatus.OK
             timing.message = f'publishing {achieved:.1f} Hz' + (
@@ -468,9 +475,10 @@ class PlantNode(Node):
             ('samples', str(s['sequence'] + 1)),
             ('late_ticks', str(stats['late'])),
             ('lateness_p99_ms', f'{stats["p99_ms"]:.3f}'),
-            ('lateness_max_ms', f'{stats["max_ms"]:.3f}'))]
+            ('lateness_max_ms', f'{stats["max_ms"]:.3f}'))] + [
+            KeyValue(key=k, value=v) for k, v in outbox]
         array.status = [drive, timing]
-        self._diag_pub.publish(array)
+        self.outbox.publish(self._diag_pub, array)
 
     # ------------------------------------------------------------ the DAQ loop
     def _drain_commands(self):
@@ -619,8 +627,9 @@ def main(args=None):
     try:
         node.run(stop)
     finally:
-        if rclpy.ok():
+        if rclpy.ok() and node.outbox.flush(1.0):
             deliver_last_sample(node._sample_pub, node.get_logger(), 1.0)
+        node.outbox.close(0.5)
         executor.shutdown(timeout_sec=2.0)
         spinner.join(timeout=2.0)
         node.destroy_node()

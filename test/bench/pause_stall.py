@@ -1,4 +1,4 @@
-"""Does a stopped controller stall the plant? (docs/faults.md, Open 10)
+"""Does a stopped controller stall the plant? (docs/faults.md, section 2: it did, 1 in 40)
 
     ./sma shell python test/bench/pause_stall.py [N]
 
