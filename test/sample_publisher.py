@@ -4,7 +4,9 @@
 
 Waits until a subscriber is matched on /sma/sample, publishes ``count`` samples
 (sequence 0..count-1, theta = sequence * 1e-3 rad) from a steady-clock timer,
-prints ``published N first_stamp_ns last_stamp_ns``, keeps spinning
+stamped as docs/driver-contract.md has a real-time driver stamp them (the first
+sample's system time + sequence / rate: exactly periodic, whatever the timer's
+jitter; a late tick delays publication, never a stamp), prints ``published N first_stamp_ns last_stamp_ns``, keeps spinning
 ``--linger`` s so reliable delivery can finish, then exits 0.
 """
 
@@ -48,8 +50,10 @@ def main() -> int:
         if k >= args.count:
             return
         msg = Sample()
-        now = node.get_clock().now()
-        msg.header.stamp = now.to_msg()
+        if state["first"] is None:
+            state["first"] = node.get_clock().now().nanoseconds
+        ns = state["first"] + round(k * 1e9 / args.rate)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
         msg.header.frame_id = "sma_shaft"
         msg.sequence = k
         msg.theta = k * 1e-3
@@ -62,8 +66,6 @@ def main() -> int:
         msg.u_requested = msg.u
         msg.safety = 0
         pub.publish(msg)
-        ns = now.nanoseconds
-        state["first"] = ns if state["first"] is None else state["first"]
         state["last"] = ns
         state["k"] = k + 1
 

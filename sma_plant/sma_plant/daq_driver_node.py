@@ -75,7 +75,6 @@ from sma_msgs.msg import Sample
 from .contract import COMMAND_QOS
 from .contract import COMMAND_TOPIC
 from .contract import deliver_last_sample
-from .outbox import Outbox
 from .contract import DIAGNOSTICS_QOS
 from .contract import DIAGNOSTICS_TOPIC
 from .contract import JOINT_NAME
@@ -88,6 +87,7 @@ from .contract import SAMPLE_TOPIC
 from .contract import SHAFT_FRAME
 from .contract import WIRE_FRAMES
 from .contract import WIRE_TEMPERATURE_TOPICS
+from .outbox import Outbox
 from .polled import PolledSubscription
 
 SUCCESS = TransitionCallbackReturn.SUCCESS

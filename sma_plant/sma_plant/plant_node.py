@@ -77,7 +77,6 @@ from .contract import CLOCK_TOPIC
 from .contract import COMMAND_QOS
 from .contract import COMMAND_TOPIC
 from .contract import deliver_last_sample
-from .outbox import Outbox
 from .contract import DIAGNOSTICS_QOS
 from .contract import DIAGNOSTICS_TOPIC
 from .contract import JOINT_NAME
@@ -91,6 +90,7 @@ from .contract import SHAFT_FRAME
 from .contract import stamp_to_ns
 from .contract import WIRE_FRAMES
 from .contract import WIRE_TEMPERATURE_TOPICS
+from .outbox import Outbox
 from .polled import PolledSubscription
 
 #: Poll period of a lockstep tick waiting for its command, s.
