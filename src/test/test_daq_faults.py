@@ -223,7 +223,7 @@ def test_deactivate_makes_the_outputs_safe_first(bench):
         assert sys.getswitchinterval() == pytest.approx(run.driver.info.period / 8.0)
         took = run.driver.deactivate()
         assert took
-        assert sys.getswitchinterval() == pytest.approx(before)
+        assert sys.getswitchinterval() == pytest.approx(before) == run.driver.switch_interval
         # Synchronously: when deactivate returns, the device has both currents off.
         st = run.device.state()
         assert (st["i_a"], st["i_b"]) == (0.0, 0.0)

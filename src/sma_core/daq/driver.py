@@ -295,6 +295,7 @@ class DaqDriver:
             self._thread = None
         if self._switch_interval_before is not None:
             sys.setswitchinterval(self._switch_interval_before)
+            self.switch_interval = self._switch_interval_before
             self._switch_interval_before = None
         self.state = "inactive" if self.connected else "unconfigured"
         return took
