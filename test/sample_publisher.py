@@ -6,8 +6,9 @@ Waits until a subscriber is matched on /sma/sample, publishes ``count`` samples
 (sequence 0..count-1, theta = sequence * 1e-3 rad) from a steady-clock timer,
 stamped as docs/driver-contract.md has a real-time driver stamp them (the first
 sample's system time + sequence / rate: exactly periodic, whatever the timer's
-jitter; a late tick delays publication, never a stamp), prints ``published N first_stamp_ns last_stamp_ns``, keeps spinning
-``--linger`` s so reliable delivery can finish, then exits 0.
+jitter; a late tick delays publication, never a stamp), prints
+``published N first_stamp_ns last_stamp_ns``, keeps spinning ``--linger`` s so
+reliable delivery can finish, then exits 0.
 """
 
 import argparse
