@@ -19,6 +19,7 @@ process (test/fault_probe.py).
 """
 
 import math
+import re
 import signal
 import time
 
@@ -63,7 +64,23 @@ def start_controller(start_executable):
 def start_recorder(start_executable, bag):
     return start_executable('sma_identification', 'recorder', '--ros-args',
                             '-p', 'autostart:=true', '-p', f'bag_path:={bag}',
-                            '-p', 'topics:=[/sma/sample]', '-p', 'stats_period:=2.0')
+                            '-p', 'topics:=[/sma/sample]', '-p', 'stats_period:=0.5')
+
+
+def wait_recorded(recorder, stamp_ns, timeout):
+    """Until the recorder's statistics line says it has written a sample stamped at or after
+    ``stamp_ns`` (its "newest sample stamp", printed every ``stats_period``)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        stamps = [int(s) * 1_000_000_000 + int(ns) for s, ns in
+                  re.findall(r'newest sample stamp (\d+)\.(\d{9})', recorder.read_log())]
+        if stamps and max(stamps) >= stamp_ns:
+            return
+        assert recorder.poll() is None, f'the recorder exited:\n{recorder.read_log()}'
+        assert time.monotonic() < deadline, (
+            f'the recorder wrote no sample stamped {stamp_ns} within {timeout} s '
+            f'(newest {max(stamps, default=None)}):\n{recorder.read_log()}')
+        time.sleep(0.05)
 
 
 def wait_running(probe, since_ns, seconds=2.0, timeout=90):
@@ -243,7 +260,11 @@ def test_any_start_order_comes_up_and_the_bag_keeps_every_run(start_executable, 
     took = (time.time_ns() - began) * 1e-9
     rec_proc = running['recorder']
     rec_proc.wait_for_log(r'first message on /sma/sample', timeout=60)
+    # The first messages may be a driver's transient-local history: stop only once the
+    # recorder has written a sample as new as the newest this probe has seen by now.
     stopped = time.time_ns()
+    newest = max(stamp_to_ns(m.header.stamp) for m, t in probe.messages('sample') if t < stopped)
+    wait_recorded(rec_proc, newest, timeout=60)
     rec_proc.send_signal(signal.SIGINT)
     assert rec_proc.wait(30) == 0
     try:

@@ -114,6 +114,7 @@ class _Recording:
         self.sequence_gaps = 0
         self.duplicates = 0
         self.last_sequence: int | None = None
+        self.newest_stamp_ns: int | None = None
         self._recent: collections.deque = collections.deque()
         self._recent_keys: set = set()
         self.max_queue = 0
@@ -168,7 +169,11 @@ class _Recording:
         self._recent_keys.add(key)
         if len(self._recent) > DEDUP_WINDOW:
             self._recent_keys.discard(self._recent.popleft())
-        seq = int(self._store.deserialize_cdr(data, smabag.SAMPLE_TYPE).sequence)
+        msg = self._store.deserialize_cdr(data, smabag.SAMPLE_TYPE)
+        seq = int(msg.sequence)
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if self.newest_stamp_ns is None or stamp > self.newest_stamp_ns:
+            self.newest_stamp_ns = stamp
         if self.last_sequence is not None and seq > self.last_sequence + 1:
             self.sequence_gaps += seq - self.last_sequence - 1
         self.last_sequence = seq
@@ -192,12 +197,17 @@ class _Recording:
         return self.writer.message_count
 
     def summary(self) -> str:
+        """Counts so far; with the newest sample stamp written (seconds, as ROS logs print
+        time), so a reader can tell a recorder still draining a history from one caught up."""
         dt = time.monotonic() - self.started
         parts = [f"{t} {self.writer.counts.get(t, 0)}" for t in self.received if self.received[t]]
+        newest = self.newest_stamp_ns
+        newest = ("" if newest is None else
+                  f"; newest sample stamp {newest // 1_000_000_000}.{newest % 1_000_000_000:09d}")
         return (f"{self.written} messages in {dt:.1f} s ({', '.join(parts) or 'none yet'}); "
                 f"dropped {sum(self.dropped.values())}, lost upstream "
                 f"{self.sequence_gaps}, re-delivered (dropped) {self.duplicates}, "
-                f"queue max {self.max_queue}")
+                f"queue max {self.max_queue}{newest}")
 
 
 class RecorderNode(Node):
