@@ -272,9 +272,13 @@ def test_device_pulled_away_over_dds(start_executable, client, tmp_path, backend
         level, message, values = client.status('connection')
         assert values['realtime'] == 'true'
         assert float(values['gil_switch_interval_ms']) == pytest.approx(0.25)  # 2 ms / 8
-        assert int(values['safe_events']) >= 1
-        print(f"\n{backend} {kind}: safe_latency_max_ms {values['safe_latency_max_ms']}")
-        assert float(values['safe_latency_max_ms']) < 2.0
+        # The fault found the drive on: the cut of that current within 2 ms of detection
+        # (the safe state repeated while the fault persists cuts nothing: reported only).
+        assert 1 <= int(values['cut_events']) <= int(values['safe_events'])
+        print(f"\n{backend} {kind}: cut_latency_max_ms {values['cut_latency_max_ms']} over "
+              f"{values['cut_events']} cut(s); safe_latency_max_ms "
+              f"{values['safe_latency_max_ms']} over {values['safe_events']} safe commands")
+        assert float(values['cut_latency_max_ms']) < 2.0
         if remove is not None:
             bench.fault(backend, **remove)
         client.until(lambda got: got and got[-1].safety == 0 and

@@ -462,6 +462,8 @@ class DaqDriverNode(LifecycleNode):
              or 'none'),
             ('safe_events', st['safe_events']),
             ('safe_latency_max_ms', f'{1e3 * st["safe_latency_max"]:.3f}'),
+            ('cut_events', st['cut_events']),
+            ('cut_latency_max_ms', f'{1e3 * st["cut_latency_max"]:.3f}'),
             ('safe_confirmed_max_ms', f'{1e3 * st["safe_confirmed_max"]:.3f}'),
             ('device_watchdog_samples', st['device_watchdog']),
             ('last_error', st['last_error'] or 'none'))]

@@ -157,6 +157,8 @@ def test_fault_drives_safe_is_reported_and_recovers(bench, name):
         st = run.driver.stats
         assert run.driver.realtime, "SCHED_FIFO refused: the latency below would measure the load"
         assert st.safe_events >= 1
+        # The fault found the drive on: its first safe command cut a current.
+        assert 1 <= st.cut_events <= st.safe_events
         # Outputs safe within one sample period of detection (the code path, not the link).
         assert st.safe_latency_max < PERIOD, f"safe {1e3 * st.safe_latency_max:.3f} ms after detection"
         run.wait(lambda: run.device.currents() == (0.0, 0.0), 2.0, "device currents off")

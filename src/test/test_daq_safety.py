@@ -182,6 +182,7 @@ class AgedDaq:
         self.stop = None  # the driver's stop event, once it exists
         self.repeated = self.device_watchdog = 0
         self.last_safe_latency, self.last_safe_confirmed = None, math.nan
+        self.last_safe_cut = False
 
     def open(self, rate):
         from sma_core.daq.backend import DeviceInfo

@@ -158,6 +158,7 @@ class Daq:
         self.device_watchdog = 0
         self.last_safe_latency: float | None = None
         self.last_safe_confirmed = math.nan
+        self.last_safe_cut = False
         self.outputs_safe = True
 
     # ------------------------------------------------------------ lifecycle
@@ -285,9 +286,12 @@ class Daq:
         """Safe outputs for a fault detected at ``detected`` (monotonic s).
 
         Records ``last_safe_latency``: from detection to the safe command handed
-        to the link (what the host controls; the device acts on arrival), and
-        ``last_safe_confirmed``: to the device's acknowledgement (NaN: none).
+        to the link (what the host controls; the device acts on arrival),
+        ``last_safe_confirmed``: to the device's acknowledgement (NaN: none), and
+        ``last_safe_cut``: whether the last output written was a drive (the command
+        cut a current) rather than the safe state already (a repeat of it).
         """
+        self.last_safe_cut = not self.outputs_safe
         self.backend.last_safe_sent = None
         took = self.safe(confirm)
         done = time.monotonic()

@@ -326,9 +326,7 @@ class DaqDriver:
         kind = error_kind(exc)
         self.stats.error(kind, str(exc), getattr(exc, "channel", None) if kind in
                          ("range", "stuck", "status") else None)
-        if self.daq.last_safe_latency is not None:
-            self.stats.safe(self.daq.last_safe_latency, self.daq.last_safe_confirmed)
-            self.daq.last_safe_latency = None
+        self._count_safe()
         self._hold = self.recovery_samples
         now = time.monotonic()
         if now - self._err_t >= 1.0:
@@ -340,6 +338,13 @@ class DaqDriver:
             self._err_suppressed += 1
         if isinstance(exc, (DeviceTimeout, DeviceUnavailable)) or now - self._last_good > self.reconnect_after:
             self._disconnect(kind)
+
+    def _count_safe(self) -> None:
+        """Into the statistics: the safe command the device interface last timed."""
+        if self.daq.last_safe_latency is not None:
+            self.stats.safe(self.daq.last_safe_latency, self.daq.last_safe_confirmed,
+                            self.daq.last_safe_cut)
+            self.daq.last_safe_latency = None
 
     def _disconnect(self, why: str) -> None:
         self.daq.safe(confirm=False)
@@ -419,9 +424,10 @@ class DaqDriver:
             self._last_good = m.host_time
             backlog = getattr(self.daq.backend, "backlog", None)
             # Age of the reading, s: how far the host runs behind the device it drives.
-            age = time.monotonic() - m.t_sample
+            now = time.monotonic()
+            age = now - m.t_sample
             if age > self.stale_after:
-                self._fell_behind(age)
+                self._fell_behind(age, now)
             elif self.behind and not (backlog is not None and backlog()):
                 self._caught_up(age)
             if backlog is not None and age > self.max_latency and backlog():
@@ -437,8 +443,9 @@ class DaqDriver:
         with self._drive_lock:
             self.daq.safe()
 
-    def _fell_behind(self, age: float) -> None:
-        """A reading ``age`` s old: outputs safe now, held with DEVICE_FAULT until caught up."""
+    def _fell_behind(self, age: float, detected: float) -> None:
+        """A reading ``age`` s old, found so at ``detected`` (monotonic s): outputs safe
+        now, held with DEVICE_FAULT until caught up."""
         self.behind_worst = max(self.behind_worst, age)
         if self.behind:
             return
@@ -447,7 +454,8 @@ class DaqDriver:
         with self._drive_lock:
             if self._active:
                 # Cut at once (never raises): the device applies the last drive until told.
-                self.daq.safe()
+                self.daq.safe_after(detected, True)
+                self._count_safe()
         msg = (f"readings {age * 1e3:.0f} ms old: the host is behind the device; outputs "
                f"held safe (DEVICE_FAULT) until a reading within {self.stale_after * 1e3:g} ms")
         self.stats.last_error = msg

@@ -43,6 +43,7 @@ from pymodbus.exceptions import ConnectionException, ModbusException, ModbusIOEx
 from .backend import (Backend, DeviceError, DeviceInfo, DeviceTimeout, DeviceUnavailable,
                       ProtocolError, RawSample, unwrap)
 from .channels import ChannelMap, register_code
+from .immediate import send_now
 from .serial_line import nearest_wrap
 
 MAX_REGISTERS_PER_READ = 125  # Modbus limit of FC3/FC4
@@ -99,6 +100,10 @@ class ModbusBackend(Backend):
         self._read_runs = register_runs(addrs, d.get("merge_gap", 0) or 0)
         self._out_runs = register_runs([ch.address for ch in cmap.outputs.values()], 0)
         self._out_by_address = {ch.address: name for name, ch in cmap.outputs.items()}
+        # The safe state's requests, encoded once: a cut sends bytes, it builds nothing.
+        self._safe_requests = self._safe_frames(
+            {name: ch.safe_code() for name, ch in cmap.outputs.items()})
+        self._enable_safe_level = None if cmap.enable is None else bool(cmap.enable.code(False))
 
     @property
     def is_open(self) -> bool:
@@ -267,35 +272,35 @@ class ModbusBackend(Backend):
     def safe(self, confirm: bool = True) -> None:
         """Both currents off: the safe codes of every output, then the enable line off.
 
-        The requests are pre-encoded and written straight to the socket, the cut
-        first (on the wire within microseconds of the call, ``last_safe_sent``);
+        The requests are pre-encoded and written straight to the socket with the
+        GIL held (:func:`~sma_core.daq.immediate.send_now`: no wait for another
+        thread between detection, the cut and ``last_safe_sent``), the cut first;
         with ``confirm`` each answer is read and checked. Without it (the link
-        just timed out or garbled an answer) nothing is awaited, input pending on
-        the socket is discarded first (a close with unread data would reset the
-        connection and could drop the cut), and the connection is closed after
-        the requests have been handed to TCP.
+        just timed out or garbled an answer) nothing is awaited: once every
+        request has been handed to TCP, input pending on the socket is discarded
+        (a close with unread data would reset the connection and could drop the
+        cut) and the connection is closed.
         """
-        outputs = {name: ch.safe_code() for name, ch in self.cmap.outputs.items()}
         with self._lock:
             client = self._client
             if client is None or not client.connected:
                 raise DeviceUnavailable(f"modbus {self.host}:{self.port}: not connected")
-            if not confirm:
-                self._discard_input(client)
             sock = getattr(client, "socket", None)
             if sock is None:
                 raise DeviceUnavailable(f"modbus {self.host}:{self.port}: not connected")
-            frames = self._safe_frames(outputs)
-            if self.cmap.enable is not None:
-                self._enable_level = bool(self.cmap.enable.code(False))
+            frames = self._safe_requests
+            if self._enable_safe_level is not None:
+                self._enable_level = self._enable_safe_level
             # Pre-encoded requests, one send each: the first (every current output to its
             # 0 A code) is the cut and is on the wire at once. Many Modbus TCP devices (and
             # pymodbus's server) take one request at a time, so the next goes after the
             # answer when confirming, and is sent blind otherwise.
             for k, frame in enumerate(frames):
                 try:
-                    sock.setblocking(True)
-                    sock.sendall(frame)
+                    sent = send_now(sock.fileno(), frame)
+                    if sent < len(frame):  # send buffer full: wait for room, GIL released
+                        sock.setblocking(True)
+                        sock.sendall(frame[sent:])
                 except OSError as exc:
                     self.close()
                     raise DeviceUnavailable(f"modbus {self.host}:{self.port}: safe: {exc}") from exc
@@ -306,6 +311,7 @@ class ModbusBackend(Backend):
             if confirm:
                 return
             self._enable_level = None
+            self._discard_input(client)
             sock = getattr(client, "socket", None)
             if sock is not None:
                 try:

@@ -30,6 +30,7 @@ from . import serial_protocol as sp
 from .backend import (Backend, DeviceError, DeviceInfo, DeviceTimeout, DeviceUnavailable,
                       ProtocolError, RawSample, unwrap)
 from .channels import ChannelMap
+from .immediate import write_now
 
 
 def nearest_wrap(raw: int, bits: int, reference: int) -> int:
@@ -70,13 +71,22 @@ class SerialBackend(Backend):
     def is_open(self) -> bool:
         return self._ser is not None and self._ser.is_open
 
-    def _send(self, data: bytes) -> None:
+    def _send(self, data: bytes, *, immediate: bool = False) -> None:
+        """Write ``data``; with ``immediate`` first with the GIL held, as far as the port
+        takes it without waiting (:func:`~sma_core.daq.immediate.write_now`)."""
         ser = self._ser
         if ser is None:
             raise DeviceUnavailable(f"{self.port}: not open")
         try:
             with self._write_lock:
-                ser.write(data)
+                sent = 0
+                if immediate and self._fd is not None:
+                    try:
+                        sent = write_now(self._fd, data)
+                    except ValueError:  # a blocking descriptor
+                        sent = 0
+                if sent < len(data):  # the rest waits for room, GIL released
+                    ser.write(data[sent:])
         except serial.SerialTimeoutException as exc:
             raise DeviceTimeout(f"{self.port}: write timed out ({exc})") from exc
         except (serial.SerialException, OSError) as exc:
@@ -302,8 +312,13 @@ class SerialBackend(Backend):
         self._send(sp.command(self._cseq, codes))
 
     def safe(self, confirm: bool = True) -> None:
-        # Never waits: the OK,SAFE answer interleaves with the sample stream.
-        self._send(sp.encode("SAFE"))
+        """SAFE sent, never awaited (its OK,SAFE answer interleaves with the sample stream).
+
+        Written with the GIL held (:func:`~sma_core.daq.immediate.write_now`: no wait for
+        another thread before ``last_safe_sent``); the ordinary way if the port's buffer
+        is full or the descriptor is unknown or blocking.
+        """
+        self._send(sp.encode("SAFE"), immediate=True)
         self.last_safe_sent = time.monotonic()
 
     def close(self) -> None:

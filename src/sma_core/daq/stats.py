@@ -61,6 +61,8 @@ class DaqStats:
         self.connect_failures = 0
         self.safe_events = 0
         self.safe_latency_max = 0.0
+        self.cut_events = 0
+        self.cut_latency_max = 0.0
         self.safe_confirmed_max = 0.0
         self.device_watchdog = 0
         self.over_temperature_samples = 0
@@ -98,11 +100,15 @@ class DaqStats:
             self.sensor_faults[channel] = self.sensor_faults.get(channel, 0) + 1
         self.last_error = message
 
-    def safe(self, latency: float, confirmed: float = math.nan) -> None:
+    def safe(self, latency: float, confirmed: float = math.nan, cut: bool = False) -> None:
         """A fault's safe command was sent ``latency`` s after detection (acknowledged
-        ``confirmed`` s after it; NaN when the link could not answer)."""
+        ``confirmed`` s after it; NaN when the link could not answer); ``cut``: it found
+        the drive on (not a repeat of the safe state while a fault persists)."""
         self.safe_events += 1
         self.safe_latency_max = max(self.safe_latency_max, latency)
+        if cut:
+            self.cut_events += 1
+            self.cut_latency_max = max(self.cut_latency_max, latency)
         if confirmed == confirmed:
             self.safe_confirmed_max = max(self.safe_confirmed_max, confirmed)
 
@@ -134,7 +140,8 @@ class DaqStats:
             "errors": dict(self.errors), "sensor_faults": dict(self.sensor_faults),
             "disconnects": self.disconnects, "reconnects": self.reconnects,
             "connect_failures": self.connect_failures, "safe_events": self.safe_events,
-            "safe_latency_max": self.safe_latency_max,
+            "safe_latency_max": self.safe_latency_max, "cut_events": self.cut_events,
+            "cut_latency_max": self.cut_latency_max,
             "safe_confirmed_max": self.safe_confirmed_max, "device_watchdog": self.device_watchdog,
             "over_temperature_samples": self.over_temperature_samples,
             "over_temperature_events": self.over_temperature_events,
