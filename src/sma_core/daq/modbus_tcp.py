@@ -273,8 +273,9 @@ class ModbusBackend(Backend):
         """Both currents off: the safe codes of every output, then the enable line off.
 
         The requests are pre-encoded and written straight to the socket with the
-        GIL held (:func:`~sma_core.daq.immediate.send_now`: no wait for another
-        thread between detection, the cut and ``last_safe_sent``), the cut first;
+        GIL held (:func:`~sma_core.daq.immediate.send_now`: no blocking call, so no
+        GIL hand-over of its own, between detection, the cut and ``last_safe_sent``),
+        the cut first;
         with ``confirm`` each answer is read and checked. Without it (the link
         just timed out or garbled an answer) nothing is awaited: once every
         request has been handed to TCP, input pending on the socket is discarded

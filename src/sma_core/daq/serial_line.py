@@ -314,9 +314,9 @@ class SerialBackend(Backend):
     def safe(self, confirm: bool = True) -> None:
         """SAFE sent, never awaited (its OK,SAFE answer interleaves with the sample stream).
 
-        Written with the GIL held (:func:`~sma_core.daq.immediate.write_now`: no wait for
-        another thread before ``last_safe_sent``); the ordinary way if the port's buffer
-        is full or the descriptor is unknown or blocking.
+        Written with the GIL held (:func:`~sma_core.daq.immediate.write_now`: no blocking
+        call, so no GIL hand-over of its own, before ``last_safe_sent``); the ordinary way
+        if the port's buffer is full or the descriptor is unknown or blocking.
         """
         self._send(sp.encode("SAFE"), immediate=True)
         self.last_safe_sent = time.monotonic()
