@@ -37,6 +37,7 @@ import collections
 import datetime
 import importlib
 import queue
+import signal
 import threading
 import time
 import traceback
@@ -47,6 +48,7 @@ import rclpy.logging
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
@@ -616,7 +618,19 @@ def _summary_message(FitSummary, report: dict, record: str, out_dir: Path, stamp
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
+    # SIGINT/SIGTERM only set an event the spin loop checks. rclpy's handlers let Python
+    # raise KeyboardInterrupt in this thread at any bytecode, also inside the callbacks'
+    # queue code between taking its lock and releasing it: the bag's queue then stayed
+    # locked and the shutdown hung (a 30-minute soak, 2026-12-14, py-spy: the main thread
+    # in Queue.put, the writer in Queue.get, both waiting for the queue's mutex).
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+
+    def on_signal(signum, frame):
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
     node = fit_node = fit_executor = fit_thread = None
     try:
         node = RecorderNode()
@@ -628,8 +642,9 @@ def main(args=None) -> None:
         fit_thread.start()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except ExternalShutdownException:
         pass
     finally:
         if node is not None:
