@@ -216,22 +216,29 @@ def find_clock_jumps(record: Record) -> list[ClockJump]:
         # in r that stays; the jitter of a host-stamped driver (a polled DAQ) is not. The
         # step across a window, d[k] = med(r after k) - med(r before k), is compared with
         # half a period, or with 6 standard deviations of d where the stamps jitter (a
-        # step smaller than that cannot be told from jitter).
+        # step smaller than that cannot be told from jitter). Late stamps delay the next
+        # ones (stamped in the order received), so the jitter comes in runs and d spreads
+        # more than independent jitter would give: its own robust spread bounds it too.
         r = ts - ss * period
         w = min(JUMP_WINDOW, r.size | 1)
         h = w // 2
         rf = median_filter(r, size=w, mode="nearest")
         sigma = 1.4826 * float(np.median(np.abs(r - rf)))
-        limit = max(JUMP_PERIODS * period, 6.0 * math.sqrt(2.0) * 1.2533 * sigma / math.sqrt(w))
         d = np.zeros(r.size)
         d[h:r.size - h] = rf[2 * h:] - rf[:r.size - 2 * h]
+        core = d[h:r.size - h]
+        sigma_d = 1.4826 * float(np.median(np.abs(core - np.median(core)))) if core.size else 0.0
+        limit = max(JUMP_PERIODS * period, 6.0 * math.sqrt(2.0) * 1.2533 * sigma / math.sqrt(w),
+                    6.0 * sigma_d)
         over = np.abs(d) > limit
         edges = np.flatnonzero(np.diff(np.concatenate([[0], over.astype(np.int8), [0]])))
         for a, b in zip(edges[::2], edges[1::2]):
             # the edge of the step: where the filtered offset moves most within the run
             k = a + int(np.argmax(np.abs(rf[a:b] - rf[a - 1:b - 1]))) if a > 0 else a
-            if h > 0 and not h < k < r.size - h:
-                continue  # within half a window of the segment's ends: a start-up, not a jump
+            if h > 0 and not w <= k < r.size - w:
+                # within a window of the segment's ends, where the filtered offset stands on
+                # the edge's padding: a start-up, not a jump
+                continue
             i = seg.start + k
             expected = float((ss[k] - ss[k - 1]) * period) if k > 0 else period
             out.append(ClockJump(i, float(t[i]), expected + float(rf[k] - rf[k - 1]), expected,
