@@ -21,10 +21,12 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 #: The plant's live parameters (docs/driver-contract.md): name -> (type, lower, upper).
+REL_TOL = Node.PARAM_REL_TOL
 PLANT_LIVE = {
     'command_timeout': ('double', 1e-3, 3600.0),
     'temperature_limit': ('double', 0.0, 300.0),
@@ -90,9 +92,11 @@ def _draw_value(kind, lower, upper):
     wrong = st.one_of(st.text(max_size=4), st.integers(-5, 5), st.booleans())
     if kind == 'bool':
         return st.one_of(st.booleans(), st.floats(allow_nan=False, width=32), st.text(max_size=3))
-    span = upper - lower
+    # Just outside the range: twice rclpy's tolerance (Node.PARAM_REL_TOL, relative to the
+    # bound) beyond each bound, so no rounding puts the probe back inside it.
+    out = 2 * REL_TOL * max(abs(lower), abs(upper), upper - lower) + 1e-9
     return st.one_of(st.floats(lower, upper), st.sampled_from([
-        lower, upper, lower - 1e-6 * span - 1e-9, upper + 1e-6 * span]), special, wrong,
+        lower, upper, lower - out, upper + out]), special, wrong,
         st.floats(allow_nan=False, width=32))
 
 
@@ -101,7 +105,9 @@ def _expected_ok(kind, lower, upper, value, current):
         return isinstance(value, bool)
     if isinstance(value, bool) or not isinstance(value, float):
         return False      # declared double, no dynamic typing: an integer or string is refused
-    return math.isfinite(value) and lower <= value <= upper
+    # rclpy accepts a double within PARAM_REL_TOL of a bound as on it (rclpy/node.py)
+    return math.isfinite(value) and (lower <= value <= upper or any(
+        math.isclose(value, b, rel_tol=REL_TOL) for b in (lower, upper)))
 
 
 @pytest.fixture
