@@ -8,7 +8,10 @@ process (test/fault_probe.py).
 
 * SIGKILL the controller mid-run: the plant cuts both currents
   ``command_timeout`` after the last command it took (exactly, in its own
-  time), and within ``command_timeout`` + delivery of the kill.
+  time), and within ``command_timeout`` + delivery of the kill. For the exact
+  check every command must differ from the one before: on a constant set point
+  a timer tick that finds no new sample repeats the last command (20 % of the
+  commands in a run here), so this run's set point carries a 0.3 mrad sine.
 * Restart it: the loop resumes bumplessly (see
   :func:`test_controller_killed_the_driver_goes_safe_and_a_restart_is_bumpless`).
 * SIGKILL the plant: the controller goes to its safe state within its stale
@@ -39,6 +42,9 @@ MARGIN = 0.1
 STALE = 1
 CURRENT_ZERO = 1e-3      # A: 5 sigma of the current sensor noise
 SETPOINT = 0.05          # rad
+#: A 0.5 Hz sine of this amplitude (rad) on the set point: each command differs from the last.
+WOBBLE = 3e-4
+U_MAX = 4.0              # the rig's |u| limit: saturated commands repeat
 
 
 @pytest.fixture
@@ -55,10 +61,13 @@ def start_plant(start_executable, *params):
     return start_executable('sma_plant', 'plant', *args)
 
 
-def start_controller(start_executable):
-    return start_executable('sma_control', 'controller', '--ros-args', '-p', 'law:=smc',
-                            '-p', 'mode:=position', '-p', 'reference.kind:=constant',
-                            '-p', f'reference.offset:={SETPOINT}')
+def start_controller(start_executable, wobble=0.0):
+    """SMC position control holding SETPOINT (plus a 0.5 Hz sine of ``wobble`` rad)."""
+    kind = ['reference.kind:=sine', f'reference.amplitude:={wobble}',
+            'reference.frequency:=0.5'] if wobble else ['reference.kind:=constant']
+    args = ['law:=smc', 'mode:=position', f'reference.offset:={SETPOINT}', *kind]
+    return start_executable('sma_control', 'controller', '--ros-args',
+                            *[a for p in args for a in ('-p', p)])
 
 
 def start_recorder(start_executable, bag):
@@ -100,7 +109,7 @@ def test_controller_killed_the_driver_goes_safe_and_a_restart_is_bumpless(start_
                                                                             probe):
     plant = start_plant(start_executable)
     plant.wait_for_log(r'publishing /sma/sample', timeout=90)
-    ctrl = start_controller(start_executable)
+    ctrl = start_controller(start_executable, WOBBLE)
     wait_running(probe, None, seconds=6.0)
     killed = kill(ctrl)
     # 1.5 s of the plant's samples after the kill, however late they reach this process.
@@ -108,7 +117,11 @@ def test_controller_killed_the_driver_goes_safe_and_a_restart_is_bumpless(start_
         probe.messages('sample')[-1][0].header.stamp) >= killed + 1.5e9, 60,
         "the plant's samples of the 1.5 s after the kill")
     a = sample_arrays(probe.messages('sample'))
-    # The last tick that took a new command (the controller's u changes every period).
+    # The premise of the exact check: no unsaturated command repeats the one before.
+    u_sent = np.array([m.u for m, _ in probe.messages('command')])
+    repeats = np.flatnonzero((u_sent[1:] == u_sent[:-1]) & (np.abs(u_sent[1:]) < U_MAX))
+    assert repeats.size == 0, f'{repeats.size} of {u_sent.size} commands repeat the one before'
+    # The last tick that took a new command.
     new = np.flatnonzero(np.isfinite(a['u_requested'][1:])
                          & (a['u_requested'][1:] != a['u_requested'][:-1])) + 1
     r = int(new[-1])
@@ -119,11 +132,11 @@ def test_controller_killed_the_driver_goes_safe_and_a_restart_is_bumpless(start_
     print(f'controller SIGKILLed: the plant cut {in_plant * 1e3:.1f} ms (its time) after the '
           f'last command it took, its sample stamped {after_kill * 1e3:.1f} ms after the kill '
           f'(reached this reader {(a["arrival"][c] - killed) * 1e-6:.1f} ms after it)')
-    # The last *visible* new command: a command equal to the one before (two saturated
-    # periods) cannot be seen in u_requested, so the exact check needs an unsaturated one.
+    # A saturated command may repeat the one before, unseen in u_requested: the exact
+    # check needs an unsaturated last command.
     assert in_plant >= TIMEOUT - 1e-9
-    if abs(a['u_requested'][r]) < 4.0:
-        assert in_plant <= TIMEOUT + PERIOD + 1e-9
+    if abs(a['u_requested'][r]) < U_MAX:
+        assert in_plant <= TIMEOUT + 1e-9
     assert np.all(a['safety'][r:c] == 0)
     assert after_kill <= TIMEOUT + MARGIN
     assert np.all((a['safety'][c:] & STALE) != 0), 'the cut holds while no controller runs'
@@ -134,7 +147,7 @@ def test_controller_killed_the_driver_goes_safe_and_a_restart_is_bumpless(start_
     assert np.all(np.abs(a['theta'][good] - SETPOINT) < 0.002), 'not holding before the kill'
     # Restart: the loop resumes, bumplessly.
     restarted = time.time_ns()
-    ctrl = start_controller(start_executable)
+    ctrl = start_controller(start_executable, WOBBLE)
     wait_running(probe, restarted, seconds=3.0)
     b = sample_arrays(probe.messages('sample', restarted))
     states = state_arrays(probe.messages('state', restarted))
