@@ -2,7 +2,7 @@
 
 Real processes over real DDS, real time (the watchdog and the kills are wall
 clock events): the simulated plant (``sma_plant plant``), the controller
-(``sma_control controller``, SMC position control holding a constant set
+(``sma_control controller``, SMC position control holding a set
 point) and the recorder (``sma_identification recorder``), watched from this
 process (test/fault_probe.py).
 

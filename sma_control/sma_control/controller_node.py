@@ -40,9 +40,7 @@ Run: ``ros2 run sma_control controller --ros-args -p mode:=torque -p rig:=rigs/t
 import collections
 import math
 import os
-import signal
 import sys
-import threading
 import time
 import traceback
 
@@ -74,6 +72,7 @@ from sma_core.control.references import KINDS
 from sma_core.control.references import Reference
 from sma_core.control.references import SampledReference
 from sma_core.model import Model
+from sma_core.processes import stop_on_signals
 from sma_core.rig import load_rig
 from sma_core.rig import RigError
 from sma_msgs.msg import ControllerState
@@ -498,17 +497,8 @@ class ControllerNode(Node):
 
 
 def main(args=None):
-    # Signals: our own handlers set a flag that the spin loop checks (so SIGINT never raises
-    # inside a callback, and a process started in a script's background, which inherits
-    # SIGINT ignored, still stops on it as under ros2 run).
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-
-    def on_signal(signum, frame):
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = stop_on_signals()
     try:
         node = ControllerNode()
     except ConfigurationError as error:

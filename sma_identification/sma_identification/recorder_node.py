@@ -37,7 +37,6 @@ import collections
 import datetime
 import importlib
 import queue
-import signal
 import threading
 import time
 import traceback
@@ -53,6 +52,7 @@ from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
 from sma_core import bag as smabag
+from sma_core.processes import stop_on_signals
 from sma_core.record import RecordError
 from sma_core.record_checks import ON_JUMP, ON_STUCK, name_repairs
 
@@ -618,19 +618,8 @@ def _summary_message(FitSummary, report: dict, record: str, out_dir: Path, stamp
 
 
 def main(args=None) -> None:
-    # SIGINT/SIGTERM only set an event the spin loop checks. rclpy's handlers let Python
-    # raise KeyboardInterrupt in this thread at any bytecode, also inside the callbacks'
-    # queue code between taking its lock and releasing it: the bag's queue then stayed
-    # locked and the shutdown hung (a 30-minute soak, 2026-12-14, py-spy: the main thread
-    # in Queue.put, the writer in Queue.get, both waiting for the queue's mutex).
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-
-    def on_signal(signum, frame):
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = stop_on_signals()
     node = fit_node = fit_executor = fit_thread = None
     try:
         node = RecorderNode()

@@ -34,9 +34,7 @@ Here: ``./sma run sma_plant daq_driver --ros-args -p channel_map:=bench_serial
 """
 
 import dataclasses
-import signal
 import sys
-import threading
 import time
 
 from builtin_interfaces.msg import Time as TimeMsg
@@ -61,6 +59,7 @@ from sma_core.daq.channels import load_channel_map
 from sma_core.daq.device import Backoff
 from sma_core.daq.driver import DaqDriver
 from sma_core.daq.backend import DeviceError
+from sma_core.processes import stop_on_signals
 from sma_core.rig import load_rig
 from sma_core.rig import RigError
 from sma_core.safety import DEFAULT_COMMAND_TIMEOUT
@@ -573,9 +572,7 @@ class Autostart:
 
 def main(args=None):
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    stop = stop_on_signals()
     try:
         node = DaqDriverNode()
     except Exception as error:  # noqa: BLE001 (a refused parameter: say which, exit 2)

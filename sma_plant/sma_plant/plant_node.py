@@ -30,7 +30,6 @@ Run: ``ros2 run sma_plant plant --ros-args -p effects:="[latent_heat]" -p seed:=
 
 import collections
 import math
-import signal
 import sys
 import threading
 import time
@@ -58,6 +57,7 @@ from sensor_msgs.msg import Temperature
 from sma_core.bench import SimulatedDAQ
 from sma_core.effects import UnknownEffectError
 from sma_core.model import Model
+from sma_core.processes import stop_on_signals
 from sma_core.rig import load_rig
 from sma_core.rig import RigError
 from sma_core.safety import DEFAULT_COMMAND_TIMEOUT
@@ -606,13 +606,7 @@ class PlantNode(Node):
 
 def main(args=None):
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-
-    def on_signal(signum, frame):
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = stop_on_signals()
     try:
         node = PlantNode()
     except ConfigurationError as error:

@@ -23,7 +23,6 @@ Run: ``./sma run sma_plant replay --ros-args -p record:=run.csv -p speed:=1.0``.
 """
 
 import math
-import signal
 import sys
 import threading
 import time
@@ -43,6 +42,7 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from sensor_msgs.msg import Temperature
 from sma_core.drive import command_from_currents
+from sma_core.processes import stop_on_signals
 from sma_core.record import load_record
 from sma_core.record import RecordError
 from sma_core.rig import load_rig
@@ -251,9 +251,7 @@ class ReplayNode(Node):
 
 def main(args=None):
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    stop = stop_on_signals()
     try:
         node = ReplayNode()
     except ValueError as error:

@@ -4,7 +4,8 @@ The core never imports rclpy. Tools that drive the nodes (``./sma bench``,
 ``sma-experiment loop-timing``) start them as processes: ``find_executable``
 looks for ``<prefix>/lib/<package>/<executable>`` on ``AMENT_PREFIX_PATH`` in
 order (what ros2run does through the ament index), and ``stop`` ends a
-process group with SIGINT, then SIGTERM, then SIGKILL.
+process group with SIGINT, then SIGTERM, then SIGKILL. On the receiving side
+every node's ``main`` stops on ``stop_on_signals``.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import threading
 from pathlib import Path
 
 
@@ -47,3 +49,22 @@ def stop(proc: subprocess.Popen, timeout: float = 10.0) -> int:
         except subprocess.TimeoutExpired:
             continue
     return proc.wait()
+
+
+def stop_on_signals(signums=(signal.SIGINT, signal.SIGTERM)) -> threading.Event:
+    """An event that SIGINT or SIGTERM sets: what a node's main loop checks to stop.
+
+    Installed instead of rclpy's handlers (``rclpy.init(signal_handler_options=
+    SignalHandlerOptions.NO)``): those raise KeyboardInterrupt at any bytecode of the
+    main thread, also inside a callback's lock (the recorder then hung at shutdown,
+    docs/faults.md), and a process started in a script's background, which inherits
+    SIGINT ignored, still stops on it as under ``ros2 run``. Call from the main thread.
+    """
+    event = threading.Event()
+
+    def on_signal(signum, frame):
+        event.set()
+
+    for signum in signums:
+        signal.signal(signum, on_signal)
+    return event

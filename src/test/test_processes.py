@@ -1,12 +1,14 @@
-"""Executables found as ros2 run finds them (ament index marker + lib/<pkg>/<exe>), and stopped."""
+"""Executables found as ros2 run finds them (ament index marker + lib/<pkg>/<exe>), stopped,
+and stopping on a signal."""
 
 import os
+import signal
 import subprocess
 import sys
 
 import pytest
 
-from sma_core.processes import ExecutableNotFound, find_executable, stop
+from sma_core.processes import ExecutableNotFound, find_executable, stop, stop_on_signals
 
 
 def _prefix(root, package, exe, marker=True, mode=0o755):
@@ -43,3 +45,32 @@ def test_stop_escalates_to_sigterm_when_sigint_is_ignored():
                             start_new_session=True)
     assert proc.stdout.readline().strip() == b"up"
     assert stop(proc, timeout=0.5) == -15
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_stop_on_signals_sets_the_event_even_when_sigint_was_inherited_ignored(signum):
+    # A node started in a script's background inherits SIGINT ignored.
+    code = ("import signal, sys; signal.signal(signal.SIGINT, signal.SIG_IGN)\n"
+            "from sma_core.processes import stop_on_signals\n"
+            "stop = stop_on_signals(); print('up', flush=True)\n"
+            "sys.exit(0 if stop.wait(30) else 3)")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE)
+    try:
+        assert proc.stdout.readline().strip() == b"up"
+        proc.send_signal(signum)
+        assert proc.wait(10) == 0
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def test_stop_on_signals_leaves_other_signals_alone():
+    before = signal.getsignal(signal.SIGUSR1), signal.getsignal(signal.SIGINT)
+    try:
+        event = stop_on_signals((signal.SIGUSR1,))
+        assert signal.getsignal(signal.SIGINT) == before[1]
+        assert not event.is_set()
+        os.kill(os.getpid(), signal.SIGUSR1)
+        assert event.wait(5)
+    finally:
+        signal.signal(signal.SIGUSR1, before[0])
