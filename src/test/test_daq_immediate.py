@@ -1,5 +1,6 @@
 """The GIL-holding writes of a cut (sma_core.daq.immediate): what they send, that they never
 block, and how they fail. Real sockets and pipes."""
+import errno
 import os
 import socket
 
@@ -45,7 +46,7 @@ def test_send_now_to_a_closed_peer_raises_and_raises_no_sigpipe():
     with a:
         with pytest.raises(OSError) as info:
             send_now(a.fileno(), b"cut")
-        assert info.value.errno in (32, 104)  # EPIPE, ECONNRESET
+        assert info.value.errno in (errno.EPIPE, errno.ECONNRESET)
 
 
 def test_send_now_on_a_closed_descriptor_raises():

@@ -83,8 +83,8 @@ class SerialBackend(Backend):
                 if immediate and self._fd is not None:
                     try:
                         sent = write_now(self._fd, data)
-                    except ValueError:  # a blocking descriptor
-                        sent = 0
+                    except ValueError:  # a blocking descriptor: all of it the ordinary way
+                        pass
                 if sent < len(data):  # the rest waits for room, GIL released
                     ser.write(data[sent:])
         except serial.SerialTimeoutException as exc:
