@@ -30,6 +30,7 @@ import numpy as np
 import pytest
 
 from fault_probe import Probe, sample_arrays, state_arrays
+from sma_core.rig import Rig
 from sma_plant.contract import stamp_to_ns
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -44,7 +45,7 @@ CURRENT_ZERO = 1e-3      # A: 5 sigma of the current sensor noise
 SETPOINT = 0.05          # rad
 #: A 0.5 Hz sine of this amplitude (rad) on the set point: each command differs from the last.
 WOBBLE = 3e-4
-U_MAX = 4.0              # the rig's |u| limit: saturated commands repeat
+U_MAX = Rig().u_max      # the default rig's |u| limit (the plant's): saturated commands repeat
 
 
 @pytest.fixture
