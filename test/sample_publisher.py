@@ -2,7 +2,7 @@
 
     python sample_publisher.py --count 5000 --rate 500 [--reliability reliable]
 
-Waits until a subscriber is matched on /sma/sample, publishes ``count`` samples
+Waits until ``--subscribers`` (default 1) are matched on /sma/sample, publishes ``count`` samples
 (sequence 0..count-1, theta = sequence * 1e-3 rad) from a steady-clock timer,
 stamped as docs/driver-contract.md has a real-time driver stamp them (the first
 sample's system time + sequence / rate: exactly periodic, whatever the timer's
@@ -29,6 +29,8 @@ def main() -> int:
     ap.add_argument("--reliability", choices=("reliable", "best_effort"), default="reliable")
     ap.add_argument("--linger", type=float, default=2.0)
     ap.add_argument("--wait", type=float, default=30.0)
+    ap.add_argument("--subscribers", type=int, default=1,
+                    help="wait until this many subscriptions are matched")
     args = ap.parse_args()
     rclpy.init()
     node = rclpy.create_node("sample_publisher")
@@ -38,9 +40,9 @@ def main() -> int:
                      durability=DurabilityPolicy.VOLATILE)
     pub = node.create_publisher(Sample, "/sma/sample", qos)
     deadline = time.monotonic() + args.wait
-    while pub.get_subscription_count() == 0:
+    while pub.get_subscription_count() < args.subscribers:
         if time.monotonic() > deadline:
-            print("no subscriber", flush=True)
+            print(f"{pub.get_subscription_count()} of {args.subscribers} subscribers", flush=True)
             return 2
         rclpy.spin_once(node, timeout_sec=0.05)
     time.sleep(0.5)  # let the match settle on both sides

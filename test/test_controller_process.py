@@ -184,10 +184,15 @@ def _stamp(msg):
 
 
 def _run_publisher(ros_env, count):
-    """test/sample_publisher.py in its own process: ``count`` samples at 500 Hz; (first, last) s."""
+    """test/sample_publisher.py in its own process: ``count`` samples at 500 Hz; (first, last) s.
+
+    It starts once both readers of /sma/sample, this test's probe and the controller, are
+    matched: the samples are volatile, so a reader matched late misses the first of them
+    (in a CI run the controller matched after the probe's match and the 0.5 s settle, and
+    saw none of the first run)."""
     out = subprocess.run([sys.executable, str(HERE / 'sample_publisher.py'), '--count', str(count),
-                          '--linger', '0.2'], env=ros_env, capture_output=True, text=True,
-                         timeout=120)
+                          '--linger', '0.2', '--subscribers', '2'], env=ros_env,
+                         capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stdout + out.stderr
     _, n, first, last = out.stdout.split()[-4:]
     assert int(n) == count
