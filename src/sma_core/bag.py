@@ -29,8 +29,8 @@ from typing import Mapping, NamedTuple
 
 import numpy as np
 
-from sma_core.record import (GAP_PERIODS, ON_GAP, Record, RecordError, RecordWarning, Segment,
-                             find_gaps)
+from sma_core.records.types import (GAP_PERIODS, ON_GAP, Record, RecordError, RecordWarning,
+                                   Segment, find_gaps)
 
 SAMPLE_TOPIC = "/sma/sample"
 COMMAND_TOPIC = "/sma/command"

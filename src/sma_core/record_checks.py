@@ -53,7 +53,7 @@ from typing import Iterable, Sequence
 import numpy as np
 from scipy.ndimage import median_filter
 
-from .record import CHANNELS, Record, RecordError, Segment
+from .records.types import CHANNELS, Record, RecordError, Segment
 
 #: Shortest stuck stretch reported, s (250 samples at 500 Hz).
 STUCK_SECONDS = 0.5

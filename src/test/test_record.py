@@ -459,3 +459,36 @@ def test_load_record_kinds(tmp_path):
     assert err.value.line == 1
     with pytest.raises(RecordError, match="not a rosbag2"):
         load_record(tmp_path)
+
+
+# --- the module layout: no import circle ----------------------------------------------------
+
+@pytest.mark.parametrize("first", ["sma_core.bag", "sma_core.record", "sma_core.records.loading",
+                                   "sma_core.record_checks"])
+def test_the_record_modules_import_in_any_order_without_a_circle(first):
+    """bag.py uses the record type only (sma_core.records.types); the loader dispatch imports
+    bag at module level. Each entry imported first in a fresh interpreter must work."""
+    import subprocess
+    import sys
+    src = str(Path(__file__).resolve().parents[1])
+    code = f"import {first}; import sma_core.record as r; assert r.load_record and r.Record"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": src}, timeout=120)
+    assert out.returncode == 0, out.stderr
+
+
+def test_no_function_level_import_between_record_and_bag():
+    """The lazy import that hid the record <-> bag circle is gone: no import of the record
+    modules or of bag inside a function of either."""
+    import ast
+    root = Path(__file__).resolve().parents[1] / "sma_core"
+    files = [root / "bag.py", root / "record.py", *sorted((root / "records").glob("*.py"))]
+    for f in files:
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                for inner in ast.walk(node):
+                    if isinstance(inner, ast.ImportFrom):
+                        mod = "." * inner.level + (inner.module or "")
+                        ours = mod.startswith(".") or mod.startswith("sma_core")
+                        assert not (ours and any(k in mod for k in ("record", "bag", "rig"))), \
+                            (f, node.name, mod)
