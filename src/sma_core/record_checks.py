@@ -9,10 +9,13 @@ faults a loader cannot see:
   same value for at least ``min_seconds`` while, elsewhere in the record, it
   changes from sample to sample as a live noisy or moving signal does: a frozen
   converter, a thermocouple that came loose and holds its last reading, an
-  input pinned at a rail. How long a run must be is taken from the channel's
-  own behaviour: with ``p`` the share of consecutive samples that repeat
-  outside long runs, a run of ``L`` repeats happens by chance with probability
-  about ``p**L`` per start, so a run is reported when
+  input pinned at a rail. Inputs are not sensors: a current logged as
+  commanded (piecewise constant between commands, exactly the drive law
+  ``i_bias +- i_gain u``) holds still because its command does, and is not
+  reported; a current frozen while its command moves is. How long a run must
+  be is taken from the channel's own behaviour: with ``p`` the share of
+  consecutive samples that repeat outside long runs, a run of ``L`` repeats
+  happens by chance with probability about ``p**L`` per start, so a run is reported when
   ``n * p**L < false_alarm`` (``n`` samples) and it lasts ``min_seconds`` or
   more. A quantised, quiet channel (``p`` near 1) needs very long runs; a noisy
   one a fraction of a second.
@@ -24,11 +27,13 @@ faults a loader cannot see:
   jump, nor is the stamp jitter of a host-stamped driver (it does not last);
   a clock set forward or back while recording is, even when it is shorter
   than a gap (10 periods), which the loader lets through.
-* **implausible values** (:func:`find_implausible`): numbers that cannot be
-  the spec's units: a shaft angle beyond +-2 pi rad (degrees?), wire
-  temperatures all above 200 degC (kelvin?) or below -50 degC, currents
-  below -0.05 A or above 5 A, and a record driven by ``u`` alone whose ``u``
-  exceeds the rig's ``u_max`` (the model would clip what the bench did not).
+* **implausible values** (:func:`find_implausible`, from
+  :mod:`sma_core.records.plausibility`): numbers that cannot be in the spec's
+  units, or one absurd reading, judged file by file against the rig's physics
+  (temperatures in kelvin or absurd, theta in degrees against the geometry and
+  the temperatures the currents allow, currents in mA, a drive beyond
+  ``u_max``, torque in N*mm, time in ms or ks against the wire's thermal time
+  constant), each naming its file, column and line (or bag sample).
 * **too large to load** (:func:`check_size`): a file whose load would need more
   memory than the machine has available, refused before reading with the
   figures, instead of a MemoryError or the kernel's OOM killer part-way through.
@@ -53,7 +58,10 @@ from typing import Iterable, Sequence
 import numpy as np
 from scipy.ndimage import median_filter
 
+from .records.plausibility import (Implausible, find_implausible, find_implausible_wire,
+                                   raise_first)
 from .records.types import CHANNELS, Record, RecordError, Segment
+from .rig import Rig
 
 #: Shortest stuck stretch reported, s (250 samples at 500 Hz).
 STUCK_SECONDS = 0.5
@@ -61,6 +69,8 @@ STUCK_SECONDS = 0.5
 STUCK_FALSE_ALARM = 1e-6
 #: Runs at least this long (samples) are left out when estimating the repeat share ``p``.
 _LONG_RUN = 20
+#: A current within this (A, relative above 1 A) of the drive law is the commanded one.
+DRIVE_LAW_TOLERANCE = 1e-6
 #: ``on_stuck`` choices of :func:`check_for_fit`.
 ON_STUCK = ("refuse", "split", "ignore")
 #: ``on_jump`` choices of :func:`check_for_fit`.
@@ -129,15 +139,55 @@ def _repeat_share(lengths: np.ndarray) -> float:
     return pairs / total if total > 0 else 1.0
 
 
+def _command(record: Record) -> np.ndarray | None:
+    """The drive command of the record: ``u``, or a bag's ``u_applied`` (NaN while cut)."""
+    if record.has("u"):
+        return np.asarray(record["u"], dtype=float)
+    if "u_applied" in record.extra and record.extra["u_applied"].dtype.kind == "f":
+        return np.asarray(record.extra["u_applied"], dtype=float)
+    return None
+
+
+def _commanded(record: Record, name: str, a: int, b: int, rig: Rig) -> str | None:
+    """Why the run ``a:b`` of current ``name`` is an input logged as commanded, not a
+    frozen sensor (None when it is not): the command held still over the run too (a
+    commanded current changes only when its command does), the current equals the
+    drive law i = i_bias +- i_gain clip(u) on every sample of the run (a command beyond
+    u_max moves, the clipped current does not), or the drive was cut (the ``safety``
+    column set) and the current is 0 A."""
+    u = _command(record)
+    value = float(record[name][a])
+    if u is not None:
+        run = u[a:b]
+        if np.all(np.isfinite(run)) and np.all(run == run[0]):
+            return f"the command u holds {float(run[0])!r} over the same samples"
+        if np.all(np.isfinite(run)):
+            sign = 1.0 if name == "i_a" else -1.0
+            law = rig.i_bias + sign * rig.i_gain * np.clip(run, -rig.u_max, rig.u_max)
+            if np.all(np.abs(law - value) <= DRIVE_LAW_TOLERANCE * max(1.0, abs(value))):
+                return "it equals the drive law i = i_bias +- i_gain clip(u) on every sample"
+    safety = record.extra.get("safety")
+    if (safety is not None and safety.dtype.kind == "f" and value == 0.0
+            and np.all(np.nan_to_num(safety[a:b]) != 0)):
+        return "the drive is cut (safety bits set) and the current is 0 A"
+    return None
+
+
 def find_stuck(record: Record, channels: Sequence[str] | None = None, *,
                min_seconds: float = STUCK_SECONDS,
-               false_alarm: float = STUCK_FALSE_ALARM) -> list[StuckRun]:
+               false_alarm: float = STUCK_FALSE_ALARM, rig: Rig | None = None) -> list[StuckRun]:
     """Stuck stretches of the record's channels (see the module docstring), in time order.
 
     ``channels`` defaults to every measured channel (``theta``, ``torque``,
     ``T_a``, ``T_b``, ``i_a``, ``i_b``); ``u`` is a command, which may hold
     still by design. A channel constant over a whole segment of at least
     ``min_seconds`` is reported too (a sensor stuck from the start).
+
+    Inputs are not sensors: a run of ``i_a`` or ``i_b`` is not reported when the
+    current is an input logged as commanded (:func:`_commanded`: its command held
+    still over the run, or it equals the drive law of ``rig``, default the
+    record's or the documented one, or the drive was cut). A current sensor frozen
+    while the command it follows moves is reported.
     """
     if not (math.isfinite(min_seconds) and min_seconds > 0):
         raise ValueError(f"min_seconds must be a positive number of seconds, got {min_seconds!r}")
@@ -150,6 +200,7 @@ def find_stuck(record: Record, channels: Sequence[str] | None = None, *,
         if unknown:
             raise ValueError(f"unknown channel(s) {unknown}; channels are {list(CHANNELS)}")
     t = record.t
+    rig = rig if rig is not None else (record.rig if isinstance(record.rig, Rig) else Rig())
     found: list[StuckRun] = []
     for name in names:
         y = record[name]
@@ -170,6 +221,8 @@ def find_stuck(record: Record, channels: Sequence[str] | None = None, *,
             for a, n in zip(starts, lengths):
                 b = int(a + n)
                 if n < max(need, 2) or t[b - 1] - t[a] < min_seconds:
+                    continue
+                if name in ("i_a", "i_b") and _commanded(record, name, int(a), b, rig):
                     continue
                 first_line = None if seg.first_line is None else seg.first_line + int(a - seg.start)
                 value = float(y[a])
@@ -243,47 +296,6 @@ def find_clock_jumps(record: Record) -> list[ClockJump]:
             expected = float((ss[k] - ss[k - 1]) * period) if k > 0 else period
             out.append(ClockJump(i, float(t[i]), expected + float(rf[k] - rf[k - 1]), expected,
                                  seg.source))
-    return out
-
-
-def find_implausible(record: Record, rig=None) -> list[str]:
-    """Sentences naming values that cannot be in the spec's units (empty: none)."""
-    out = []
-    src = record.sources[0] if record.sources else "the record"
-    if record.has("theta"):
-        th = record["theta"]
-        if np.max(np.abs(th)) > 2 * math.pi:
-            out.append(f"{src}: column 'theta' reaches {float(th[np.argmax(np.abs(th))]):.6g}, "
-                       "beyond +-2 pi rad: is it in degrees? (the spec's unit is rad)")
-    for name in ("T_a", "T_b"):
-        if not record.has(name):
-            continue
-        T = record[name]
-        if float(np.min(T)) > 200.0:
-            out.append(f"{src}: column {name!r} is above 200 degC everywhere "
-                       f"(min {float(np.min(T)):.6g}): is it in kelvin? (the spec's unit is degC)")
-        elif float(np.min(T)) < -50.0:
-            out.append(f"{src}: column {name!r} goes down to {float(np.min(T)):.6g} degC, below "
-                       "-50 degC: not a wire temperature in degC")
-    for name in ("i_a", "i_b"):
-        if not record.has(name):
-            continue
-        i = record[name]
-        if float(np.min(i)) < -0.05:
-            out.append(f"{src}: column {name!r} goes down to {float(np.min(i)):.6g} A: the wire "
-                       "current of a unidirectional driver cannot be negative (wrong sign or "
-                       "offset?)")
-        if float(np.max(i)) > 5.0:
-            out.append(f"{src}: column {name!r} reaches {float(np.max(i)):.6g} A, above 5 A: "
-                       "is it in mA? (the spec's unit is A)")
-    rig = rig if rig is not None else record.rig
-    if record.has("u") and not (record.has("i_a") and record.has("i_b")) and rig is not None:
-        u = record["u"]
-        if float(np.max(np.abs(u))) > rig.u_max * (1 + 1e-9):
-            out.append(f"{src}: column 'u' reaches {float(u[np.argmax(np.abs(u))]):.6g} but the "
-                       f"rig's u_max is {rig.u_max:g}: the model would clip the drive the bench "
-                       "applied; give the bench's rig (u_max, i_bias, i_gain) or record the "
-                       "currents i_a, i_b")
     return out
 
 
@@ -362,9 +374,7 @@ def check_for_fit(record: Record, *, on_stuck: str = "refuse", on_jump: str = "r
         raise ValueError(f"on_stuck must be one of {ON_STUCK}, got {on_stuck!r}")
     if on_jump not in ON_JUMP:
         raise ValueError(f"on_jump must be one of {ON_JUMP}, got {on_jump!r}")
-    problems = find_implausible(record, rig)
-    if problems:
-        raise RecordError("; ".join(problems), file=record.sources[0] if record.sources else None)
+    raise_first(find_implausible(record, rig))
     jumps = find_clock_jumps(record)
     if jumps and on_jump == "refuse":
         raise RecordError(f"{len(jumps)} clock jump(s): " + "; ".join(j.describe() for j in jumps)
@@ -373,7 +383,7 @@ def check_for_fit(record: Record, *, on_stuck: str = "refuse", on_jump: str = "r
                           index=jumps[0].index, column="t")
     if jumps:
         record = _split_at(record, jumps)
-    runs = find_stuck(record, min_seconds=min_seconds)
+    runs = find_stuck(record, min_seconds=min_seconds, rig=rig)
     if runs and on_stuck == "refuse":
         first = runs[0]
         raise RecordError(
@@ -427,7 +437,7 @@ def check_size(path: str | os.PathLike, available: int | None = None) -> int:
     return need
 
 
-__all__ = ["ClockJump", "JUMP_PERIODS", "LOAD_MEMORY", "ON_JUMP", "ON_STUCK", "REPAIRS",
-           "STUCK_FALSE_ALARM", "STUCK_SECONDS", "StuckRun", "available_memory", "check_for_fit",
-           "check_size", "find_clock_jumps", "find_implausible", "find_stuck", "load_memory",
-           "name_repairs"]
+__all__ = ["ClockJump", "Implausible", "JUMP_PERIODS", "LOAD_MEMORY", "ON_JUMP", "ON_STUCK",
+           "REPAIRS", "STUCK_FALSE_ALARM", "STUCK_SECONDS", "StuckRun", "available_memory",
+           "check_for_fit", "check_size", "find_clock_jumps", "find_implausible",
+           "find_implausible_wire", "find_stuck", "load_memory", "name_repairs", "raise_first"]

@@ -15,12 +15,12 @@ a second with a message naming what is wrong, and nothing is written. A file
 too large for the memory available is refused before it is read
 (:func:`sma_core.record_checks.check_size`). With ``on_stuck`` / ``on_jump``
 given (sma-identify always gives them, default ``"refuse"``), a measurement
-record goes through :func:`sma_core.record_checks.check_for_fit`: values in
-the wrong units always refused, stuck sensors and clock jumps refused unless
-the caller chose ``on_stuck="split"`` / ``"ignore"`` or ``on_jump="split"``.
-Without them the record is fitted as the caller gave it, as before the checks
-existed: the recorder node's ~/fit calls it so (it loads the bag itself, with
-its own on_gap choice). The report directory is written atomically
+record goes through :func:`sma_core.record_checks.check_for_fit`: stuck
+sensors and clock jumps refused unless the caller chose ``on_stuck="split"`` /
+``"ignore"`` or ``on_jump="split"``; without them those two are not looked
+for. Values in the wrong units or absurd ones
+(:mod:`sma_core.records.plausibility`, judged file by file) are refused
+always, for measurement records and wire tests alike. The report directory is written atomically
 (:func:`sma_core.identify.report.write_report`).
 """
 
@@ -109,7 +109,8 @@ def run(record, out_dir, rig=None, progress: Progress | None = None, *,
     ``record_checks.ON_JUMP``) is given, a measurement record is first checked by
     :func:`~sma_core.record_checks.check_for_fit` (the one not given: its default,
     ``"refuse"``); a refusal is a :class:`~sma_core.record.RecordError`, raised
-    before anything is written. Neither given (default): no record checks."""
+    before anything is written. Neither given (default): no stuck-sensor or clock-jump
+    checks. Implausible values (wrong units, an absurd reading) are refused always."""
     t0 = time.perf_counter()
     say = _timed(progress)
     out = _check_out(out_dir)
@@ -117,6 +118,7 @@ def run(record, out_dir, rig=None, progress: Progress | None = None, *,
     rec = _record(record, rig_obj)
     resolve_effects(list(effects) + list(extra_candidates))
     if isinstance(rec, WireExperiment):
+        record_checks.raise_first(record_checks.find_implausible_wire(rec))
         from .wire_test import wire_report
         return wire_report(rec, out, effects=effects, progress=say, fraction=fraction)
     if rig is None and rec.rig is not None:
@@ -127,6 +129,8 @@ def run(record, out_dir, rig=None, progress: Progress | None = None, *,
         for line in rec.meta.get("stuck", []):
             say(("stuck sensor, cut out: " if on_stuck == "split"
                  else "stuck sensor, kept as it is: ") + line)
+    else:
+        record_checks.raise_first(record_checks.find_implausible(rec, rig_obj))
     model = Model(rig_obj, list(effects))
     if free is not None:
         for n in free:

@@ -39,6 +39,8 @@ class WireTest:
     source: str
     extra: dict = dataclasses.field(default_factory=dict)
     first_line: int = 2
+    #: quantity (``T``, ``strain``, ``stress``) -> the header name the file used
+    columns: dict = dataclasses.field(default_factory=dict)
 
     def __len__(self) -> int:
         return self.T.size
@@ -146,7 +148,8 @@ def read_wire_test_file(path: str | os.PathLike) -> WireTest:
     wanted = wanted_of(names)
     out = {q: readonly(cols[n]) for n, q in wanted.items()}
     extra = {n: readonly(a) for n, a in cols.items() if n not in wanted}
-    return WireTest(out["T"], out["strain"], out["stress"], file, extra, int(lines[0]))
+    return WireTest(out["T"], out["strain"], out["stress"], file, extra, int(lines[0]),
+                    {q: n for n, q in wanted.items()})
 
 
 def read_wire_test(*paths: str | os.PathLike) -> WireExperiment:
