@@ -426,3 +426,67 @@ def test_property_a_lasting_clock_step_is_found_through_jitter(rec, jitter, seed
     t = _late_stamps(n, jitter, seed, step_at=6000, step=jump)
     jumps = find_clock_jumps(_with_sequence(rec, np.arange(n), t))
     assert len(jumps) == 1 and abs(jumps[0].index - 6000) <= 2, jumps
+
+
+# --- inputs are not sensors (issue 14.3) ------------------------------------------------------
+
+def _held_command(seed, duration=8.0):
+    """Holds of 1-1.5 s at random levels between sine pieces: commands that change every
+    sample, then hold still, as a step test's do."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(duration * RATE)) / RATE
+    u = 1.5 * np.sin(2 * np.pi * 0.7 * t)
+    k = 0
+    while k < t.size:
+        k += int(rng.uniform(0.5, 1.0) * RATE)                 # a sine piece
+        hold = int(rng.uniform(1.0, 1.5) * RATE)
+        u[k:k + hold] = rng.uniform(-3.0, 3.0)
+        k += hold
+    return u
+
+
+@pytest.fixture(scope="module")
+def commanded():
+    """A record whose currents are logged as commanded: exactly i_bias +- i_gain u, piecewise
+    constant wherever the command holds (as many drivers log them)."""
+    u = _held_command(11)
+    r = simulated_record(Model(), duration=8.0, seed=11, u=u)
+    i_a, i_b = Rig().i_bias + Rig().i_gain * u, Rig().i_bias - Rig().i_gain * u
+    return Record(r.t, {**r.channels, "i_a": i_a, "i_b": i_b}, sources=["commanded.csv"],
+                  rig=r.rig)
+
+
+def test_currents_logged_as_commanded_are_no_stuck_sensor(commanded):
+    assert find_stuck(commanded) == []
+    assert check_for_fit(commanded) is commanded
+    # the same holds, with the rig's drive law unknown (another bench's i_bias): still inputs,
+    # since they change only when the command does
+    other = Record(commanded.t, {**commanded.channels, "i_a": 0.3 + commanded["i_a"]},
+                   sources=["other_bench.csv"])
+    assert find_stuck(other) == []
+
+
+def test_a_current_sensor_frozen_while_its_command_moves_is_still_stuck(commanded):
+    u = np.array(commanded["u"])
+    moving = np.flatnonzero(np.abs(np.diff(u)) > 0)
+    k0 = int(moving[0])                     # the first sine piece: the command moves
+    k1 = k0 + int(0.45 * RATE)
+    assert np.all(np.diff(u[k0:k1]) != 0)
+    i_a = np.array(commanded["i_a"])
+    i_a[k0:k0 + 400] = i_a[k0]              # frozen for 0.8 s, into the hold that follows
+    frozen = Record(commanded.t, {**commanded.channels, "i_a": i_a}, sources=["frozen_i.csv"])
+    runs = find_stuck(frozen, min_seconds=0.3)
+    assert [r.channel for r in runs] == ["i_a"] and runs[0].start == k0
+
+
+def test_sma_identify_accepts_and_fits_a_record_with_commanded_currents(tmp_path, capsys,
+                                                                      commanded):
+    """By default (--on-stuck refuse): accepted, fitted, a report written."""
+    path = write_csv(commanded, tmp_path / "commanded.csv")
+    out = tmp_path / "report"
+    code, err = _identify(["fit", str(path), "--out", str(out), "--workers", "1",
+                           "--no-diagnosis", "--free", "C"], capsys)
+    assert code == 0, err
+    assert "stuck" not in err
+    report = json.loads((out / "report.json").read_text())
+    assert report["baseline"]["fit_percent"]["theta"] is not None
