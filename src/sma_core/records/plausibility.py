@@ -33,8 +33,9 @@ column       refused when
              ``2 r sigma_break A_wire`` (N*mm)
 ``t``        median sample period above a quarter of the wire's thermal time constant
              ``tau = m_w c_p / (h A + C)`` (eq. 5; 0.83 s on the default rig): too slow
-             to resolve the wire's response (ms); below ``tau * 1e-5``, or a file
-             shorter than ``tau``: the wire cannot have responded (ks)
+             to resolve the wire's response (ms); below ``tau * 1e-5``, or below
+             ``tau * 1e-3`` in a file shorter than ``tau`` (the wire cannot have
+             responded): ks
 ===========  ==========================================================================
 
 Wire tests (:class:`sma_core.records.wire.WireTest`), per file: temperature in
@@ -86,9 +87,11 @@ GEOMETRY_MARGIN = 1.5
 SIGMA_BREAK = 1.9e9
 #: A current below this, A, is negative (an offset or a sign error).
 I_NEGATIVE = -0.05
-#: Sample periods, in thermal time constants: above, too slow (ms?); below, too fast (ks?).
+#: Sample periods, in thermal time constants: above, too slow (ms?); below, too fast (ks?);
+#: below PERIOD_FAST in a file shorter than one time constant: ks too.
 PERIOD_SLOWEST = 0.25
 PERIOD_FASTEST = 1e-5
+PERIOD_FAST = 1e-3
 #: Wire tests: stress (MPa) whose median is above this is in Pa or kPa.
 STRESS_PA = 1e4
 #: Wire tests: any stress above this, MPa, is past the breaking stress.
@@ -360,10 +363,10 @@ def _time(src: _Source, rig: Rig, out: list) -> None:
         out.append(src.finding("t", 1, (
             f"median sample period {period:.6g} s, below {PERIOD_FASTEST:g} of {words}: is "
             "t in ks? (the spec's unit is s)")))
-    elif src.duration() < tau:
+    elif period < PERIOD_FAST * tau and src.duration() < tau:
         out.append(src.finding("t", len(src.index) - 1, (
-            f"the file lasts {src.duration():.6g} s, less than {words}: the wire cannot have "
-            "responded; is t in ks? (the spec's unit is s; or record longer)")))
+            f"the file lasts {src.duration():.6g} s, less than {words}, sampled every "
+            f"{period:.3g} s: is t in ks? (the spec's unit is s)")))
 
 
 def find_implausible(record: Record, rig: Rig | None = None) -> list[Implausible]:
