@@ -60,8 +60,47 @@ DEFAULT_TEMPERATURE_HYSTERESIS = 10.0
 
 
 @dataclasses.dataclass(frozen=True)
+class SafetyBound:
+    """The physically meaningful range of one safety threshold, and why."""
+
+    name: str
+    lower: float
+    upper: float
+    unit: str
+    why: str
+    lower_open: bool = False       # True: ``lower`` itself is refused
+
+    def contains(self, value: float) -> bool:
+        low_ok = value > self.lower if self.lower_open else value >= self.lower
+        return low_ok and value <= self.upper
+
+    def describe(self) -> str:
+        return f"{'(' if self.lower_open else '['}{self.lower:g}, {self.upper:g}] {self.unit}"
+
+
+#: Range of each threshold, the one place the library, the nodes' parameter ranges and
+#: the tests take them from.
+SAFETY_BOUNDS: dict[str, SafetyBound] = {b.name: b for b in (
+    SafetyBound("command_timeout", 0.0, 10.0, "s",
+                "a watchdog must cut: above ten thermal time constants of the default wire "
+                "(0.83 s, eq. 5) it limits nothing, the stopped controller's last command "
+                "having held the wire at its steady state for most of it", lower_open=True),
+    SafetyBound("temperature_limit", 0.0, 200.0, "degC",
+                "a wire limit between the ice point and 200 degC: above that Nitinol loses the "
+                "memory that makes it an actuator (its makers advise against heating far past "
+                "A_f, about 90 degC), so the cut would protect nothing"),
+    SafetyBound("temperature_hysteresis", 0.0, 100.0, "degC",
+                "the re-enable band below the limit; wider than 100 degC the drive would come "
+                "back only below the room"),
+)}
+
+
+@dataclasses.dataclass(frozen=True)
 class SafetyLimits:
-    """Thresholds of the driver's safety logic (s, degC)."""
+    """Thresholds of the driver's safety logic (s, degC), each in its :data:`SAFETY_BOUNDS`.
+
+    Refused (ValueError naming the threshold, its value and its range) whoever builds
+    one: the nodes, the in-process bench, a user's script, ``dataclasses.replace``."""
 
     command_timeout: float = DEFAULT_COMMAND_TIMEOUT
     temperature_limit: float = DEFAULT_TEMPERATURE_LIMIT
@@ -71,17 +110,25 @@ class SafetyLimits:
         check_limits(self.command_timeout, self.temperature_limit, self.temperature_hysteresis)
 
 
+def check_limit(name: str, value) -> float:
+    """``value`` as a float when it is a number in the range of :data:`SAFETY_BOUNDS[name]`;
+    else ValueError naming the threshold, the value, the range and why."""
+    bound = SAFETY_BOUNDS[name]
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name} must be a number ({bound.unit}), got {value!r}")
+    value = float(value)
+    if not math.isfinite(value) or not bound.contains(value):
+        raise ValueError(f"{name} = {value!r} {bound.unit} is outside {bound.describe()}: "
+                         f"{bound.why}")
+    return value
+
+
 def check_limits(command_timeout: float, temperature_limit: float,
                  temperature_hysteresis: float) -> None:
-    """Raise ValueError naming the first bad threshold."""
-    if not (math.isfinite(command_timeout) and command_timeout > 0.0):
-        raise ValueError(f"command_timeout must be a positive number of seconds, "
-                         f"got {command_timeout!r}")
-    if not math.isfinite(temperature_limit):
-        raise ValueError(f"temperature_limit must be a finite temperature (degC), "
-                         f"got {temperature_limit!r}")
-    if not (math.isfinite(temperature_hysteresis) and temperature_hysteresis >= 0.0):
-        raise ValueError(f"temperature_hysteresis must be >= 0 degC, got {temperature_hysteresis!r}")
+    """Raise ValueError naming the first threshold outside its :data:`SAFETY_BOUNDS`."""
+    check_limit("command_timeout", command_timeout)
+    check_limit("temperature_limit", temperature_limit)
+    check_limit("temperature_hysteresis", temperature_hysteresis)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -117,7 +164,7 @@ class DriveSafety:
 
     def __init__(self, rig: Rig | None = None, limits: SafetyLimits | None = None):
         self.rig = rig if rig is not None else Rig()
-        self.limits = limits if limits is not None else SafetyLimits()
+        self.limits = _limits(limits if limits is not None else SafetyLimits())
         self._u: float | None = None          # last valid command (unclipped)
         self._u_requested = math.nan
         self._t_command: float | None = None  # when the last valid command arrived
@@ -128,7 +175,7 @@ class DriveSafety:
 
     def set_limits(self, limits: SafetyLimits) -> None:
         """Change the thresholds (takes effect at the next update)."""
-        self.limits = limits
+        self.limits = _limits(limits)
 
     def command(self, u: float, now: float) -> bool:
         """A command received at time ``now`` (s). Returns False when it is refused (NaN/inf)."""
@@ -191,6 +238,15 @@ class DriveSafety:
         return self.last
 
 
+def _limits(limits) -> SafetyLimits:
+    """``limits`` checked again (a SafetyLimits whose fields were forced past __post_init__
+    is refused too); TypeError for anything else."""
+    if not isinstance(limits, SafetyLimits):
+        raise TypeError(f"limits must be a SafetyLimits, got {limits!r}")
+    check_limits(limits.command_timeout, limits.temperature_limit, limits.temperature_hysteresis)
+    return limits
+
+
 def describe(bits: int) -> str:
     """The names of the bits set, e.g. ``"STALE_COMMAND|OVER_TEMPERATURE"`` (``"OK"`` for 0)."""
     if not bits:
@@ -199,5 +255,6 @@ def describe(bits: int) -> str:
 
 
 __all__ = ["DEFAULT_COMMAND_TIMEOUT", "DEFAULT_TEMPERATURE_HYSTERESIS",
-           "DEFAULT_TEMPERATURE_LIMIT", "DriveDecision", "DriveSafety", "SafetyBits",
-           "SafetyLimits", "check_limits", "describe"]
+           "DEFAULT_TEMPERATURE_LIMIT", "DriveDecision", "DriveSafety", "SAFETY_BOUNDS",
+           "SafetyBits", "SafetyBound", "SafetyLimits", "check_limit", "check_limits",
+           "describe"]

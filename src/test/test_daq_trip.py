@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from sma_core.daq.channels import InputChannel, Linear, Table
 from sma_core.daq.trip import DISARM, TripLatch, temperature_trips, trip_codes
 from sma_core.rig import Rig
-from sma_core.safety import DriveSafety, SafetyBits, SafetyLimits
+from sma_core.safety import SAFETY_BOUNDS, DriveSafety, SafetyBits, SafetyLimits
 
 gains = st.floats(1e-3, 1.0).flatmap(lambda g: st.sampled_from([g, -g]))
 
@@ -46,7 +46,9 @@ def test_the_device_latch_matches_the_hosts_over_temperature_bit(cal, data):
     ch = chans["temperature_a"]
     lo_si, hi_si = (-150.0, 150.0) if isinstance(cal, Linear) else (min(cal.si), max(cal.si))
     span = hi_si - lo_si
-    limit = data.draw(st.floats(lo_si + 0.3 * span, hi_si - 0.1 * span), label="limit")
+    bound = SAFETY_BOUNDS["temperature_limit"]          # the library refuses limits outside
+    limit = data.draw(st.floats(max(lo_si + 0.3 * span, bound.lower),
+                                min(hi_si - 0.1 * span, bound.upper)), label="limit")
     hysteresis = data.draw(st.floats(0.0, 0.2 * span), label="hysteresis")
     trips = temperature_trips(chans, limit, hysteresis)
     latch = TripLatch()

@@ -27,7 +27,7 @@ from sma_core.control.gains import GAINS, SETTINGS, checked_gains
 from sma_core.effects import CANDIDATES
 from sma_core.model import Model
 from sma_core.rig import RIG_CONSTANTS, RIG_KEYS, Rig, RigError, load_rig
-from sma_core.safety import SafetyLimits
+from sma_core.safety import SAFETY_BOUNDS, SafetyLimits
 
 MODEL = Model(effects=list(CANDIDATES)[:4])
 SPEC = {n: MODEL.spec(n) for n in MODEL.names}
@@ -145,20 +145,31 @@ def test_property_a_loadable_rig_never_commands_a_negative_current(i_bias, i_gai
         assert i_a >= 0.0 and i_b >= 0.0, (rig.i_bias, rig.i_gain, rig.u_max, u, i_a, i_b)
 
 
+def _in_bound(name, v):
+    b = SAFETY_BOUNDS[name]
+    return math.isfinite(v) and (v > b.lower if b.lower_open else v >= b.lower) and v <= b.upper
+
+
 @settings(max_examples=300, deadline=None)
-@given(timeout=st.one_of(_around(1e-3, 3600.0), special),
-       limit=st.one_of(_around(0.0, 300.0), special),
-       hysteresis=st.one_of(_around(0.0, 100.0), special))
+@given(timeout=st.one_of(_around(SAFETY_BOUNDS["command_timeout"].lower,
+                                 SAFETY_BOUNDS["command_timeout"].upper), special),
+       limit=st.one_of(_around(SAFETY_BOUNDS["temperature_limit"].lower,
+                               SAFETY_BOUNDS["temperature_limit"].upper), special),
+       hysteresis=st.one_of(_around(SAFETY_BOUNDS["temperature_hysteresis"].lower,
+                                    SAFETY_BOUNDS["temperature_hysteresis"].upper), special))
 def test_property_safety_limits_refuse_exactly_the_unsafe(timeout, limit, hysteresis):
-    valid = (math.isfinite(timeout) and timeout > 0 and math.isfinite(limit)
-             and math.isfinite(hysteresis) and hysteresis >= 0)
+    """Valid exactly when each threshold is in its physically meaningful range
+    (sma_core.safety.SAFETY_BOUNDS: a 1e308 s watchdog or a 1e308 degC limit is refused)."""
+    ok = {"command_timeout": _in_bound("command_timeout", timeout),
+          "temperature_limit": _in_bound("temperature_limit", limit),
+          "temperature_hysteresis": _in_bound("temperature_hysteresis", hysteresis)}
+    valid = all(ok.values())
     try:
         lim = SafetyLimits(timeout, limit, hysteresis)
     except ValueError as exc:
         assert not valid
-        first = ("command_timeout" if not (math.isfinite(timeout) and timeout > 0) else
-                 "temperature_limit" if not math.isfinite(limit) else "temperature_hysteresis")
-        assert first in str(exc)
+        first = next(name for name, good in ok.items() if not good)
+        assert str(exc).startswith(first), exc
     else:
         assert valid and (lim.command_timeout, lim.temperature_limit,
                           lim.temperature_hysteresis) == (timeout, limit, hysteresis)

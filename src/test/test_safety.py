@@ -119,6 +119,46 @@ def test_bad_limits_are_refused_with_their_name():
         SafetyLimits(temperature_hysteresis=-1.0)
 
 
+def test_limits_outside_the_physically_meaningful_range_are_refused_by_the_library():
+    """Issue 14.5: only the nodes' parameter ranges bounded these; now the library does,
+    whoever calls it."""
+    with pytest.raises(ValueError, match=r"command_timeout = 1e\+308 s is outside \(0, 10\] s"):
+        SafetyLimits(command_timeout=1e308, temperature_limit=1e308)
+    with pytest.raises(ValueError, match=r"temperature_limit = 900.0 degC is outside \[0, 200\]"):
+        SafetyLimits(temperature_limit=900.0)
+    with pytest.raises(ValueError, match="temperature_hysteresis"):
+        SafetyLimits(temperature_hysteresis=1e6)
+    for bad in (True, "0.1", None):
+        with pytest.raises(ValueError, match="command_timeout must be a number"):
+            SafetyLimits(command_timeout=bad)
+    import dataclasses
+    with pytest.raises(ValueError, match="command_timeout"):
+        dataclasses.replace(SafetyLimits(), command_timeout=1e6)
+    forced = SafetyLimits()
+    object.__setattr__(forced, "temperature_limit", 1e308)   # past __post_init__
+    with pytest.raises(ValueError, match="temperature_limit"):
+        DriveSafety(RIG, forced)
+    with pytest.raises(ValueError, match="temperature_limit"):
+        DriveSafety(RIG).set_limits(forced)
+    with pytest.raises(TypeError):
+        DriveSafety(RIG).set_limits({"command_timeout": 0.1})
+
+
+def test_every_safety_default_is_inside_its_bound():
+    from sma_core import safety
+    defaults = {"command_timeout": safety.DEFAULT_COMMAND_TIMEOUT,
+                "temperature_limit": safety.DEFAULT_TEMPERATURE_LIMIT,
+                "temperature_hysteresis": safety.DEFAULT_TEMPERATURE_HYSTERESIS}
+    assert set(defaults) == set(safety.SAFETY_BOUNDS)
+    for name, value in defaults.items():
+        assert safety.SAFETY_BOUNDS[name].contains(value), name
+    # the bounds' edges: in or out as stated
+    b = safety.SAFETY_BOUNDS
+    assert not b["command_timeout"].contains(0.0) and b["command_timeout"].contains(10.0)
+    assert not b["command_timeout"].contains(10.0 + 1e-9)
+    assert b["temperature_limit"].contains(200.0) and not b["temperature_limit"].contains(200.1)
+
+
 def test_describe():
     assert describe(0) == "OK"
     assert describe(3) == "STALE_COMMAND|OVER_TEMPERATURE"
