@@ -124,7 +124,8 @@ def probe():
 
 
 def test_bad_parameter_values_are_refused_with_their_reason(start_executable, probe):
-    ctrl = start_executable('sma_control', 'controller')
+    # no driver: the model's rig is named (rig:=default, no elastic load: torque is refused)
+    ctrl = start_executable('sma_control', 'controller', '--ros-args', '-p', 'rig:=default')
     ctrl.wait_for_log(r'control at 500 Hz', timeout=60)
     cases = {
         'position.fl.K1': (-5.0, r'position\.fl\.K1|range|bound'),
@@ -202,7 +203,8 @@ def _run_publisher(ros_env, count):
 def test_stale_and_invalid_samples_put_the_output_in_the_safe_state(start_executable, probe,
                                                                       ros_env):
     ctrl = start_executable('sma_control', 'controller', '--ros-args', '-p', 'law:=smc',
-                            '-p', 'reference.kind:=sine', '-p', f'reference.amplitude:={AMPLITUDE}')
+                            '-p', 'rig:=default', '-p', 'reference.kind:=sine',
+                            '-p', f'reference.amplitude:={AMPLITUDE}')
     ctrl.wait_for_log(r'control at 500 Hz', timeout=60)
     first1, last1 = _run_publisher(ros_env, 1000)       # 2 s of samples, then they stop
     time.sleep(0.5)
@@ -254,8 +256,7 @@ TORQUE_AMPLITUDE = 0.0035
 
 @pytest.mark.parametrize('law, mode, frequency', [('smc', 'position', FREQUENCY),
                                                   ('fl', 'torque', 0.6)])
-def test_lockstep_frequency_point_matches_the_in_process_experiment(start_executable,
-                                                                     workspace_root, law, mode,
+def test_lockstep_frequency_point_matches_the_in_process_experiment(start_executable, law, mode,
                                                                      frequency):
     """Plant (sim time, lockstep) and controller (use_sim_time) over DDS: same ratio as in-process.
 
@@ -264,7 +265,7 @@ def test_lockstep_frequency_point_matches_the_in_process_experiment(start_execut
     """
     from sma_core.experiments.frequency_response import Window
     duration = Window().duration(frequency)
-    rig = str(workspace_root / 'rigs' / ('default.yaml' if mode == 'position' else 'torque.yaml'))
+    rig = 'default' if mode == 'position' else 'torque'   # shipped rigs, by name
     amplitude = AMPLITUDE if mode == 'position' else TORQUE_AMPLITUDE
     rclpy.init()
     node = rclpy.create_node('sample_reader')
@@ -342,7 +343,9 @@ def test_real_time_frequency_point_matches_the_in_process_experiment(start_execu
     lo = hi - w.measure_periods / FREQUENCY
     data = np.array([r for r in rows if lo <= r[0] < hi])
     over_ros = _fundamental_ratio(data[:, 0] - t0, data[:, 2], FREQUENCY)
-    in_process = _in_process_ratio(FREQUENCY)
+    # the plant's default rig, which the controller takes from the plant's announcement
+    from sma_core.bench import DEFAULT_RIG
+    in_process = _in_process_ratio(FREQUENCY, rig=DEFAULT_RIG)
     print(f'real time over DDS: ratio {over_ros:.4f}, in-process {in_process:.4f}, '
           f'{len(data)} states in the window, load average {os.getloadavg()[0]:.1f}')
     # the loop at its rate: a state every period of the window (a few lost to the reader allowed)
@@ -354,7 +357,7 @@ def test_real_time_frequency_point_matches_the_in_process_experiment(start_execu
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_the_node_shuts_down_cleanly_on_sigint_and_sigterm(start_executable, sig, tmp_path):
     log = tmp_path / 'timing.npz'
-    ctrl = start_executable('sma_control', 'controller', '--ros-args',
+    ctrl = start_executable('sma_control', 'controller', '--ros-args', '-p', 'rig:=default',
                             '-p', f'timing_log:={log}')
     ctrl.wait_for_log(r'control at 500 Hz', timeout=60)
     time.sleep(1.0)

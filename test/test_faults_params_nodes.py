@@ -158,7 +158,8 @@ def test_property_plant_live_parameters_accept_exactly_the_declared(plant_client
 
 @pytest.fixture
 def controller_client(start_executable):
-    ctrl = start_executable('sma_control', 'controller')
+    # No driver here: the controller's model is named (else it waits for a driver's rig).
+    ctrl = start_executable('sma_control', 'controller', '--ros-args', '-p', 'rig:=default')
     ctrl.wait_for_log(r'control at 500 Hz', timeout=90)
     c = Client('controller')
     yield c

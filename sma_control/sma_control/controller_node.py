@@ -28,12 +28,17 @@ valid, fresh sample resumes the loop bumplessly (sma_core.control.controller).
 Parameters: ``law`` (fl|smc) and ``mode`` (position|torque), every gain
 ``<mode>.<law>.<gain>`` and the settings of sma_core.control.gains, each with
 its description and range; a value out of range or inconsistent is refused
-with the reason and nothing changes. ``rig`` (YAML) and ``model_parameters``
-("name=value") set the controller's internal model. ``executor`` (single|
+with the reason and nothing changes.
+
+Model. The controller's internal model is the rig the driver announces on
+/sma/rig (sma_msgs/Rig, transient local), waited for at start, unless ``rig``
+names one (a shipped rig or a YAML file); ``model_parameters`` ("name=value")
+change its parameters. A mode that cannot run on that rig (torque without an
+elastic load) exits with status 2 and the reason; it never guesses. ``executor`` (single|
 events), ``timing_log`` (npz of the timer's instants, written at exit) and
 ``timing_skip_s`` serve the loop-timing benchmark.
 
-Run: ``ros2 run sma_control controller --ros-args -p mode:=torque -p rig:=rigs/torque.yaml``
+Run: ``ros2 run sma_control controller --ros-args -p mode:=torque`` (the plant running)
 (here ``./sma run sma_control controller ...``).
 """
 
@@ -77,10 +82,14 @@ from sma_core.rig import load_rig
 from sma_core.rig import RigError
 from sma_msgs.msg import ControllerState
 from sma_msgs.msg import DriveCommand
+from sma_msgs.msg import Rig as RigMsg
 from sma_msgs.msg import Sample
 from sma_plant.contract import COMMAND_QOS
 from sma_plant.contract import COMMAND_TOPIC
 from sma_plant.contract import ns_to_stamp
+from sma_plant.contract import RIG_QOS
+from sma_plant.contract import RIG_TOPIC
+from sma_plant.contract import rig_from_message
 from sma_plant.contract import SAMPLE_QOS
 from sma_plant.contract import SAMPLE_TOPIC
 from sma_plant.contract import stamp_to_ns
@@ -177,7 +186,41 @@ class ControllerNode(Node):
         self.sim_time = bool(self.get_parameter('use_sim_time').value)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._t0_ns = self._steady.now().nanoseconds
-        self._build_controller()
+        self.rig = None               # the rig of the controller's model, once chosen
+        self.rig_from_driver = False  # True: the driver's announced rig (no rig parameter)
+        self.announced = None         # the last rig the driver announced (sma_core.rig.Rig)
+        self._rig_sub = self.create_subscription(RigMsg, RIG_TOPIC, self._on_rig, RIG_QOS)
+
+    def choose_rig(self):
+        """The rig parameter's rig; None when it is empty (take the driver's, once announced)."""
+        value = self.get_parameter('rig').value
+        if not value:
+            return None
+        try:
+            return load_rig(value)
+        except RigError as error:
+            raise ConfigurationError(f'parameter rig: {error}') from None
+
+    def _on_rig(self, msg):
+        try:
+            rig = rig_from_message(msg)
+        except RigError as error:
+            self.get_logger().error(f'{RIG_TOPIC}: the driver announced a rig that is refused: '
+                                    f'{error}', throttle_duration_sec=10.0)
+            return
+        self.announced = rig
+        if self.rig is not None and rig.to_mapping() != self.rig.to_mapping():
+            differ = [k for k, v in rig.to_mapping().items() if getattr(self.rig, k) != v]
+            self.get_logger().warning(
+                f'the driver announces the rig {rig.source}, which differs from the model\'s '
+                f'({self.rig.source}) in {", ".join(differ)}; the model is kept: restart the '
+                'controller to take the driver\'s')
+
+    def start(self, rig, from_driver=False):
+        """Build the controller on ``rig`` and start the loop; ConfigurationError if it cannot run."""
+        self.rig = rig
+        self.rig_from_driver = from_driver
+        self._build_controller(rig)
         self.controller.warm_up()
         # the loop's time (and the reference's) starts now, after the seconds of start-up
         self._t0_ns = self._steady.now().nanoseconds
@@ -209,7 +252,8 @@ class ControllerNode(Node):
             f'{self.controller.law} {self.controller.mode} control at '
             f'{self.controller.settings["rate_hz"]:g} Hz '
             f'({"per sample, sim time" if self.sim_time else "steady-clock timer"}), '
-            f'reference {self._reference_description()}')
+            f'reference {self._reference_description()}, model on the rig {rig.source}'
+            + (' (announced by the driver)' if from_driver else ''))
 
     # ------------------------------------------------------------ parameters
     def _param(self, name, default, descriptor):
@@ -229,8 +273,9 @@ class ControllerNode(Node):
             'T_l = k_load theta, relative degree 1; needs k_load > 0 in the rig). May change live.',
             constraints='position | torque'))
         self._param('rig', '', _descriptor(
-            'Rig YAML of the controller\'s internal model; "" = the documented defaults.',
-            read_only=True))
+            'Rig of the controller\'s internal model: a shipped rig by name (e.g. torque) or a '
+            'rig YAML file; "" (default) = the rig the driver announces on /sma/rig, waited for '
+            'at start.', read_only=True))
         self.declare_parameter('model_parameters', Parameter.Type.STRING_ARRAY, _descriptor(
             'Internal model parameter values "name=value" (SI), e.g. "R=31" or "A_s=60".',
             read_only=True))
@@ -262,6 +307,11 @@ class ControllerNode(Node):
         self._param('timing_skip_s', 0.0, _descriptor(
             'Start-up seconds left out of the timing log.', floating=(0.0, 3600.0),
             read_only=True))
+        for name, choices in (('law', LAWS), ('mode', MODES)):
+            value = self.get_parameter(name).value
+            if value not in choices:  # before any wait for a rig
+                raise ConfigurationError(f'parameter {name}: {value!r} is not one of '
+                                         f'{", ".join(choices)}')
         self.executor_name = self.get_parameter('executor').value
         if self.executor_name not in EXECUTORS:
             raise ConfigurationError(f'parameter executor: {self.executor_name!r} is not one of '
@@ -270,12 +320,7 @@ class ControllerNode(Node):
     def _values(self, names):
         return {n: self.get_parameter(n).value for n in names}
 
-    def _build_controller(self):
-        rig_path = self.get_parameter('rig').value
-        try:
-            rig = load_rig(rig_path or None)
-        except RigError as error:
-            raise ConfigurationError(f'parameter rig: {error}') from None
+    def _build_controller(self, rig):
         try:
             entries = self.get_parameter('model_parameters').value or []
         except ParameterUninitializedException:
@@ -285,6 +330,12 @@ class ControllerNode(Node):
         except (KeyError, ValueError) as error:
             raise ConfigurationError(f'parameter model_parameters: {error}') from None
         law, mode = self.get_parameter('law').value, self.get_parameter('mode').value
+        if mode == 'torque' and not model['k_load'] > 0:
+            whose = (f'the driver\'s rig ({rig.source}, announced on {RIG_TOPIC})'
+                     if self.rig_from_driver else f'the rig {rig.source}')
+            raise ConfigurationError(
+                f'mode torque needs an elastic load, and {whose} has k_load = 0: run the driver '
+                'on a rig with a load (e.g. -p rig:=torque) or give the controller one')
         try:
             self.controller = Controller(model, law, mode, gains=self._values(GAINS),
                                          settings=self._values(SETTINGS),
@@ -349,8 +400,9 @@ class ControllerNode(Node):
                 if mode not in MODES:
                     raise ValueError(f'mode must be one of {", ".join(MODES)}, got {mode!r}')
                 if mode == 'torque' and not self.controller.terms.k_load > 0:
-                    raise ValueError('mode torque needs an elastic load: the rig has k_load = 0; '
-                                     'restart with a rig whose k_load > 0 (e.g. rigs/torque.yaml)')
+                    raise ValueError(f'mode torque needs an elastic load: the rig {self.rig.source} '
+                                     'has k_load = 0; restart the driver or the controller with '
+                                     'a rig whose k_load > 0 (e.g. -p rig:=torque)')
             ref_changes = {n.split('.', 1)[1]: v for n, v in new.items()
                            if n.startswith('reference.') and n != 'reference.topic'}
             if ref_changes:
@@ -496,15 +548,47 @@ class ControllerNode(Node):
         os.replace(tmp, path)
 
 
+def wait_for_rig(node, stop, log_every=10.0):
+    """Spin ``node`` until the driver's rig arrives (None if ``stop`` is set first)."""
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        said = -math.inf
+        while node.announced is None and not stop.is_set() and rclpy.ok(context=node.context):
+            now = time.monotonic()
+            if now - said >= log_every:
+                node.get_logger().info(f'waiting for the driver\'s rig on {RIG_TOPIC} (start the '
+                                       'driver, or give one: -p rig:=NAME|PATH)')
+                said = now
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+    return node.announced
+
+
 def main(args=None):
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = stop_on_signals()
+    node = None
     try:
         node = ControllerNode()
+        rig = node.choose_rig()
+        from_driver = rig is None
+        if from_driver:
+            rig = wait_for_rig(node, stop)
+        if rig is not None:
+            node.start(rig, from_driver)
     except ConfigurationError as error:
         print(f'controller: error: {error}', file=sys.stderr, flush=True)
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
         return EXIT_CONFIGURATION
+    if rig is None:  # stopped while waiting
+        node.destroy_node()
+        rclpy.try_shutdown()
+        return 0
     if node.executor_name == 'events':
         from rclpy.experimental import EventsExecutor
         executor = EventsExecutor()

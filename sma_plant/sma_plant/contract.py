@@ -17,6 +17,9 @@ Every driver (the simulated plant, the DAQ driver, replay) and every client
   a burst after a controller stall is short; the driver only uses the latest.
 - ``MIRROR_QOS``: the standard-message mirrors, reliable, volatile, keep-last
   100. A reliable writer also serves best-effort readers (rviz, plotjuggler).
+- ``RIG_QOS``: the driver's rig (sma_msgs/Rig), published once: reliable,
+  transient local, keep-last 1, so a controller or recorder that joins later
+  still gets it (a latched topic).
 """
 
 from rclpy.duration import Duration
@@ -32,6 +35,7 @@ LOAD_CELL_TOPIC = '/sma/load_cell'
 WIRE_TEMPERATURE_TOPICS = ('/sma/wire_a/temperature', '/sma/wire_b/temperature')
 DIAGNOSTICS_TOPIC = '/diagnostics'
 CLOCK_TOPIC = '/clock'
+RIG_TOPIC = '/sma/rig'
 
 #: Frame of the Sample and of the load-cell wrench: z along the shaft axis, positive
 #: theta and torque.z in the same sense (wire a pulling increases theta).
@@ -58,6 +62,30 @@ COMMAND_QOS = _reliable(10)
 MIRROR_QOS = _reliable(100)
 DIAGNOSTICS_QOS = _reliable(10)
 CLOCK_QOS = _reliable(10)
+RIG_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def rig_message(rig, stamp_ns=0):
+    """sma_msgs/Rig of a ``sma_core.rig.Rig``: its keys and values, and its source."""
+    from sma_core.rig import RIG_KEYS
+    from sma_msgs.msg import Rig as RigMsg
+    msg = RigMsg()
+    ns_to_stamp(stamp_ns, msg.header.stamp)
+    msg.source = str(rig.source)
+    msg.keys = list(RIG_KEYS)
+    msg.values = [float(getattr(rig, k)) for k in RIG_KEYS]
+    return msg
+
+
+def rig_from_message(msg):
+    """The ``sma_core.rig.Rig`` a sma_msgs/Rig describes; RigError naming a bad key or value."""
+    from sma_core.rig import Rig, RigError
+    if len(msg.keys) != len(msg.values):
+        raise RigError(f'{msg.source}: {len(msg.keys)} keys but {len(msg.values)} values')
+    return Rig.from_mapping(dict(zip(msg.keys, map(float, msg.values))),
+                            source=msg.source or 'the driver')
 
 
 def deliver_last_sample(publisher, logger, timeout=1.0):

@@ -69,6 +69,7 @@ from sma_core.safety import describe
 from sma_core.safety import SafetyBits
 from sma_core.safety import SafetyLimits
 from sma_msgs.msg import DriveCommand
+from sma_msgs.msg import Rig as RigMsg
 from sma_msgs.msg import Sample
 
 from .contract import COMMAND_QOS
@@ -80,6 +81,9 @@ from .contract import JOINT_NAME
 from .contract import JOINT_STATES_TOPIC
 from .contract import LOAD_CELL_TOPIC
 from .contract import MIRROR_QOS
+from .contract import RIG_QOS
+from .contract import RIG_TOPIC
+from .contract import rig_message
 from .contract import ns_to_stamp
 from .contract import SAMPLE_WRITER_QOS
 from .contract import SAMPLE_TOPIC
@@ -146,7 +150,9 @@ class DaqDriverNode(LifecycleNode):
         d.dynamic_typing = True  # device:=5020 arrives as an integer
         p['device'] = str(self.declare_parameter('device', '', d).value)
         p['rig'] = self.declare_parameter('rig', '', _descriptor(
-            'Rig YAML (i_bias, i_gain, u_max of the drive law); "" = the defaults.')).value
+            'The bench: a rig YAML file or a shipped rig by name (its drive law i_bias, i_gain, '
+            'u_max, and the constants announced on /sma/rig for the controller\'s model); "" = '
+            'the documented defaults. Read at configure.')).value
         p['rate_hz'] = self.declare_parameter('rate_hz', 500.0, _descriptor(
             'Sample rate asked of the device (serial) or poll rate (Modbus), Hz: one Sample per '
             'device sample. An ADAM-6024 converts about 10 samples/s.',
@@ -204,6 +210,7 @@ class DaqDriverNode(LifecycleNode):
         self._command_sub = None
         self._previous = None
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        self._rig_pub = self.create_publisher(RigMsg, RIG_TOPIC, RIG_QOS)
         # Every publish goes through it: neither the sampling thread nor the executor waits
         # on DDS (the sampling thread would wait for the GIL a blocked publish holds).
         self.outbox = Outbox(logger=self.get_logger())
@@ -269,6 +276,7 @@ class DaqDriverNode(LifecycleNode):
             self.driver = None
             return FAILURE
         self._config_error = ''
+        self._rig_pub.publish(rig_message(rig, self.get_clock().now().nanoseconds))
         self._pubs = {
             'sample': self.create_lifecycle_publisher(Sample, SAMPLE_TOPIC, SAMPLE_WRITER_QOS),
             'joint': self.create_lifecycle_publisher(JointState, JOINT_STATES_TOPIC, MIRROR_QOS),

@@ -54,12 +54,14 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sensor_msgs.msg import Temperature
+from sma_core.bench import DEFAULT_RIG
 from sma_core.bench import SimulatedDAQ
 from sma_core.effects import UnknownEffectError
 from sma_core.model import Model
 from sma_core.processes import stop_on_signals
 from sma_core.rig import load_rig
 from sma_core.rig import RigError
+from sma_core.rig import shipped_rigs
 from sma_core.safety import DEFAULT_COMMAND_TIMEOUT
 from sma_core.safety import DEFAULT_TEMPERATURE_HYSTERESIS
 from sma_core.safety import DEFAULT_TEMPERATURE_LIMIT
@@ -70,6 +72,7 @@ from sma_core.sensors import Sensors
 from sma_core.simulate import DEFAULT_DT_MAX
 from sma_core.simulate import steady_temperature
 from sma_msgs.msg import DriveCommand
+from sma_msgs.msg import Rig as RigMsg
 from sma_msgs.msg import Sample
 
 from .contract import CLOCK_QOS
@@ -83,6 +86,9 @@ from .contract import JOINT_NAME
 from .contract import JOINT_STATES_TOPIC
 from .contract import LOAD_CELL_TOPIC
 from .contract import MIRROR_QOS
+from .contract import RIG_QOS
+from .contract import RIG_TOPIC
+from .contract import rig_message
 from .contract import ns_to_stamp
 from .contract import SAMPLE_WRITER_QOS
 from .contract import SAMPLE_TOPIC
@@ -181,10 +187,13 @@ class PlantNode(Node):
 
     def _declare_configuration(self):
         c = {}
-        c['rig'] = self._declare('rig', '', _descriptor(
-            'Rig YAML file (keys of shared/spec/data-format.md, SI units); "" = the documented '
-            'defaults. An unknown key, a non-number or a value out of range refuses start-up.',
-            read_only=True))
+        c['rig'] = self._declare('rig', DEFAULT_RIG, _descriptor(
+            f'The bench: a shipped rig by name ({", ".join(shipped_rigs())}) or a rig YAML file '
+            '(keys of shared/spec/data-format.md, SI units); "" = the documented defaults of '
+            f'sma_core.rig (no elastic load). Default {DEFAULT_RIG}: the paper\'s bench with the '
+            'elastic load of its torque experiments, on which position and torque control both '
+            'run. Announced on /sma/rig. An unknown key, a non-number or a value out of range '
+            'refuses start-up.', read_only=True))
         c['effects'] = self._string_array(
             'effects', 'Effects switched on in the simulated plant: ids of sma_core.effects '
                        '(e.g. latent_heat) or "path/to/file.py:ClassName". An unknown name '
@@ -352,6 +361,9 @@ class PlantNode(Node):
                                                DIAGNOSTICS_QOS)
         self._clock_pub = (None if self.real_time else
                            self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS))
+        self._rig_pub = self.create_publisher(RigMsg, RIG_TOPIC, RIG_QOS)
+        self._rig_pub.publish(rig_message(self.model.rig_with_values(),
+                                          self.get_clock().now().nanoseconds))
         # In real time the loop never waits on DDS; faster than real time it publishes itself.
         self.outbox = Outbox(logger=self.get_logger(), threaded=self.real_time)
         self._commands = collections.deque()

@@ -48,6 +48,7 @@ from sma_core.record import RecordError
 from sma_core.rig import load_rig
 from sma_core.rig import RigError
 from sma_msgs.msg import DriveCommand
+from sma_msgs.msg import Rig as RigMsg
 from sma_msgs.msg import Sample
 
 from .contract import COMMAND_QOS
@@ -58,6 +59,9 @@ from .contract import JOINT_NAME
 from .contract import JOINT_STATES_TOPIC
 from .contract import LOAD_CELL_TOPIC
 from .contract import MIRROR_QOS
+from .contract import RIG_QOS
+from .contract import RIG_TOPIC
+from .contract import rig_message
 from .contract import ns_to_stamp
 from .contract import SAMPLE_WRITER_QOS
 from .contract import SAMPLE_TOPIC
@@ -128,7 +132,9 @@ class ReplayNode(Node):
             'A gap longer than 10 sample periods: "refuse" (error) or "split" (play the '
             'segments, the sequence jumps over the gap).')).value
         rig_path = self.declare_parameter('rig', '', _descriptor(
-            'Rig YAML for the drive law (currents from u, or u from currents); "" = defaults.')).value
+            'The recorded bench: a rig YAML file or a shipped rig by name, for the drive law '
+            '(currents from u, or u from currents) and announced on /sma/rig; "" = the '
+            'documented defaults.')).value
         self.speed = self.declare_parameter('speed', 1.0, _descriptor(
             'Playback speed, times real time.', floating=(0.01, 1000.0))).value
         self.loop = self.declare_parameter('loop', False, _descriptor(
@@ -159,6 +165,8 @@ class ReplayNode(Node):
         self._temp_pubs = [self.create_publisher(Temperature, topic, MIRROR_QOS)
                            for topic in WIRE_TEMPERATURE_TOPICS]
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        self._rig_pub = self.create_publisher(RigMsg, RIG_TOPIC, RIG_QOS)
+        self._rig_pub.publish(rig_message(rig, self.get_clock().now().nanoseconds))
         self.commands_ignored = 0
         self.create_subscription(DriveCommand, COMMAND_TOPIC, self._on_command, COMMAND_QOS)
         self.create_timer(1.0, self._publish_diagnostics)

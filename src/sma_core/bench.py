@@ -38,6 +38,14 @@ from .sensors import Sensors
 from .simulate import CHANNELS as MODEL_CHANNELS
 from .simulate import DEFAULT_DT_MAX, Stepper
 
+#: The simulated bench's rig when none is named (``sma_plant/plant``, ``./sma bench``): the
+#: shipped rig ``torque``, the paper's bench with the elastic load of its torque experiments
+#: (k_load = 0.02 N*m/rad). Both modes run on it out of the box: torque control needs the
+#: load, and position control still tracks (in-process, SMC at 10 deg: amplitude ratio 0.998
+#: at 0.2 Hz, 0.83 at 1 Hz against 0.95 without the load; docs/control.md). The rig
+#: defaults of ``sma_core.rig`` (no load) stay what a rig file's missing key takes.
+DEFAULT_RIG = "torque"
+
 #: Columns of a :class:`BenchRecord`, besides ``t``.
 COLUMNS: tuple[str, ...] = ("u", "u_requested", "i_a", "i_b", "theta", "torque", "T_a", "T_b",
                             "safety")
@@ -347,5 +355,5 @@ def sine_command(amplitude: float = 3.0, frequency: float = 0.1, offset: float =
     return lambda t: offset + amplitude * math.sin(w * t + phase)
 
 
-__all__ = ["BenchRecord", "COLUMNS", "Controller", "SimulatedDAQ", "run_closed_loop", "run_open_loop",
+__all__ = ["BenchRecord", "COLUMNS", "Controller", "DEFAULT_RIG", "SimulatedDAQ", "run_closed_loop", "run_open_loop",
            "sine_command"]

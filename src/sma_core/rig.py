@@ -163,11 +163,37 @@ def check_rig_value(key: str, value: float, source: str = "<rig>") -> None:
                        f"[{const.lower}, {const.upper}] {const.unit}")
 
 
+#: The rigs shipped with the suite, found by name (``load_rig("torque")``).
+SHIPPED_RIGS = Path(__file__).with_name("rigs")
+
+
+def shipped_rigs() -> list[str]:
+    """Names of the rigs shipped with the suite (``default``, ``torque``, ...)."""
+    return sorted(p.stem for p in SHIPPED_RIGS.glob("*.yaml"))
+
+
+def rig_path(name_or_path: str | Path) -> Path:
+    """The file of a rig given by path, or by the name of a shipped rig (``torque``).
+
+    An existing file wins; a bare name (no directory, no ``.yaml``/``.yml``) is
+    looked up among the shipped rigs, an unknown one is a :class:`RigError`
+    listing them; anything else is taken as a path."""
+    path = Path(name_or_path)
+    if path.is_file() or len(path.parts) != 1 or path.suffix in (".yaml", ".yml"):
+        return path
+    shipped = SHIPPED_RIGS / f"{path.name}.yaml"
+    if not shipped.is_file():
+        raise RigError(f"{name_or_path}: no such rig file, and no shipped rig of that name "
+                       f"(shipped: {', '.join(shipped_rigs())})")
+    return shipped
+
+
 def load_rig(path: str | Path | None) -> Rig:
-    """Load a rig YAML file; ``None`` gives the documented defaults."""
+    """Load a rig YAML file, or a shipped rig by name (:func:`rig_path`); ``None`` gives
+    the documented defaults."""
     if path is None:
         return Rig()
-    path = Path(path)
+    path = rig_path(path)
     try:
         text = path.read_text()
     except OSError as exc:

@@ -45,7 +45,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..bench import DEFAULT_RIG
 from ..processes import ExecutableNotFound, find_executable, stop
+from ..rig import rig_path
 
 PACKAGE = "sma_plant"
 #: Module of each executable, for a source tree that is not built (python -m fallback).
@@ -94,7 +96,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--rate", type=float, default=500.0, help="DAQ rate, Hz (default 500)")
     p.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
     p.add_argument("--no-noise", action="store_true", help="ideal sensors (no noise, no ADC)")
-    p.add_argument("--rig", type=Path, default=None, help="rig YAML (default: documented defaults)")
+    p.add_argument("--rig", default=DEFAULT_RIG,
+                   help=f"the plant's rig: a shipped rig by name or a rig YAML file (default "
+                        f"{DEFAULT_RIG}: the paper's bench with its elastic load)")
     p.add_argument("--effects", nargs="*", default=["latent_heat"], metavar="EFFECT",
                    help="effects switched on in the plant and hidden from the fitter (ids or "
                         "file.py:Class; default latent_heat; give --effects alone for a clean "
@@ -118,8 +122,6 @@ def parse_args(argv=None) -> argparse.Namespace:
         p.error(f"--frequency must be >= 0 Hz, got {args.frequency}")
     if not 1.0 <= args.rate <= 5000.0:
         p.error(f"--rate must be in [1, 5000] Hz, got {args.rate}")
-    if args.rig is not None and not args.rig.is_file():
-        p.error(f"--rig {args.rig}: no such file")
     if args.profile_seed < 0:
         p.error(f"--profile-seed must be >= 0, got {args.profile_seed}")
     if not args.no_diagnosis and (args.out / "diagnosis").exists() and not (
@@ -159,8 +161,7 @@ def plant_arguments(args) -> list[str]:
     }
     if args.fast:
         params.update(time_scale="0.0", lockstep="true", publish_mirrors="false")
-    if args.rig is not None:
-        params["rig"] = str(args.rig.resolve())
+    params["rig"] = str(rig_path(args.rig).resolve())
     if args.effects:
         params["effects"] = _ros_list(args.effects)
     if args.parameters:

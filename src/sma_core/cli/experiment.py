@@ -130,7 +130,7 @@ def _models(args, mode: str) -> tuple[Model, Model]:
         raise UsageError(f"--effects: {error}") from None
     if mode == "torque" and not rig.k_load > 0:
         raise UsageError(f"torque mode needs an elastic load: the rig {rig.source} has k_load = "
-                         f"{rig.k_load}; give a rig with k_load > 0 (e.g. rigs/torque.yaml)")
+                         f"{rig.k_load}; give a rig with k_load > 0 (e.g. --rig torque)")
     return plant, Model(rig)
 
 

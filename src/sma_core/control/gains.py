@@ -24,8 +24,8 @@ The paper's printed gains and why the defaults differ (docs/control.md):
   drive, not divergent), and the tracking error grows. The defaults keep the
   loop linear at the paper's test amplitude.
 
-Every default was chosen on the default rig (``rigs/default.yaml`` and
-``rigs/torque.yaml``) with the bench's sensor noise, by the cut-off, the RMS
+Every default was chosen on the default rig (the shipped rigs ``default`` and
+``torque``) with the bench's sensor noise, by the cut-off, the RMS
 error at 0.2 and 0.6 Hz, the share of saturated commands and the command
 noise at rest (docs/control.md gives the scans).
 """

@@ -90,6 +90,8 @@ def controller_loop_timing(duration: float, out_dir: Path, executor: str, *,
                                out_dir / f"plant_{executor}.log", environ))
         args = ["--ros-args", "-p", f"executor:={executor}", "-p", f"timing_log:={log}",
                 "-p", f"timing_skip_s:={startup_s}", *controller_args]
+        if not with_plant:  # no driver announces a rig: name the controller's model
+            args[1:1] = ["-p", "rig:=default"]
         ctrl_log = out_dir / f"controller_{executor}.log"
         ctrl = start("sma_control", "controller", args, ctrl_log, environ)
         procs.append(ctrl)

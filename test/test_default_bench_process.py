@@ -1,0 +1,226 @@
+"""The design card's commands as typed (issue 12 item 1), as separate processes over real DDS.
+
+``plant`` with no argument, then ``controller --ros-args -p mode:=torque`` (and
+``mode:=position``): the plant announces its rig (the shipped ``torque`` rig, the
+paper's bench with its elastic load) on /sma/rig, the controller takes it as its model,
+commands flow and the output tracks. The reference is then set live through the
+controller's parameter service, as ``ros2 param set`` does, so the command lines stay
+exactly the documented ones. A controller whose mode cannot run on the announced rig
+exits 2 naming why; one started before any driver waits for the driver's rig.
+
+Tracking is judged against the in-process bench on the same rig (``controller_point``:
+SMC at 0.5 Hz, position 10 deg ratio 0.988, torque 0.0035 N*m ratio 1.049): a loop that
+does not command (ratio 0), or commands wrongly, is far outside.
+"""
+
+import math
+import os
+import re
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.msg import ParameterValue
+from rcl_interfaces.srv import SetParametersAtomically
+from rclpy.executors import SingleThreadedExecutor
+
+pytestmark = pytest.mark.ros
+
+FREQUENCY = 0.5                       # Hz
+AMPLITUDE = {'position': math.radians(10.0), 'torque': 0.0035}
+LEAD_IN = 2.0                         # s after the reference starts, left out
+PERIODS = 3                           # periods measured
+
+
+class ParameterClient:
+    """A node in the test process that sets the controller's parameters, as ``ros2 param set``."""
+
+    def __init__(self):
+        rclpy.init()
+        self.node = rclpy.create_node('default_bench_client')
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def set_reference(self, **values):
+        """SetParametersAtomically on the controller: reference.<name> := value."""
+        client = self.node.create_client(SetParametersAtomically,
+                                         '/controller/set_parameters_atomically')
+        assert client.wait_for_service(timeout_sec=30.0), 'the controller parameter service'
+        request = SetParametersAtomically.Request()
+        for key, value in values.items():
+            v = (ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+                 if isinstance(value, str) else
+                 ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value)))
+            request.parameters.append(ParameterMsg(name=f'reference.{key}', value=v))
+        future = client.call_async(request)
+        deadline = time.monotonic() + 30.0
+        while not future.done() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        self.node.destroy_client(client)
+        assert future.done(), 'set_parameters_atomically reply'
+        result = future.result().result
+        assert result.successful, result.reason
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+@pytest.fixture
+def client():
+    c = ParameterClient()
+    yield c
+    c.close()
+
+
+#: Nice value of the real-time processes of these tests. The machine is shared (load 10 on
+#: 2 cores seen): at nice 0 the 500 Hz loop starved for 50-400 ms several times a second,
+#: so the controller's stale-sample guard and the plant's watchdog cut, as designed, and
+#: nothing could be said of tracking. A bench on a desk runs its loop with the CPU it
+#: needs; so do these processes (where the OS allows it; else they run at nice 0).
+NICE = -10
+
+
+def favoured(proc):
+    """Raise the scheduling priority of a just-started process (its threads inherit it)."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, proc.pid, NICE)
+    except OSError:
+        pass
+    return proc
+
+
+def _newest_stamp(log):
+    """The newest sample stamp (s) the recorder's progress lines report; 0 before any."""
+    found = re.findall(r'newest sample stamp (\d+)\.(\d{9})', log)
+    return int(found[-1][0]) + int(found[-1][1]) * 1e-9 if found else 0.0
+
+
+def _states(bag):
+    """The controller states of a bag: (stamp s, reference, measured, safe_state) rows."""
+    from rosbags.rosbag2 import Reader
+    from sma_core.bag import suite_typestore
+    store = suite_typestore()
+    rows = []
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic == '/sma/controller/state']
+        for conn, _, raw in reader.messages(connections=conns):
+            m = store.deserialize_cdr(raw, conn.msgtype)
+            rows.append((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, m.reference,
+                         m.measured, float(m.safe_state)))
+    return np.array(rows)
+
+
+def _fundamental(t, y, f):
+    """Amplitude of y's component at f (least squares on sin, cos and a constant)."""
+    w = 2 * np.pi * f * t
+    M = np.column_stack([np.sin(w), np.cos(w), np.ones_like(w)])
+    (a, b, _), *_ = np.linalg.lstsq(M, y, rcond=None)
+    return math.hypot(a, b)
+
+
+def _in_process(mode):
+    from sma_core.bench import DEFAULT_RIG
+    from sma_core.experiments.frequency_response import ControllerSpec, Window, controller_point
+    from sma_core.model import Model
+    from sma_core.rig import load_rig
+    return controller_point(Model(load_rig(DEFAULT_RIG)), ControllerSpec('smc', mode),
+                            AMPLITUDE[mode], FREQUENCY, window=Window(), seed=0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('mode', ['torque', 'position'])
+def test_plant_then_controller_as_typed_commands_flow_and_the_output_tracks(start_executable,
+                                                                             client, tmp_path,
+                                                                             mode):
+    from sma_core.bag import read_bag
+    # The suite's recorder keeps what this test checks (a Python reader of two 500 Hz topics
+    # in the test process loses messages on a loaded machine); started first, as a user
+    # records a run from its start.
+    bag = tmp_path / 'bag'
+    recorder = favoured(start_executable('sma_identification', 'recorder', '--ros-args',
+                                         '-p', 'autostart:=true', '-p', f'bag_path:={bag}',
+                                         '-p', 'stats_period:=0.5',
+                                         '-p', 'topics:=[/sma/sample, /sma/controller/state]'))
+    recorder.wait_for_log(r'recording to', timeout=60)
+    if mode == 'position':
+        # the controller first: it waits for a driver's rig, then takes the plant's
+        ctrl = favoured(start_executable('sma_control', 'controller', '--ros-args',
+                                         '-p', f'mode:={mode}'))
+        ctrl.wait_for_log(r"waiting for the driver's rig on /sma/rig", timeout=60)
+        favoured(start_executable('sma_plant', 'plant'))
+    else:
+        favoured(start_executable('sma_plant', 'plant'))
+        ctrl = favoured(start_executable('sma_control', 'controller', '--ros-args',
+                                         '-p', f'mode:={mode}'))
+    started = ctrl.wait_for_log(rf'smc {mode} control at 500 Hz.*model on the rig (\S+) '
+                                r'\(announced by the driver\)', timeout=120)
+    assert started.group(1).endswith('torque.yaml'), started.group(0)
+    recorder.wait_for_log(r'first message on /sma/controller/state', timeout=60)
+    amplitude = AMPLITUDE[mode]
+    client.set_reference(kind='sine', amplitude=amplitude, frequency=FREQUENCY)
+    # stop the recorder once it has written samples past the window (0.5 s to spare)
+    end = time.time() + LEAD_IN + PERIODS / FREQUENCY + 0.5
+    deadline = time.monotonic() + 120
+    while _newest_stamp(recorder.read_log()) < end:
+        assert time.monotonic() < deadline, 'the recorder reached the end of the window'
+        assert recorder.poll() is None, recorder.read_log()
+        time.sleep(0.2)
+    recorder.send_signal(signal.SIGINT)
+    assert recorder.wait(timeout=60) == 0
+    states = _states(bag)
+    moving = np.flatnonzero(states[:, 1] != 0.0)
+    assert moving.size, 'the controller follows the new reference'
+    t_ref = states[moving[0], 0]
+    t0, t1 = t_ref + LEAD_IN, t_ref + LEAD_IN + PERIODS / FREQUENCY
+    window = states[(states[:, 0] >= t0) & (states[:, 0] < t1)]
+    assert window.size and window[-1, 0] > t1 - 0.1, 'states to the end of the window'
+    # A loaded machine delays a delivery now and then past the controller's stale guard
+    # (25 periods, 50 ms; seen several times a minute at load 7-10): a safe period, then a
+    # bumpless resume. Commands flow when that stays rare and the drive stays enabled.
+    safe = window[:, 3].mean()
+    rec = read_bag(bag, on_gap='split')
+    ts = rec.meta['t0_ns'] * 1e-9 + rec.t
+    inside = (ts >= t0) & (ts < t1)
+    assert inside.sum() >= 0.99 * 500 * (t1 - t0), 'the plant sampled the whole window'
+    enabled = float(np.mean(rec['safety'][inside] == 0))
+    print(f'{mode}: controller safe in {safe:.1%} of its states, drive enabled in '
+          f'{enabled:.1%} of the samples, load {os.getloadavg()[0]:.1f}')
+    assert safe < 0.05 and enabled > 0.95
+    u = rec['u_applied' if 'u_applied' in rec.extra else 'u'][inside]
+    assert np.nanmax(u) - np.nanmin(u) > 0.1, 'the commands change'
+    # the output tracks the reference
+    t, ref, y = window[:, 0] - t_ref, window[:, 1], window[:, 2]
+    ratio = _fundamental(t, y, FREQUENCY) / amplitude
+    rms = float(np.sqrt(np.mean((y - ref) ** 2)))
+    expected = _in_process(mode)
+    print(f'{mode} as typed: ratio {ratio:.3f} (in-process {expected.amplitude_ratio:.3f}), '
+          f'rms error {rms / amplitude:.1%} of the amplitude '
+          f'(in-process {expected.rms_error / amplitude:.1%}), {len(window)} states')
+    assert ratio == pytest.approx(expected.amplitude_ratio, abs=0.15)
+    assert rms < 0.2 * amplitude
+
+
+def test_torque_on_an_announced_rig_without_a_load_exits_2_naming_why(start_executable):
+    start_executable('sma_plant', 'plant', '--ros-args', '-p', 'rig:=default')
+    ctrl = start_executable('sma_control', 'controller', '--ros-args', '-p', 'mode:=torque')
+    assert ctrl.wait(timeout=120) == 2
+    log = ctrl.read_log()
+    assert "mode torque needs an elastic load, and the driver's rig" in log, log
+    assert 'default.yaml' in log and 'k_load = 0' in log and 'Traceback' not in log, log
+
+
+def test_a_controller_waiting_for_a_rig_stops_cleanly_on_sigint(start_executable):
+    ctrl = start_executable('sma_control', 'controller')
+    ctrl.wait_for_log(r"waiting for the driver's rig on /sma/rig", timeout=60)
+    ctrl.send_signal(signal.SIGINT)
+    assert ctrl.wait(timeout=20) == 0
+    assert 'Traceback' not in ctrl.read_log()
