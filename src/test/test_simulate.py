@@ -172,3 +172,29 @@ def test_bad_inputs():
         s.advance(0.002, u=float("nan"))
     with pytest.raises(ValueError, match="duration"):
         s.advance(-1.0, u=0.0)
+
+
+REFERENCE_TOLERANCE = {  # per channel: within the integration tolerance of RK4 at 1 ms
+    "theta": 1e-6, "omega": 1e-5, "T_a": 1e-6, "T_b": 1e-6, "xi_a": 1e-7, "xi_b": 1e-7,
+    "tension_a": 1e-5, "tension_b": 1e-5, "i_a": 0.0, "i_b": 0.0, "theta_meas": 1e-6,
+    "torque_meas": 1e-8, "T_a_meas": 1e-6, "T_b_meas": 1e-6}
+
+
+def test_kernel_matches_the_reference():
+    """The kernel's output equals the one of main before the kernel was made faster (7371a82),
+    stored by test/bench/make_kernel_reference.py, within the integration tolerance."""
+    import importlib.util
+    from pathlib import Path
+    from sma_core.simulate import CHANNELS
+    here = Path(__file__).resolve()
+    spec = importlib.util.spec_from_file_location(
+        "make_kernel_reference", here.parents[2] / "test" / "bench" / "make_kernel_reference.py")
+    gen = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gen)
+    ref = np.load(here.parent / "data" / "kernel_reference.npz")
+    t, _, out = gen.cases()
+    np.testing.assert_array_equal(t[::gen.KEEP], ref["t"])
+    for case, data in out.items():
+        for j, ch in enumerate(CHANNELS):
+            np.testing.assert_allclose(data[::gen.KEEP, j], ref[case][:, j], rtol=1e-9,
+                                       atol=REFERENCE_TOLERANCE[ch], err_msg=f"{case} {ch}")
