@@ -12,10 +12,14 @@ A bag without ``metadata.yaml`` (its writer was killed) is read from its
 complete chunks, with a :class:`~sma_core.record.RecordWarning` saying so.
 
 Writing (:class:`BagWriter`) stores the serialized CDR bytes exactly as they
-were received, MCAP storage, rosbag2 metadata version 9 (what Jazzy's
-``ros2 bag info`` reads), one connection per topic with its message definition
-and RIHS01 type hash. It closes an MCAP chunk every ``chunk_seconds`` and hands
-it to the OS, so a SIGKILL loses at most that much.
+were received, as ROS 2 Jazzy's rosbag2 writes a bag: metadata version 9 with
+``ros_distro: jazzy``, MCAP storage through the ``mcap`` library's public
+writer (profile ``ros2``, a ``rosbag2`` metadata record, each channel with its
+message definition, ``topic_type_hash`` (RIHS01) and ``offered_qos_profiles``)
+or sqlite3 through ``rosbags``. A topic's channel is created with its first
+message, so its QoS can be the publisher's that sent it. It closes an MCAP chunk
+every ``chunk_seconds`` (``mcap.writer.Writer.flush``), so a SIGKILL loses at
+most that much.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from __future__ import annotations
 import math
 import os
 import sqlite3
+import time
 import warnings
 from pathlib import Path
 from typing import Mapping, NamedTuple
@@ -567,22 +572,210 @@ class _AllTopics(set):
 
 # --- writing ------------------------------------------------------------------
 
+#: The ROS 2 distribution the written bags name (metadata.yaml's ``ros_distro``, the
+#: MCAP ``rosbag2`` metadata record's ``ROS_DISTRO``), as Jazzy's rosbag2 writes them.
+ROS_DISTRO = "jazzy"
+#: rmw's RMW_DURATION_INFINITE (ns) and the names of each QoS policy's values (rmw's
+#: ``rmw_qos_*_policy_to_str``), as rosbag2 metadata version 9 stores them.
+DURATION_INFINITE_NS = 2**63 - 1
+QOS_POLICIES: dict[str, tuple[str, ...]] = {
+    "history": ("keep_last", "keep_all", "system_default", "unknown"),
+    "reliability": ("reliable", "best_effort", "system_default", "best_available", "unknown"),
+    "durability": ("transient_local", "volatile", "system_default", "best_available", "unknown"),
+    "liveliness": ("automatic", "manual_by_topic", "system_default", "best_available", "unknown"),
+}
+_DURATIONS = ("deadline", "lifespan", "liveliness_lease_duration")
+_QOS_KEYS = ("history", "depth", "reliability", "durability", "liveliness", *_DURATIONS,
+             "avoid_ros_namespace_conventions")
+
+
+def _duration(name: str, v) -> dict[str, int]:
+    """A QoS duration as rosbag2 stores it: ``{"sec", "nsec"}``; from ns, a mapping, or None
+    (unspecified: 0, 0)."""
+    if v is None:
+        return {"sec": 0, "nsec": 0}
+    if isinstance(v, Mapping):
+        sec, nsec = int(v["sec"]), int(v["nsec"])
+    else:
+        ns = int(v)
+        if ns < 0:
+            raise ValueError(f"QoS {name} must be >= 0 ns, got {ns}")
+        sec, nsec = divmod(ns, 1_000_000_000)
+    if sec < 0 or not 0 <= nsec < 1_000_000_000:
+        raise ValueError(f"QoS {name} = {v!r} is not a duration (sec >= 0, 0 <= nsec < 1e9)")
+    return {"sec": sec, "nsec": nsec}
+
+
+def qos_profile(q) -> dict:
+    """One offered QoS profile in the form rosbag2 metadata version 9 stores (Jazzy):
+    ``history``, ``depth``, ``reliability``, ``durability``, ``deadline``, ``lifespan``,
+    ``liveliness``, ``liveliness_lease_duration`` (``{"sec", "nsec"}``) and
+    ``avoid_ros_namespace_conventions``.
+
+    ``q``: a mapping of rclpy's policy names (``{"reliability": "reliable", "durability":
+    "transient_local", "depth": 5000}``; durations in ns or as ``{"sec", "nsec"}``; missing
+    policies take rclpy's defaults, durations unspecified) or an object with ``as_dict()``
+    (``sma_core.contract.Qos``). ValueError naming an unknown key or value."""
+    d = dict(q.as_dict() if hasattr(q, "as_dict") else q)
+    unknown = set(d) - set(_QOS_KEYS)
+    if unknown:
+        raise ValueError(f"unknown QoS key(s) {sorted(unknown)}; known: {list(_QOS_KEYS)}")
+    out: dict = {}
+    defaults = {"history": "keep_last", "reliability": "reliable", "durability": "volatile",
+                "liveliness": "system_default"}
+    for key in ("history", "reliability", "durability", "liveliness"):
+        value = str(d.get(key, defaults[key])).lower()
+        if value not in QOS_POLICIES[key]:
+            raise ValueError(f"QoS {key} {value!r} is not one of {', '.join(QOS_POLICIES[key])}")
+        out[key] = value
+    depth = int(d.get("depth", 10))
+    if depth < 0:
+        raise ValueError(f"QoS depth must be >= 0, got {depth}")
+    ordered = {"history": out["history"], "depth": depth, "reliability": out["reliability"],
+               "durability": out["durability"], "deadline": _duration("deadline", d.get("deadline")),
+               "lifespan": _duration("lifespan", d.get("lifespan")),
+               "liveliness": out["liveliness"],
+               "liveliness_lease_duration": _duration("liveliness_lease_duration",
+                                                      d.get("liveliness_lease_duration")),
+               "avoid_ros_namespace_conventions": bool(d.get("avoid_ros_namespace_conventions",
+                                                             False))}
+    return ordered
+
+
+def qos_profiles(qos) -> list[dict]:
+    """:func:`qos_profile` of one profile or of each of a list (None: no profile)."""
+    if qos is None:
+        return []
+    if isinstance(qos, Mapping) or hasattr(qos, "as_dict"):
+        return [qos_profile(qos)]
+    return [qos_profile(q) for q in qos]
+
+
 def qos_from_dict(d: Mapping | None):
-    """A rosbags ``Qos`` from names: history, depth, reliability, durability
-    (rclpy's policy names, e.g. ``{"history": "keep_last", "depth": 1000,
-    "reliability": "reliable", "durability": "volatile"}``)."""
+    """A rosbags ``Qos`` of one profile (see :func:`qos_profile`)."""
     from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
                                     QosReliability, QosTime)
-    d = dict(d or {})
-    zero = QosTime(0, 0)
-    return Qos(QosHistory[str(d.get("history", "keep_last")).upper()], int(d.get("depth", 10)),
-               QosReliability[str(d.get("reliability", "reliable")).upper()],
-               QosDurability[str(d.get("durability", "volatile")).upper()],
-               zero, zero, QosLiveliness[str(d.get("liveliness", "automatic")).upper()], zero, False)
+    p = qos_profile(d or {})
+
+    def member(enum, name):
+        return enum.__members__.get(name.upper(), enum.UNKNOWN)
+
+    def time(v):
+        return QosTime(v["sec"], v["nsec"])
+    return Qos(member(QosHistory, p["history"]), p["depth"],
+               member(QosReliability, p["reliability"]), member(QosDurability, p["durability"]),
+               time(p["deadline"]), time(p["lifespan"]), member(QosLiveliness, p["liveliness"]),
+               time(p["liveliness_lease_duration"]), p["avoid_ros_namespace_conventions"])
+
+
+def _yaml(obj) -> str:
+    import yaml
+    return yaml.safe_dump(obj, sort_keys=False, default_flow_style=False)
+
+
+class _Topic:
+    """A topic of a bag being written; its channel is created on its first message."""
+
+    def __init__(self, name: str, msgtype: str, msgdef: str, rihs01: str, qos):
+        self.name, self.msgtype, self.msgdef, self.rihs01 = name, msgtype, msgdef, rihs01
+        self.qos_source = qos
+        self.qos: list[dict] | None = None   # fixed when the channel is created
+        self.channel = None
+        self.count = 0
+
+    def resolve_qos(self) -> list[dict]:
+        src = self.qos_source
+        self.qos = qos_profiles(src() if callable(src) else src)
+        return self.qos
+
+
+class _McapStorage:
+    """The MCAP file of a bag, written with the ``mcap`` library's public Writer as
+    Jazzy's rosbag2 MCAP plugin writes it: profile ``ros2``, uncompressed chunks, a
+    ``rosbag2`` metadata record with ``ROS_DISTRO``, one schema per type (``ros2msg``)
+    and one channel per topic whose metadata holds ``offered_qos_profiles`` (YAML)
+    and ``topic_type_hash`` (RIHS01)."""
+
+    identifier = "mcap"
+
+    def __init__(self, path: Path):
+        from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+        path.mkdir(mode=0o755, parents=True)
+        self.file = path / f"{path.name}.mcap"
+        self._fh = open(self.file, "xb")
+        self._w = Writer(self._fh, compression=CompressionType.NONE)
+        self._w.start(profile="ros2", library=f"sma_core.bag, {LIBRARY_IDENTIFIER}")
+        self._w.add_metadata("rosbag2", {"ROS_DISTRO": ROS_DISTRO})
+        self._schemas: dict[str, int] = {}
+
+    def add_channel(self, topic: _Topic) -> int:
+        fmt = "ros2idl" if topic.msgdef.startswith("=" * 80 + "\nIDL: ") else "ros2msg"
+        sid = self._schemas.get(topic.msgtype)
+        if sid is None:
+            sid = self._schemas[topic.msgtype] = self._w.register_schema(
+                topic.msgtype, fmt, topic.msgdef.encode("utf-8"))
+        return self._w.register_channel(topic.name, "cdr", sid, {
+            "offered_qos_profiles": _yaml(topic.qos).strip() if topic.qos else "",
+            "topic_type_hash": topic.rihs01})
+
+    def write(self, channel: int, log_ns: int, data, publish_ns: int, sequence: int) -> None:
+        self._w.add_message(channel, log_ns, bytes(data), publish_ns, sequence)
+
+    def flush(self) -> None:
+        self._w.flush()
+
+    def close(self, metadata: dict) -> None:
+        self._w.finish()
+        self._fh.close()
+
+
+class _Sqlite3Storage:
+    """A rosbag2 sqlite3 file, written by ``rosbags`` (public API), then given this
+    bag's ``ros_distro`` and metadata in its ``schema`` and ``metadata`` tables."""
+
+    identifier = "sqlite3"
+
+    def __init__(self, path: Path):
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        self._w = Writer(path, version=BAG_VERSION, storage_plugin=StoragePlugin.SQLITE3)
+        self._w.open()
+        self.file = path / f"{path.name}.db3"
+        self._conns: list = []
+
+    def add_channel(self, topic: _Topic) -> int:
+        self._conns.append(self._w.add_connection(
+            topic.name, topic.msgtype, msgdef=topic.msgdef, rihs01=topic.rihs01,
+            offered_qos_profiles=[qos_from_dict(q) for q in topic.qos]))
+        return len(self._conns) - 1
+
+    def write(self, channel: int, log_ns: int, data, publish_ns: int, sequence: int) -> None:
+        self._w.write(self._conns[channel], log_ns, data)
+
+    def flush(self) -> None:
+        pass
+
+    def close(self, metadata: dict) -> None:
+        self._w.close()
+        db = sqlite3.connect(self.file)
+        try:
+            with db:
+                db.execute("UPDATE schema SET ros_distro = ?", (ROS_DISTRO,))
+                db.execute("UPDATE metadata SET metadata = ?",
+                           (_yaml(metadata["rosbag2_bagfile_information"]).strip(),))
+        finally:
+            db.close()
 
 
 class BagWriter:
-    """A rosbag2 bag being written: raw CDR in, a finalised bag on :meth:`close`.
+    """A rosbag2 bag being written: raw CDR in, a finalised bag on :meth:`close`, as
+    ``ros2 bag record`` of ROS 2 Jazzy writes it.
+
+    The bag: metadata version 9 (``metadata.yaml`` with ``ros_distro: jazzy``, each
+    topic's ``offered_qos_profiles`` and ``type_description_hash``), MCAP storage
+    (see :class:`_McapStorage`: each channel with ``offered_qos_profiles`` and
+    ``topic_type_hash``) or sqlite3. A topic's channel is created when its first
+    message is written (or at :meth:`close` for a topic that got none), so its QoS
+    can be the one of the publisher that sent that message: see :meth:`add_topic`.
 
     Parameters
     ----------
@@ -590,7 +783,7 @@ class BagWriter:
     storage : "mcap" (default) or "sqlite3".
     chunk_seconds : MCAP only: close the pending chunk and hand it to the OS
         once it holds this much time (s) of messages; a SIGKILL then loses at
-        most this much. 0 leaves chunking to rosbags (1 MiB chunks).
+        most this much. 0: 1 MiB chunks only.
     custom_data : strings stored in metadata.yaml's ``custom_data``.
 
     Not thread-safe: one writer thread calls :meth:`write`.
@@ -599,23 +792,24 @@ class BagWriter:
     def __init__(self, path: str | os.PathLike, *, storage: str = "mcap",
                  chunk_seconds: float = 1.0, custom_data: Mapping[str, str] | None = None,
                  version: int = BAG_VERSION):
-        from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
         if storage not in ("mcap", "sqlite3"):
             raise ValueError(f"storage must be 'mcap' or 'sqlite3', got {storage!r}")
         if not chunk_seconds >= 0:
             raise ValueError(f"chunk_seconds must be >= 0, got {chunk_seconds!r}")
+        if version != BAG_VERSION:
+            raise ValueError(f"only rosbag2 metadata version {BAG_VERSION} (Jazzy) is written, "
+                             f"not {version!r}")
         self.path = Path(path)
-        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-        try:
-            self._writer = Writer(self.path, version=version, storage_plugin=plugin)
-            for k, v in (custom_data or {}).items():
-                self._writer.set_custom_data(str(k), str(v))
-            self._writer.open()
-        except WriterError as exc:
-            raise FileExistsError(str(exc)) from None
+        if self.path.exists():
+            raise FileExistsError(f"{self.path} exists already, not overwriting")
+        self._storage = _McapStorage(self.path) if storage == "mcap" else _Sqlite3Storage(self.path)
+        self._custom = {str(k): str(v) for k, v in (custom_data or {}).items()}
         self._store = None
-        self._conns: dict[str, object] = {}
+        self._topics: dict[str, _Topic] = {}
         self.counts: dict[str, int] = {}
+        self._opened_ns = time.time_ns()
+        self._first_ns: int | None = None
+        self._last_ns: int | None = None
         self._chunk_ns = int(chunk_seconds * 1e9)
         self._chunk_start: int | None = None
         self._closed = False
@@ -627,39 +821,58 @@ class BagWriter:
 
     def add_topic(self, topic: str, msgtype: str, *, qos=None,
                   msgdef: str | None = None, rihs01: str | None = None) -> None:
-        """Add a connection for ``topic``. ``qos``: the publishers' offered QoS,
-        one mapping (see :func:`qos_from_dict`) or a list of them, stored as
-        rosbag2 does for ``ros2 bag play``. Definition and RIHS01 hash come from
-        the shipped sma_msgs / Jazzy's types unless given."""
-        if topic in self._conns:
+        """Add ``topic``. ``qos``: the QoS its publishers offer, stored as rosbag2 does
+        for ``ros2 bag play`` (see :func:`qos_profile`): one profile, a list of them, or
+        a callable returning those, called once, when the topic's first message is
+        written (from the writer's thread) or at :meth:`close`; so a recorder that
+        subscribed before any publisher existed stores the QoS of the publisher whose
+        message came. Definition and RIHS01 hash come from the shipped sma_msgs /
+        Jazzy's types unless given."""
+        if topic in self._topics:
             raise ValueError(f"topic {topic} already added")
-        profiles = [] if qos is None else [qos] if isinstance(qos, Mapping) else list(qos)
-        kwargs = {}
         if msgdef is None or rihs01 is None:
-            kwargs["typestore"] = self._typestore()
-        else:
-            kwargs.update(msgdef=msgdef, rihs01=rihs01)
-        self._conns[topic] = self._writer.add_connection(
-            topic, msgtype, offered_qos_profiles=[qos_from_dict(q) for q in profiles], **kwargs)
+            store = self._typestore()
+            if msgtype not in store.fielddefs:
+                raise KeyError(f"unknown message type {msgtype} (topic {topic})")
+            msgdef = store.generate_msgdef(msgtype, ros_version=2)[0]
+            rihs01 = store.hash_rihs01(msgtype)
+        if not callable(qos):
+            qos_profiles(qos)   # refuse a bad profile now, not at the first message
+        self._topics[topic] = _Topic(topic, msgtype, msgdef, rihs01, qos)
         self.counts[topic] = 0
 
-    def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
-        """Store one serialized message as it is."""
-        self._writer.write(self._conns[topic], int(timestamp_ns), data)
+    def _channel(self, t: _Topic):
+        if t.channel is None:
+            t.resolve_qos()
+            t.channel = self._storage.add_channel(t)
+        return t.channel
+
+    def offered_qos(self, topic: str) -> list[dict] | None:
+        """The QoS stored for ``topic`` (None before its channel is created)."""
+        return self._topics[topic].qos
+
+    def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview, *,
+              publish_time_ns: int | None = None, sequence: int = 0) -> None:
+        """Store one serialized message as it is; ``timestamp_ns`` is its receive
+        time (MCAP log time), ``publish_time_ns`` its send time when known."""
+        t = self._topics[topic]
+        ts = int(timestamp_ns)
+        self._storage.write(self._channel(t), ts, data,
+                            ts if publish_time_ns is None else int(publish_time_ns), int(sequence))
+        t.count += 1
         self.counts[topic] += 1
+        self._first_ns = ts if self._first_ns is None else min(self._first_ns, ts)
+        self._last_ns = ts if self._last_ns is None else max(self._last_ns, ts)
         if self._chunk_ns:
             if self._chunk_start is None:
-                self._chunk_start = int(timestamp_ns)
-            elif timestamp_ns - self._chunk_start >= self._chunk_ns:
+                self._chunk_start = ts
+            elif ts - self._chunk_start >= self._chunk_ns:
                 self.flush()
 
     def flush(self) -> None:
-        """MCAP: close the pending chunk and pass the file's buffer to the OS."""
-        storage = getattr(self._writer, "storage", None)
-        chunk = getattr(storage, "chunk", None)
-        if chunk is not None and hasattr(storage, "close_chunk") and chunk.msgs:
-            storage.close_chunk()
-            storage.bio.flush()
+        """MCAP: close the pending chunk and pass the file's buffer to the OS
+        (``mcap.writer.Writer.flush``)."""
+        self._storage.flush()
         self._chunk_start = None
 
     @property
@@ -668,17 +881,57 @@ class BagWriter:
 
     def set_custom_data(self, key: str, value: str) -> None:
         """A string in metadata.yaml's custom_data (before :meth:`close`)."""
-        self._writer.set_custom_data(str(key), str(value))
+        if not isinstance(value, str):
+            raise TypeError(f"custom_data values are strings, got {value!r}")
+        self._custom[str(key)] = value
+
+    def metadata(self) -> dict:
+        """metadata.yaml's content (rosbag2 version 9, as Jazzy writes it). The starting
+        time is the first message's; a bag with none starts when it was opened."""
+        start = self._first_ns if self._first_ns is not None else self._opened_ns
+        duration = 0 if self._first_ns is None else self._last_ns - self._first_ns
+        count = self.message_count
+        name = self._storage.file.name
+        return {"rosbag2_bagfile_information": {
+            "version": BAG_VERSION,
+            "storage_identifier": self._storage.identifier,
+            "duration": {"nanoseconds": duration},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": count,
+            "topics_with_message_count": [
+                {"topic_metadata": {"name": t.name, "type": t.msgtype, "serialization_format": "cdr",
+                                    "offered_qos_profiles": t.qos or [],
+                                    "type_description_hash": t.rihs01},
+                 "message_count": t.count} for t in self._topics.values()],
+            "compression_format": "",
+            "compression_mode": "",
+            "relative_file_paths": [name],
+            "files": [{"path": name, "starting_time": {"nanoseconds_since_epoch": start},
+                       "duration": {"nanoseconds": duration}, "message_count": count}],
+            "custom_data": dict(self._custom) or None,
+            "ros_distro": ROS_DISTRO,
+        }}
 
     def close(self) -> None:
         """Finish the storage file and write metadata.yaml (atomically). Idempotent."""
         if self._closed:
             return
         self._closed = True
-        self._writer.close()
-        for f in [*self.path.glob("*.mcap"), *self.path.glob("*.db3"), self.path / "metadata.yaml"]:
+        for t in self._topics.values():
+            self._channel(t)
+        meta = self.metadata()
+        self._storage.close(meta)
+        tmp = self.path / "metadata.yaml.tmp"
+        tmp.write_text(_yaml(meta), encoding="utf-8")
+        for f in (self._storage.file, tmp):
             with open(f, "rb") as fh:
                 os.fsync(fh.fileno())
+        os.replace(tmp, self.path / "metadata.yaml")
+        fd = os.open(self.path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
 
     @property
     def closed(self) -> bool:
@@ -691,18 +944,33 @@ class BagWriter:
         self.close()
 
 
+#: What a driver's writer of sma/sample offers (docs/driver-contract.md, QoS): the
+#: profile write_bag stores, so ``ros2 bag play`` offers the samples as a driver does.
+SAMPLE_OFFERED_QOS = {"history": "keep_last", "depth": 5000, "reliability": "reliable",
+                      "durability": "transient_local"}
+
+
 def write_bag(record: Record, path: str | os.PathLike, *, storage: str = "mcap",
               t0_ns: int | None = None) -> Path:
     """Write a Record as a bag of sma_msgs/Sample on /sma/sample (e.g. to replay
     a CSV with ``ros2 bag play``). Channels the record lacks are NaN; extra
     columns named like Sample fields (sequence, u_requested, safety) and
-    ``u_applied`` (u of a bag with drive cuts) are used."""
+    ``u_applied`` (u of a bag with drive cuts) are used.
+
+    Sample k is stamped (and logged) at ``t0_ns + t[k]`` (ns since the epoch):
+    ``t0_ns`` defaults to the record's own (``meta["t0_ns"]``, a bag's first stamp)
+    and, for a record without one (a CSV), to the moment of writing for its first
+    sample, so the bag has a real date. The topic's QoS is what a driver offers
+    (:data:`SAMPLE_OFFERED_QOS`)."""
     store = suite_typestore()
     Sample = store.types[SAMPLE_TYPE]
     Header = store.types["std_msgs/msg/Header"]
     Time = store.types["builtin_interfaces/msg/Time"]
     if t0_ns is None:
-        t0_ns = int(record.meta.get("t0_ns", 0))
+        t0_ns = record.meta.get("t0_ns")
+    if t0_ns is None:
+        t0_ns = time.time_ns() - int(round(float(record.t[0]) * 1e9))
+    t0_ns = int(t0_ns)
     if np.any(np.diff(record.t) <= 0):
         raise RecordError("time is not increasing across the record's segments: write each piece",
                           file=path)
@@ -715,7 +983,7 @@ def write_bag(record: Record, path: str | os.PathLike, *, storage: str = "mcap",
     ureq = record["u_requested"] if "u_requested" in record.extra else col["u"]
     safety = record["safety"] if "safety" in record.extra else np.zeros(n)
     with BagWriter(path, storage=storage, chunk_seconds=0) as w:
-        w.add_topic(SAMPLE_TOPIC, SAMPLE_TYPE)
+        w.add_topic(SAMPLE_TOPIC, SAMPLE_TYPE, qos=SAMPLE_OFFERED_QOS)
         for k in range(n):
             ns = t0_ns + int(round(record.t[k] * 1e9))
             msg = Sample(header=Header(stamp=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000),
