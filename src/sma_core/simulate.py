@@ -302,9 +302,11 @@ def observe(x, ph, p, i_a, i_b, out, scratch):
 
 @numba.njit(cache=True)
 def advance(x, ph, i_a, i_b, p, dt, n_sub, work, scratch):
-    """n_sub internal steps of dt with constant currents (the one-step API)."""
-    for _ in range(n_sub):
-        prepare(x, ph, p, scratch)
+    """n_sub internal steps of dt with constant currents (the one-step API), from a prepared
+    state to a prepared state: one prepare per step boundary, as in ``run``."""
+    for j in range(n_sub):
+        if j > 0:
+            prepare(x, ph, p, scratch)
         rk4(x, ph, i_a, i_b, p, dt, False, 0.0, 0.0, work)
     prepare(x, ph, p, scratch)
 

@@ -195,4 +195,44 @@ def write_report(out_dir: str | os.PathLike, report: dict, ladder: Ladder | None
     return out
 
 
-__all__ = ["REPORT_VERSION", "build_report", "clean", "write_report"]
+def load_model(path: str | os.PathLike, *, rung: int = -1,
+               effect_files: dict[str, str] | None = None):
+    """The model a report.json describes, to simulate or run as a twin.
+
+    ``rung`` picks a step of the report's ``ladder`` (default -1: the last, the model
+    with every effect the diagnosis added; 0: the fitted start model): its
+    ``effects`` and fitted ``parameters`` on the report's rig (``baseline.rig``,
+    the bench constants with any fitted ones). ``path`` is the report.json or its
+    directory. An effect that is not in the catalogue (a user's file) is found
+    through ``effect_files`` ({effect name: "file.py:Class"}). ValueError naming
+    the file and what is missing or wrong."""
+    from ..model import Model
+    from ..rig import Rig, RigError
+    f = Path(path)
+    if f.is_dir():
+        f = f / "report.json"
+    try:
+        report = json.loads(f.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ValueError(f"{f}: cannot read the report: {exc.strerror}") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{f}:{exc.lineno}:{exc.colno}: not JSON: {exc.msg}") from None
+    try:
+        steps = report["ladder"]
+        step = steps[rung]
+        effects, parameters = list(step["effects"]), dict(step["parameters"])
+        rig_values = report["baseline"]["rig"]
+    except (KeyError, IndexError, TypeError) as exc:
+        raise ValueError(f"{f}: not a diagnosis report of this suite (ladder step {rung} with "
+                         f"effects and parameters, baseline.rig): missing {exc}") from None
+    files = dict(effect_files or {})
+    try:
+        rig = Rig.from_mapping(rig_values, source=f"{f} baseline.rig")
+        return Model(rig, [files.get(e, e) for e in effects],
+                     {k: v for k, v in parameters.items() if v is not None})
+    except (KeyError, ValueError, RigError) as exc:
+        msg = exc.args[0] if exc.args else exc
+        raise ValueError(f"{f}: ladder step {rung} (effects {effects}): {msg}") from None
+
+
+__all__ = ["REPORT_VERSION", "build_report", "clean", "load_model", "write_report"]
