@@ -38,9 +38,8 @@ carries over), so it costs a kernel set-up, not a recompile.
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -57,8 +56,7 @@ DEFAULT_WINDOW = 5000
 AMBIENT = ("T_amb", "T_tablet")
 
 
-@dataclasses.dataclass(frozen=True)
-class TwinStep:
+class TwinStep(NamedTuple):
     """The twin's answer to one sample. ``predicted``, ``error`` and ``fit_percent`` are
     in :data:`CHANNELS` order (rad, N m, degC, degC; fit in %); ``run`` counts the
     free runs (0 for the first), ``index`` the sample within this run."""
