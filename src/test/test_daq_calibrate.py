@@ -83,3 +83,74 @@ def test_cli_errors_leave_the_map_alone(tmp_path, capsys):
     assert main([str(src), "current_a", "--live", "--at", "0", "--at", "1"]) == 2
     assert "--live reads inputs" in capsys.readouterr().err
     assert src.read_text() == text
+
+
+@pytest.mark.parametrize("name, channel", [("adam6024", "theta"), ("bench_serial", "current_a"),
+                                           ("bench_modbus", "temperature_a")])
+def test_cli_keeps_the_users_comments_and_layout(tmp_path, capsys, name, channel):
+    """Issue 12.10: sma-calibrate dropped the user's YAML comments. Only the channel's
+    calibration changes; every other line of the file is kept as written."""
+    src = tmp_path / "map.yaml"
+    text = default_map_path(name).read_text() + "# a note of mine at the end\n"
+    src.write_text(text)
+    rc = main([str(src), channel, "--point", "0", "0.0", "--point", "30000", "0.4",
+               "--point", "60000", "0.8"])
+    assert rc == 0, capsys.readouterr().err
+    new = src.read_text()
+    old_lines, new_lines = text.splitlines(), new.splitlines()
+    # every comment of the user's file is still there, in order
+    comments = [ln[ln.index("#"):] for ln in old_lines if "#" in ln]
+    kept = [ln[ln.index("#"):] for ln in new_lines if "#" in ln]
+    assert kept == comments
+    # the lines outside the channel's calibration are unchanged
+    def outside(lines):
+        out, skip = [], None
+        for k, ln in enumerate(lines):
+            indent = len(ln) - len(ln.lstrip())
+            if skip is not None and (indent > skip or not ln.strip()):
+                continue
+            skip = None
+            if ln.strip().startswith("calibration:") and _in_channel(lines, k, channel):
+                skip = indent
+                continue
+            out.append(ln.split("#")[0].rstrip())
+        return out
+    assert outside(new_lines) == outside(old_lines)
+    cmap, orig = load_channel_map(src), load_channel_map(default_map_path(name))
+    fit = fit_linear([0, 30000, 60000], [0.0, 0.4, 0.8])
+    section = "inputs" if channel in cmap.inputs else "outputs"
+    cal = getattr(cmap, section)[channel].calibration
+    assert (cal.gain, cal.offset) == (fit.gain, fit.offset)     # exactly, through the text
+    others = {k: v for k, v in getattr(cmap, section).items() if k != channel}
+    assert others == {k: v for k, v in getattr(orig, section).items() if k != channel}
+
+
+def _in_channel(lines, k, channel):
+    """True when line ``k`` (a calibration key) is under ``channel:``."""
+    indent = len(lines[k]) - len(lines[k].lstrip())
+    for prev in reversed(lines[:k]):
+        p_indent = len(prev) - len(prev.lstrip())
+        if prev.strip() and p_indent < indent:
+            return prev.strip().startswith(f"{channel}:")
+    return False
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077, 0o002])
+def test_written_maps_and_csvs_honour_the_umask(tmp_path, capsys, umask):
+    """Issue 12.10: CSVs and rewritten channel maps were created 0600 (mkstemp's mode)."""
+    import os
+    from sma_core.record import Record, write_csv
+    old = os.umask(umask)
+    try:
+        src = tmp_path / "map.yaml"
+        src.write_text(default_map_path("bench_modbus").read_text())
+        os.chmod(src, 0o666 & ~umask)
+        assert main([str(src), "theta", "--point", "1", "0", "--point", "2", "1",
+                     "--output", str(tmp_path / "new.yaml")]) == 0
+        assert main([str(src), "theta", "--point", "1", "0", "--point", "2", "1"]) == 0
+        csv_path = write_csv(Record(np.arange(3.0), {"u": np.zeros(3), "theta": np.zeros(3)}),
+                             tmp_path / "r.csv")
+    finally:
+        os.umask(old)
+    for p in (tmp_path / "new.yaml", src, csv_path):
+        assert os.stat(p).st_mode & 0o777 == 0o666 & ~umask, (p, oct(os.stat(p).st_mode))

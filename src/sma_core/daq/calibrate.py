@@ -26,7 +26,9 @@ CLI::
 opens the device of the map (outputs held safe throughout), and for each
 ``--at`` value asks you to set that SI value and averages ``--samples`` raw
 readings. The map is written atomically (in place unless ``--output``), with
-the points, residuals and date under the channel's ``calibration.fit``.
+the points, residuals and date under the channel's ``calibration.fit``; the
+rest of the file stays as the user wrote it, comments included
+(:func:`write_calibration`).
 """
 
 from __future__ import annotations
@@ -35,13 +37,18 @@ import argparse
 import csv
 import dataclasses
 import datetime
+import io
 import math
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from .channels import ChannelMapError, Linear, UNITS, dump_channel_map, load_channel_map
+from ruamel.yaml import YAML
+from ruamel.yaml.comments import CommentedMap, CommentedSeq
+
+from ..files import atomic_file
+from .channels import ChannelMapError, Linear, UNITS, load_channel_map, parse_channel_map
 
 
 class CalibrationError(ValueError):
@@ -166,6 +173,69 @@ def live_points(cmap, channel: str, at: list[float], samples: int, ask=input, ou
     return np.array(raw), np.array(at, dtype=float)
 
 
+def _yaml_node(value):
+    """Plain data as round-trip nodes: a point [raw, SI] in flow style, one per line."""
+    if isinstance(value, dict):
+        return CommentedMap((k, _yaml_node(v)) for k, v in value.items())
+    if isinstance(value, (list, tuple)):
+        seq = CommentedSeq(_yaml_node(v) for v in value)
+        if all(not isinstance(v, (list, tuple, dict)) for v in value):
+            seq.fa.set_flow_style()
+        return seq
+    return value
+
+
+def write_calibration(map_path: str | Path, channel: str, calibration: Linear,
+                      out_path: str | Path | None = None) -> Path:
+    """Write the channel map with ``channel``'s calibration replaced, keeping the rest of
+    the user's file as it is: comments, key order, layout (a ruamel.yaml round trip).
+
+    Only the channel's ``calibration`` mapping changes (its ``gain``, ``offset`` and
+    ``fit``; a ``table`` it replaces goes); a comment on its line stays. The text is
+    checked by loading it back before anything is written (the same channel-map rules
+    as :func:`load_channel_map`), then written atomically (``out_path``, default in
+    place) with the mode any new file gets."""
+    map_path = Path(map_path)
+    out = Path(out_path) if out_path is not None else map_path
+    try:
+        text = map_path.read_text()
+    except OSError as exc:
+        raise ChannelMapError(f"{map_path}: cannot read channel map: {exc.strerror}") from exc
+    rt = YAML()
+    rt.preserve_quotes = True
+    rt.width = 100
+    data = rt.load(text)
+    section = "inputs" if channel in (data.get("inputs") or {}) else "outputs"
+    node = data[section][channel]
+    new = calibration.to_yaml()
+    cal = node.get("calibration")
+    if isinstance(cal, CommentedMap):
+        for key in [k for k in cal if k not in new]:
+            del cal[key]
+        for key, value in new.items():
+            cal[key] = _yaml_node(value)
+        if cal.fa.flow_style() and "fit" in new:
+            cal.fa.set_block_style()          # a nested fit does not fit on one line
+            comment = node.ca.items.get("calibration", [None] * 4)[2]
+            if comment is not None:           # its line comment, moved beside the key
+                node.ca.items["calibration"][2] = None
+                node.yaml_add_eol_comment(comment.value.strip(), "calibration")
+    else:
+        node["calibration"] = _yaml_node(new)
+    buf = io.StringIO()
+    rt.dump(data, buf)
+    body = buf.getvalue()
+    check = parse_channel_map(body, out)
+    got = (check.inputs if section == "inputs" else check.outputs)[channel].calibration
+    if (got.gain, got.offset) != (calibration.gain, calibration.offset):
+        raise ChannelMapError(f"{out}: the written calibration reads back as gain {got.gain!r}, "
+                              f"offset {got.offset!r}, not {calibration.gain!r}, "
+                              f"{calibration.offset!r}")
+    with atomic_file(out) as f:
+        f.write(body)
+    return out
+
+
 def report(fit: LinearFit, channel: str, out=None) -> None:
     out = out or sys.stdout
     unit = UNITS[channel]
@@ -225,10 +295,7 @@ def main(argv=None) -> int:
         report(fit, args.channel)
         if args.dry_run:
             return 0
-        new = cmap.with_calibration(args.channel, fit.calibration())
-        path = Path(args.output or args.channel_map)
-        dump_channel_map(new, path, header=f"# Channel map; {args.channel} calibrated by "
-                                           "sma-calibrate (see calibration.fit)")
+        path = write_calibration(args.channel_map, args.channel, fit.calibration(), args.output)
         print(f"wrote {path}")
         return 0
     except (CalibrationError, ChannelMapError, OSError) as exc:
@@ -236,7 +303,8 @@ def main(argv=None) -> int:
         return 2
 
 
-__all__ = ["CalibrationError", "LinearFit", "fit_linear", "live_points", "main", "read_points"]
+__all__ = ["CalibrationError", "LinearFit", "fit_linear", "live_points", "main", "read_points",
+           "write_calibration"]
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -56,16 +56,16 @@ then rename).
 from __future__ import annotations
 
 import bisect
-import contextlib
 import dataclasses
 import math
 import os
-import tempfile
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 import yaml
+
+from ..files import atomic_file
 
 FORMAT_VERSION = 1
 BACKENDS = ("modbus", "serial")
@@ -695,6 +695,11 @@ def load_channel_map(path: str | os.PathLike) -> ChannelMap:
         text = path.read_text()
     except OSError as exc:
         raise ChannelMapError(f"{path}: cannot read channel map: {exc.strerror}") from exc
+    return parse_channel_map(text, path)
+
+
+def parse_channel_map(text: str, path: str | os.PathLike) -> ChannelMap:
+    """Check a channel map's YAML text; errors name ``path``, line and key."""
     try:
         data = yaml.load(text, Loader=_LineLoader)  # noqa: S506 (a SafeLoader subclass)
     except ChannelMapError as exc:
@@ -712,17 +717,8 @@ def dump_channel_map(cmap: ChannelMap, path: str | os.PathLike, header: str = ""
     body = yaml.safe_dump(cmap.to_yaml(), sort_keys=False, default_flow_style=None, width=100)
     text = (header.rstrip() + "\n" if header else "") + body
     channel_map_from_mapping(yaml.load(body, Loader=_LineLoader), source=str(path))
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    with atomic_file(path) as f:
+        f.write(text)
     return path
 
 

@@ -6,11 +6,11 @@ from __future__ import annotations
 import csv
 import math
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from ..files import atomic_file
 from .table import CHUNK_ROWS, csv_rows, parse_numbers, read_table
 from .types import (CHANNELS, GAP_PERIODS, ON_GAP, Record, RecordError, Segment, check_required,
                     find_gaps)
@@ -27,8 +27,9 @@ def _formatted(a: np.ndarray) -> list[str]:
 def write_csv(record: Record, path: str | os.PathLike) -> Path:
     """Write ``record`` as the spec's CSV: ``t``, channels, extras; shortest
     round-trip decimal form of each float. Written to a temporary file in the
-    same directory and renamed, so ``path`` is either the old file or the
-    whole new one.
+    same directory and renamed (:func:`sma_core.files.atomic_file`), so ``path``
+    is either the old file or the whole new one, with the mode any new file gets
+    (``0o666 & ~umask``).
 
     Refuses a record whose segments overlap in time (several files): one CSV
     has one time axis; write each piece."""
@@ -40,22 +41,11 @@ def write_csv(record: Record, path: str | os.PathLike) -> Path:
     cols = record.to_columns()
     names = list(cols)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", newline="") as f:
-            w = csv.writer(f, lineterminator="\n")
-            w.writerow(names)
-            for a in range(0, len(record), CHUNK_ROWS):
-                w.writerows(zip(*(_formatted(cols[n][a:a + CHUNK_ROWS]) for n in names)))
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    with atomic_file(path, "w", newline="") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(names)
+        for a in range(0, len(record), CHUNK_ROWS):
+            w.writerows(zip(*(_formatted(cols[n][a:a + CHUNK_ROWS]) for n in names)))
     return path
 
 
