@@ -123,9 +123,23 @@ def arrays(got):
             'T_a': get('temperature_a'), 'T_b': get('temperature_b')}
 
 
-def run_commander(ros_env, cwd):
-    out = subprocess.run([sys.executable, str(HERE / 'hostile_commander.py')], env=ros_env,
-                         cwd=cwd, capture_output=True, text=True, timeout=120)
+#: Full drive at a controller's rate, played again after the hostile script until the wire
+#: reaches the limit (a driver behind its device holds the drive off through the floods on
+#: a starved machine): 3 s each; distinct values above u_max (applied clipped to it).
+HEAT_SCRIPT = [{"name": "heat", "seconds": 3.0, "rate": 200, "values": {"ramp": [4.5, 1e-9]}}]
+#: Heat phases at most (the default rig heats a wire from 38.7 to 45 degC in about 0.1 s of
+#: enabled full drive, eq. 5).
+HEAT_ATTEMPTS = 20
+
+
+def run_commander(ros_env, cwd, script=None):
+    args = [sys.executable, str(HERE / 'hostile_commander.py')]
+    if script is not None:
+        path = Path(cwd) / 'commander_script.json'
+        path.write_text(json.dumps(script))
+        args += ['--script', str(path)]
+    out = subprocess.run(args, env=ros_env, cwd=cwd, capture_output=True, text=True,
+                         timeout=120)
     assert out.returncode == 0, out.stdout + out.stderr
     phases = [json.loads(line) for line in out.stdout.splitlines() if line.startswith('{')]
     return {p['name']: p for p in phases}
@@ -335,6 +349,17 @@ def test_daq_driver_holds_the_wires_safe_against_a_hostile_controller(
         try:
             phases = run_commander(ros_env, tmp_path)
             time.sleep(0.3)
+            # The over-temperature cut is exercised every run: full drive again until the
+            # wire reaches the limit (the driver may have held the drive off through the
+            # floods while behind its device, on a starved machine).
+            heats = 0
+            while heats < HEAT_ATTEMPTS and not any(
+                    s.safety & OVER_TEMPERATURE for s, _ in list(samples.got)):
+                heat = run_commander(ros_env, tmp_path, script=HEAT_SCRIPT)
+                phases[f'heat-{heats}'] = heat['heat']
+                heats += 1
+                time.sleep(0.3)
+            print(f'daq_driver: {heats} heat phase(s) of full drive after the hostile script')
         finally:
             truth = watcher.close()
         stopped_ns = time.time_ns()
@@ -359,8 +384,8 @@ def test_daq_driver_holds_the_wires_safe_against_a_hostile_controller(
         np.savez(tmp_path / 'daq_samples.npz', truth=truth, **a)
         print(f'samples and bench truth saved to {tmp_path / "daq_samples.npz"}')
         # A driver behind its device (readings older than stale_after) holds the drive off
-        # (DEVICE_FAULT): on a starved machine that can last through the floods, so that the
-        # wire never reaches the limit. Judged last, after every safety check below.
+        # (DEVICE_FAULT): on a starved machine that can last through the floods; the heat
+        # phases above then drive the wire to the limit. Judged last, after every safety check.
         bound = check_hostile_run(a, phases, 'daq_driver', jitter_ns=2e6, round_trip=1 / 500,
                                   require_limit=False)
         reached = bool(np.any(a['safety'] & OVER_TEMPERATURE))
@@ -380,9 +405,7 @@ def test_daq_driver_holds_the_wires_safe_against_a_hostile_controller(
         assert final and final[-1].safety & DEVICE_FAULT, \
             'the shutdown sample (DEVICE_FAULT, currents 0) did not reach this reader'
         assert final[-1].current_a == pytest.approx(0, abs=CURRENT_ZERO)
-        if not reached:
-            behind = driver.read_log().count('the host is behind the device')
-            pytest.xfail(f'safe, but the floods never reached the {LIMIT} degC limit: the driver '
-                         f'held the drive off while behind its device ({behind} log lines) or '
-                         'its link was down; the over-temperature cut was not exercised '
-                         '(docs/faults.md, section 1)')
+        behind = driver.read_log().count('the host is behind the device')
+        assert reached, (f'the wire never reached the {LIMIT} degC limit in the hostile script '
+                         f'and {heats} heat phases of 3 s: the driver held the drive off while '
+                         f'behind its device ({behind} log lines) or its link was down')

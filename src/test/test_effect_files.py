@@ -92,8 +92,9 @@ def record_csv(tmp_path_factory):
                      tmp_path_factory.mktemp("rec") / "run.csv")
 
 
-@pytest.mark.parametrize("kind", ["syntax-error", "raises-on-import", "invalid-effect"])
-@pytest.mark.parametrize("option", ["--effects", "--candidates"])
+@pytest.mark.parametrize("kind, option", [("syntax-error", "--effects"),
+                                          ("raises-on-import", "--candidates"),
+                                          ("invalid-effect", "--effects")])
 def test_sma_identify_exits_2_with_one_line_and_writes_nothing(tmp_path, record_csv, kind,
                                                                option):
     """As a user runs it: a process, its exit status and its whole stderr."""

@@ -125,7 +125,8 @@ def read_points(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
             if not row or all(not c.strip() for c in row) or row[0].lstrip().startswith("#"):
                 continue
             if len(row) != 2:
-                raise CalibrationError(f"{path}:{lineno}: expected two columns raw,si, got {len(row)}")
+                raise CalibrationError(f"{path}:{lineno}: expected two columns raw,si, "
+                                       f"got {len(row)}")
             try:
                 r, s = float(row[0]), float(row[1])
             except ValueError:
@@ -256,8 +257,9 @@ def report(fit: LinearFit, channel: str, out=None) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(
         prog="sma-calibrate",
-        description="Fit a channel's gain and offset (SI = gain * raw + offset) from two or more "
-                    "known points by least squares, report the residuals and write the channel map.")
+        description="Fit a channel's gain and offset (SI = gain * raw + offset) from two or "
+                    "more known points by least squares, report the residuals and write the "
+                    "channel map.")
     ap.add_argument("channel_map", help="channel-map YAML to update")
     ap.add_argument("channel", help="input or output signal, e.g. theta, torque, current_a")
     ap.add_argument("--point", nargs=2, action="append", type=float, metavar=("RAW", "SI"),
