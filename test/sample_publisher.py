@@ -61,8 +61,10 @@ def main() -> int:
         msg.sequence = k
         msg.theta = k * 1e-3
         msg.torque = math.nan
-        msg.temperature_a = 30.0 + 1e-4 * k
-        msg.temperature_b = 31.0 + 2e-4 * k
+        # wires warm enough to transform, so that the record's motion is plausible
+        # (sma_core.records.plausibility) when a test fits it
+        msg.temperature_a = 60.0 + 1e-4 * k
+        msg.temperature_b = 61.0 + 2e-4 * k
         msg.u = math.sin(k * 1e-2)
         msg.current_a = 0.4 + 0.1 * msg.u
         msg.current_b = 0.4 - 0.1 * msg.u
