@@ -81,10 +81,11 @@ class SafetyBound:
 #: Range of each threshold, the one place the library, the nodes' parameter ranges and
 #: the tests take them from.
 SAFETY_BOUNDS: dict[str, SafetyBound] = {b.name: b for b in (
-    SafetyBound("command_timeout", 0.0, 10.0, "s",
-                "a watchdog must cut: above ten thermal time constants of the default wire "
-                "(0.83 s, eq. 5) it limits nothing, the stopped controller's last command "
-                "having held the wire at its steady state for most of it", lower_open=True),
+    SafetyBound("command_timeout", 1e-3, 10.0, "s",
+                "below one period of a 1 kHz DAQ it would cut between any two commands; above "
+                "ten thermal time constants of the default wire (0.83 s, eq. 5) it limits "
+                "nothing, the stopped controller's last command having held the wire at its "
+                "steady state for most of it"),
     SafetyBound("temperature_limit", 0.0, 200.0, "degC",
                 "a wire limit between the ice point and 200 degC: above that Nitinol loses the "
                 "memory that makes it an actuator (its makers advise against heating far past "

@@ -122,7 +122,7 @@ def test_bad_limits_are_refused_with_their_name():
 def test_limits_outside_the_physically_meaningful_range_are_refused_by_the_library():
     """Issue 14.5: only the nodes' parameter ranges bounded these; now the library does,
     whoever calls it."""
-    with pytest.raises(ValueError, match=r"command_timeout = 1e\+308 s is outside \(0, 10\] s"):
+    with pytest.raises(ValueError, match=r"command_timeout = 1e\+308 s is outside \[0.001, 10\] s"):
         SafetyLimits(command_timeout=1e308, temperature_limit=1e308)
     with pytest.raises(ValueError, match=r"temperature_limit = 900.0 degC is outside \[0, 200\]"):
         SafetyLimits(temperature_limit=900.0)
@@ -155,6 +155,7 @@ def test_every_safety_default_is_inside_its_bound():
     # the bounds' edges: in or out as stated
     b = safety.SAFETY_BOUNDS
     assert not b["command_timeout"].contains(0.0) and b["command_timeout"].contains(10.0)
+    assert b["command_timeout"].contains(1e-3) and not b["command_timeout"].contains(9.9e-4)
     assert not b["command_timeout"].contains(10.0 + 1e-9)
     assert b["temperature_limit"].contains(200.0) and not b["temperature_limit"].contains(200.1)
 
