@@ -18,6 +18,7 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>sma_msgs</exec_depend>
   <exec_depend>sma_core</exec_depend>
+  <exec_depend>sma_ros</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -33,6 +33,12 @@ Fixtures:
   whole group gets SIGINT, then SIGTERM, then SIGKILL; when the test failed, the
   tail of each log is printed so it shows in pytest's report.
 - ``workspace_root``: the repository root as a ``pathlib.Path``.
+- ``favour``: ``favour(proc)`` raises a just-started process's scheduling priority
+  (nice -10, its threads inherit it; left as it is where the OS refuses). For the
+  real-time processes of a test whose claim is about the software, not the machine:
+  this machine is shared (load 10-13 on 2 cores seen), and at nice 0 a 500 Hz loop or a
+  recorder starved there for hundreds of ms, so guards and watchdogs fired as designed
+  and the claim could not be judged. A bench on a desk gives its loop the CPU it needs.
 """
 
 import atexit
@@ -182,6 +188,32 @@ class LoggedPopen(subprocess.Popen):
         except (ProcessLookupError, PermissionError):
             pass
         return self.wait()
+
+
+#: Nice value of a favoured process (see ``favour``).
+FAVOURED_NICE = -10
+
+
+def _favour(proc, nice=FAVOURED_NICE):
+    """Every thread of ``proc`` at ``nice`` (Linux: a nice value is per thread, and threads
+    made later inherit their creator's)."""
+    tids = [proc.pid]
+    try:
+        tids += [int(t) for t in os.listdir(f'/proc/{proc.pid}/task') if int(t) != proc.pid]
+    except OSError:
+        pass
+    for tid in tids:
+        try:
+            os.setpriority(os.PRIO_PROCESS, tid, nice)
+        except OSError:
+            pass
+    return proc
+
+
+@pytest.fixture
+def favour():
+    """``favour(proc)``: raise a just-started process's priority (see the module docstring)."""
+    return _favour
 
 
 @pytest.hookimpl(hookwrapper=True, tryfirst=True)

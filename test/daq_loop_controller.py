@@ -23,8 +23,10 @@ from sma_core.control.controller import Measurement
 from sma_core.model import Model
 from sma_core.rig import load_rig
 from sma_msgs.msg import DriveCommand, Sample
-from sma_plant.contract import COMMAND_QOS, COMMAND_TOPIC, SAMPLE_QOS, SAMPLE_TOPIC, stamp_to_ns
-from sma_plant.polled import PolledSubscription
+from sma_core.contract import COMMAND_TOPIC, SAMPLE_TOPIC
+from sma_ros.profiles import COMMAND_QOS, SAMPLE_QOS
+from sma_ros.messages import stamp_to_ns
+from sma_ros.polled import PolledSubscription
 
 
 def main(argv=None):

@@ -15,8 +15,10 @@ from rclpy.context import Context
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from sma_msgs.msg import ControllerState, DriveCommand, Sample
-from sma_plant.contract import COMMAND_TOPIC, SAMPLE_QOS, SAMPLE_TOPIC, stamp_to_ns
-from sma_plant.polled import PolledSubscription
+from sma_core.contract import COMMAND_TOPIC, SAMPLE_TOPIC
+from sma_ros.profiles import SAMPLE_QOS
+from sma_ros.messages import stamp_to_ns
+from sma_ros.polled import PolledSubscription
 
 STATE_TOPIC = '/sma/controller/state'
 #: As the controller's state publisher (depth 1000, reliable, volatile).

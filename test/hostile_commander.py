@@ -26,7 +26,8 @@ import time
 
 import rclpy
 from sma_msgs.msg import DriveCommand
-from sma_plant.contract import COMMAND_QOS, COMMAND_TOPIC
+from sma_core.contract import COMMAND_TOPIC
+from sma_ros.profiles import COMMAND_QOS
 
 #: The script played when none is given: every kind of garbage, then silence, then sanity.
 DEFAULT_SCRIPT = [

@@ -355,14 +355,11 @@ def test_real_time_frequency_point_matches_the_in_process_experiment(start_execu
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
-def test_the_node_shuts_down_cleanly_on_sigint_and_sigterm(start_executable, sig, tmp_path):
-    log = tmp_path / 'timing.npz'
-    ctrl = start_executable('sma_control', 'controller', '--ros-args', '-p', 'rig:=default',
-                            '-p', f'timing_log:={log}')
+def test_the_node_shuts_down_cleanly_on_sigint_and_sigterm(start_executable, sig):
+    ctrl = start_executable('sma_control', 'controller', '--ros-args', '-p', 'rig:=default')
     ctrl.wait_for_log(r'control at 500 Hz', timeout=60)
     time.sleep(1.0)
     os.killpg(ctrl.pid, sig)
     assert ctrl.wait(timeout=20) == 0
     text = ctrl.read_log()
     assert 'Traceback' not in text, text
-    assert log.exists(), 'the timing log is written at exit'

@@ -33,9 +33,9 @@ from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from sma_core.daq.hil_bench import BenchProcess
 from sma_msgs.msg import DriveCommand, Sample
-from sma_plant.contract import (COMMAND_QOS, COMMAND_TOPIC, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC,
-                                SAMPLE_QOS, SAMPLE_TOPIC)
-from sma_plant.polled import PolledSubscription
+from sma_core.contract import COMMAND_TOPIC, DIAGNOSTICS_TOPIC, SAMPLE_TOPIC
+from sma_ros.profiles import COMMAND_QOS, DIAGNOSTICS_QOS, SAMPLE_QOS
+from sma_ros.polled import PolledSubscription
 
 pytestmark = pytest.mark.ros
 

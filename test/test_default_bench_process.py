@@ -81,23 +81,6 @@ def client():
     c.close()
 
 
-#: Nice value of the real-time processes of these tests. The machine is shared (load 10 on
-#: 2 cores seen): at nice 0 the 500 Hz loop starved for 50-400 ms several times a second,
-#: so the controller's stale-sample guard and the plant's watchdog cut, as designed, and
-#: nothing could be said of tracking. A bench on a desk runs its loop with the CPU it
-#: needs; so do these processes (where the OS allows it; else they run at nice 0).
-NICE = -10
-
-
-def favoured(proc):
-    """Raise the scheduling priority of a just-started process (its threads inherit it)."""
-    try:
-        os.setpriority(os.PRIO_PROCESS, proc.pid, NICE)
-    except OSError:
-        pass
-    return proc
-
-
 def _newest_stamp(log):
     """The newest sample stamp (s) the recorder's progress lines report; 0 before any."""
     found = re.findall(r'newest sample stamp (\d+)\.(\d{9})', log)
@@ -140,26 +123,26 @@ def _in_process(mode):
 @pytest.mark.parametrize('mode', ['torque', 'position'])
 def test_plant_then_controller_as_typed_commands_flow_and_the_output_tracks(start_executable,
                                                                              client, tmp_path,
-                                                                             mode):
+                                                                             favour, mode):
     from sma_core.bag import read_bag
     # The suite's recorder keeps what this test checks (a Python reader of two 500 Hz topics
     # in the test process loses messages on a loaded machine); started first, as a user
     # records a run from its start.
     bag = tmp_path / 'bag'
-    recorder = favoured(start_executable('sma_identification', 'recorder', '--ros-args',
+    recorder = favour(start_executable('sma_identification', 'recorder', '--ros-args',
                                          '-p', 'autostart:=true', '-p', f'bag_path:={bag}',
                                          '-p', 'stats_period:=0.5',
                                          '-p', 'topics:=[/sma/sample, /sma/controller/state]'))
     recorder.wait_for_log(r'recording to', timeout=60)
     if mode == 'position':
         # the controller first: it waits for a driver's rig, then takes the plant's
-        ctrl = favoured(start_executable('sma_control', 'controller', '--ros-args',
+        ctrl = favour(start_executable('sma_control', 'controller', '--ros-args',
                                          '-p', f'mode:={mode}'))
         ctrl.wait_for_log(r"waiting for the driver's rig on /sma/rig", timeout=60)
-        favoured(start_executable('sma_plant', 'plant'))
+        favour(start_executable('sma_plant', 'plant'))
     else:
-        favoured(start_executable('sma_plant', 'plant'))
-        ctrl = favoured(start_executable('sma_control', 'controller', '--ros-args',
+        favour(start_executable('sma_plant', 'plant'))
+        ctrl = favour(start_executable('sma_control', 'controller', '--ros-args',
                                          '-p', f'mode:={mode}'))
     started = ctrl.wait_for_log(rf'smc {mode} control at 500 Hz.*model on the rig (\S+) '
                                 r'\(announced by the driver\)', timeout=120)

@@ -31,7 +31,7 @@ import pytest
 
 from fault_probe import Probe, sample_arrays, state_arrays
 from sma_core.rig import Rig
-from sma_plant.contract import stamp_to_ns
+from sma_ros.messages import stamp_to_ns
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -42,8 +42,10 @@ import rclpy
 from rclpy.context import Context
 
 from sma_msgs.msg import Sample
-from sma_plant.contract import SAMPLE_QOS, SAMPLE_TOPIC, stamp_to_ns
-from sma_plant.polled import PolledSubscription
+from sma_core.contract import SAMPLE_TOPIC
+from sma_ros.profiles import SAMPLE_QOS
+from sma_ros.messages import stamp_to_ns
+from sma_ros.polled import PolledSubscription
 
 pytestmark = pytest.mark.ros
 

@@ -15,7 +15,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 
-from sma_plant.outbox import Outbox
+from sma_ros.outbox import Outbox
 
 pytestmark = pytest.mark.ros
 

@@ -19,10 +19,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.srv import SetParameters
 from rosgraph_msgs.msg import Clock
 from sma_msgs.msg import DriveCommand, Sample
-from sma_plant.contract import (CLOCK_QOS, CLOCK_TOPIC, COMMAND_QOS, COMMAND_TOPIC,
-                                DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, SAMPLE_QOS, SAMPLE_TOPIC,
-                                stamp_to_ns)
-from sma_plant.polled import PolledSubscription
+from sma_core.contract import CLOCK_TOPIC, COMMAND_TOPIC, DIAGNOSTICS_TOPIC, SAMPLE_TOPIC
+from sma_ros.profiles import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, SAMPLE_QOS
+from sma_ros.messages import stamp_to_ns
+from sma_ros.polled import PolledSubscription
 
 pytestmark = pytest.mark.ros
 

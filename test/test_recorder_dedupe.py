@@ -15,7 +15,7 @@ from rosbags.highlevel import AnyReader
 from sma_core.bag import SAMPLE_TOPIC, SAMPLE_TYPE, read_bag, suite_typestore, write_bag
 from sma_core.identify.synthetic import simulated_record
 from sma_core.model import Model
-from sma_identification.recorder_node import _Recording
+from sma_core.recording import Recording
 
 
 def raw_samples(bag):
@@ -27,7 +27,7 @@ def raw_samples(bag):
 def test_samples_delivered_again_are_written_once_and_counted(tmp_path):
     src = write_bag(simulated_record(Model(), duration=2.0, seed=3), tmp_path / "src")
     msgs = raw_samples(src)
-    rec = _Recording(tmp_path / "bag", {SAMPLE_TOPIC: SAMPLE_TYPE}, {}, storage="mcap",
+    rec = Recording(tmp_path / "bag", {SAMPLE_TOPIC: SAMPLE_TYPE}, {}, storage="mcap",
                      chunk_seconds=1.0, queue_size=100000, logger=logging.getLogger("test"),
                      custom_data={})
     # The first 600, then a re-subscription re-delivers the last 400 of them, then the rest.

@@ -88,15 +88,17 @@ def test_sigterm_finalises(start_executable, ros_env, tmp_path):
     _check_finalised(bag, published)
 
 
-def test_sigkill_keeps_completed_chunks(start_executable, ros_env, tmp_path):
+def test_sigkill_keeps_completed_chunks(start_executable, ros_env, tmp_path, favour):
     """Kill the recorder mid-stream: what survives is an exact prefix and ends
-    no more than one chunk (1 s) plus delivery slack before the kill."""
+    no more than one chunk (1 s) plus delivery slack before the kill. The recorder and the
+    publisher run favoured (conftest ``favour``): at load 11 and nice 0 the writer fell
+    2.7-4 s behind the publisher, a lag the kill loses with the chunk."""
     from sma_core.bag import bag_message_counts, read_bag
     bag = tmp_path / "bag_sigkill"
-    rec_proc = _start_recorder(start_executable, bag, "chunk_seconds:=1.0")
-    pub = subprocess.Popen([sys.executable, str(HERE / "sample_publisher.py"), "--count", "4000",
+    rec_proc = favour(_start_recorder(start_executable, bag, "chunk_seconds:=1.0"))
+    pub = favour(subprocess.Popen([sys.executable, str(HERE / "sample_publisher.py"), "--count", "4000",
                             "--rate", str(RATE), "--linger", "0.5"], env=ros_env, cwd=tmp_path,
-                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
     try:
         rec_proc.wait_for_log(r"/sma/sample [1-9]\d{3}", timeout=60)   # >= 1000 written
         time.sleep(1.5)

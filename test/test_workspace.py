@@ -13,7 +13,7 @@ import ros_executables  # tools/ros_executables.py, put on sys.path by conftest.
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 NODE_PACKAGES = ['sma_plant', 'sma_control', 'sma_identification']
-ALL_PACKAGES = ['sma_msgs', 'sma_core', *NODE_PACKAGES]
+ALL_PACKAGES = ['sma_msgs', 'sma_core', 'sma_ros', *NODE_PACKAGES]
 
 
 def installed_console_scripts(package):

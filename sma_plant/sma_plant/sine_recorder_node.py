@@ -36,12 +36,12 @@ from rclpy.node import Node
 from sma_msgs.msg import DriveCommand
 from sma_msgs.msg import Sample
 
-from .contract import COMMAND_QOS
-from .contract import COMMAND_TOPIC
-from .contract import SAMPLE_QOS
-from .contract import SAMPLE_TOPIC
-from .contract import stamp_to_ns
-from .polled import PolledSubscription
+from sma_core.contract import COMMAND_TOPIC
+from sma_core.contract import SAMPLE_TOPIC
+from sma_ros.messages import stamp_to_ns
+from sma_ros.polled import PolledSubscription
+from sma_ros.profiles import COMMAND_QOS
+from sma_ros.profiles import SAMPLE_QOS
 
 #: Time grid of the random_steps profile, s.
 STEP_GRID = 1e-3

@@ -29,19 +29,18 @@ from typing import Mapping, NamedTuple
 
 import numpy as np
 
-from sma_core.records.types import (GAP_PERIODS, ON_GAP, Record, RecordError, RecordWarning,
-                                   Segment, find_gaps)
+from sma_core import contract
+from sma_core.contract import record_columns, samples_to_record, under_namespace
+from sma_core.records.types import ON_GAP, Record, RecordError, RecordWarning
 
-SAMPLE_TOPIC = "/sma/sample"
-COMMAND_TOPIC = "/sma/command"
-SAMPLE_TYPE = "sma_msgs/msg/Sample"
-COMMAND_TYPE = "sma_msgs/msg/DriveCommand"
+#: The suite's topics as they stand in a bag recorded in the root namespace.
+SAMPLE_TOPIC = under_namespace(contract.SAMPLE_TOPIC)
+COMMAND_TOPIC = under_namespace(contract.COMMAND_TOPIC)
+SAMPLE_TYPE = contract.SAMPLE_TYPE
+COMMAND_TYPE = contract.COMMAND_TYPE
 
-#: Record channel -> field of sma_msgs/Sample.
-SAMPLE_FIELDS: dict[str, str] = {
-    "theta": "theta", "torque": "torque", "T_a": "temperature_a", "T_b": "temperature_b",
-    "i_a": "current_a", "i_b": "current_b", "u": "u",
-}
+#: The Sample's float fields (all but sequence and safety).
+FLOAT_FIELDS = tuple(f for f in contract.FIELDS if f not in ("sequence", "safety"))
 
 #: rosbag2 metadata version written (Jazzy writes and reads 9).
 BAG_VERSION = 9
@@ -396,7 +395,7 @@ def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
     Every ``sample_topic`` message (sma_msgs/Sample) becomes one sample at its
     ``header.stamp``; ``t`` starts at 0 at the first sample (``meta["t0_ns"]``
     holds the first stamp, ns since the epoch). Channels: see
-    :data:`SAMPLE_FIELDS`; a channel NaN in every message (no load cell) is
+    ``sma_core.contract.CHANNEL_FIELDS``; a channel NaN in every message (no load cell) is
     absent, one NaN in some messages only is a :class:`RecordError` naming the
     sample. Other scalar fields (sequence, u_requested, safety, ...) and the
     bag's receive time ``t_log`` (s, same origin) are extra columns. Commands
@@ -404,10 +403,8 @@ def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
     ``u`` NaN only where a safety bit is set (the drive cut, per
     docs/driver-contract.md) leaves the measured currents as the input: ``u``
     moves to the extra column ``u_applied`` (noted in ``meta["notes"]``); NaN
-    ``u`` with ``safety == 0`` is an error.
-    Samples missing by ``sequence`` are counted in ``meta["lost_samples"]``
-    (with a RecordWarning); stamps not increasing are an error; gaps longer than
-    10 sample periods are refused or split (``on_gap``) as for CSV.
+    ``u`` with ``safety == 0`` is an error. These rules, restarts, lost samples
+    and gaps are those of :func:`sma_core.contract.samples_to_record`.
     """
     if on_gap not in ON_GAP:
         raise ValueError(f"on_gap must be one of {ON_GAP}, got {on_gap!r}")
@@ -437,110 +434,16 @@ def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
     if len(stamps) < 2:
         raise RecordError(f"{len(stamps)} message(s) on {sample_topic}: a record needs at least 2",
                           file=source)
-    stamp = np.asarray(stamps, dtype=np.int64)
-    d = np.diff(stamp)
-    bad = np.flatnonzero(d <= 0)
-    if bad.size and "sequence" in fields:
-        # A driver restart (its sequence back to 0) may restart a sim-time clock too.
-        seq = np.asarray(fields["sequence"], dtype=np.int64)
-        bad = bad[seq[bad + 1] != 0]
-    if bad.size:
-        k = int(bad[0]) + 1
-        how = "repeats" if d[k - 1] == 0 else "goes backwards from"
-        raise RecordError(f"header.stamp {how} the previous sample's ({stamp[k]} ns after "
-                          f"{stamp[k - 1]} ns)", file=source, index=k, column="t")
-    t0 = int(stamp[0])
-    t = (stamp - t0) * 1e-9
-    channels, absent, moved, notes = {}, [], {}, []
-    for ch, fname in SAMPLE_FIELDS.items():
-        if fname not in fields:
-            continue
-        a = np.asarray(fields[fname], dtype=np.float64)
-        nonfinite = ~np.isfinite(a)
-        if nonfinite.all():
-            absent.append(ch)
-            continue
-        if ch == "u" and nonfinite.any() and _drive_cut_only(fields, nonfinite):
-            # docs/driver-contract.md: u is NaN while the drive is cut (safety
-            # != 0), when the measured currents (0 A) say what was applied.
-            moved["u_applied"] = a
-            notes.append(f"u is NaN in {int(nonfinite.sum())} samples where the drive was cut "
-                         "(safety != 0): the input is the measured currents i_a, i_b; u is kept "
-                         "as the extra column u_applied")
-            continue
-        if nonfinite.any():
-            k = int(np.flatnonzero(nonfinite)[0])
-            raise RecordError(f"{fname} = {float(a[k])!r} in {int(nonfinite.sum())} of {a.size} samples "
-                              "(a channel must be finite in every sample, or NaN in all when the "
-                              "bench does not have it)", file=source, index=k, column=ch)
-        channels[ch] = a
-    extra = {n: np.asarray(v) for n, v in fields.items() if n not in SAMPLE_FIELDS.values()}
-    extra.update(moved)
-    extra["t_log"] = (np.asarray(log_ns, dtype=np.int64) - t0) * 1e-9
-    meta = {"format": "rosbag2", "t0_ns": t0, "absent_channels": absent, "notes": notes,
-            "complete": info["complete"],
+    t0 = int(stamps[0])
+    meta = {"format": "rosbag2", "complete": info["complete"],
             "finalised": path.is_dir() and (path / "metadata.yaml").exists(),
             "sample_type": sample_type, "command": {
                 "t": (np.asarray(cmd_t, dtype=np.int64) - t0) * 1e-9 if cmd_t else np.empty(0),
                 "u": np.asarray(cmd_u, dtype=np.float64)}}
-    restarts: list[int] = []
-    if "sequence" in extra:
-        seq = np.asarray(extra["sequence"], dtype=np.int64)
-        ds = np.diff(seq)
-        for k in map(int, np.flatnonzero(ds <= 0) + 1):
-            resumes_old_run = k + 1 < seq.size and seq[k + 1] > seq[k - 1]
-            if ds[k - 1] == 0 or (seq[k] != 0 and (stamp[k] <= stamp[k - 1] or resumes_old_run)):
-                raise RecordError(f"sequence {seq[k]} after {seq[k - 1]}: duplicated or reordered "
-                                  "sample", file=source, index=k, column="sequence")
-            # The driver restarted: its counter starts again (at 0, or later when the recorder
-            # matched the new run late; the stamps still rise) and its first seq[k] are lost.
-            restarts.append(k)
-        if restarts:
-            notes.append(f"the driver restarted {len(restarts)} time(s) (sequence starting again at "
-                         f"sample(s) {restarts}): each run is its own segment")
-        steps = np.delete(ds, np.asarray(restarts, dtype=np.int64) - 1)
-        lost = int(np.sum(steps - 1)) + int(sum(seq[k] for k in restarts))
-        meta["lost_samples"] = lost
-        if lost:
-            warnings.warn(f"{source}: {lost} sample(s) missing by sequence number (lost between "
-                          "driver and recorder)", RecordWarning, stacklevel=2)
-    for k in ("truncation",):
-        if k in info:
-            meta[k] = info[k]
-    segments = _segments(t, restarts, source, on_gap)
-    return Record(t, channels, extra, segments=segments, sources=[source], rig=rig, meta=meta)
-
-
-def _segments(t: np.ndarray, restarts: list[int], source: str, on_gap: str) -> list[Segment]:
-    """Segments of a bag's samples: one per driver run, each split (or refused) at gaps."""
-    period = float(np.median(np.diff(t)))
-    bounds = [0, *restarts, t.size]
-    out = []
-    for a, b in zip(bounds, bounds[1:]):
-        gaps = [a + int(k) for k in find_gaps(t[a:b], period)]
-        if gaps and on_gap == "refuse":
-            k = gaps[0]
-            raise RecordError(
-                f"gap of {t[k] - t[k - 1]:.6g} s before this sample (longer than {GAP_PERIODS:g} "
-                f"sample periods of {period:.6g} s); load with on_gap='split' to use the pieces as "
-                "segments", file=source, index=k, column="t")
-        cuts = [a, *gaps, b]
-        for c, d in zip(cuts, cuts[1:]):
-            note = ("" if c == 0 else "driver restart" if c == a
-                    else f"after a gap of {t[c] - t[c - 1]:.6g} s")
-            out.append(Segment(c, d, source, float(t[c]), float(t[d - 1]), None, note))
-    return out
-
-
-def _drive_cut_only(fields: dict, nonfinite: np.ndarray) -> bool:
-    """True when every non-finite u falls on a sample with a safety bit set and
-    both measured currents are finite in every sample."""
-    if "safety" not in fields or "current_a" not in fields or "current_b" not in fields:
-        return False
-    safety = np.asarray(fields["safety"])
-    return bool(np.all(safety[nonfinite] != 0)
-                and np.all(np.isfinite(np.asarray(fields["current_a"], dtype=np.float64)))
-                and np.all(np.isfinite(np.asarray(fields["current_b"], dtype=np.float64))))
+    if "truncation" in info:
+        meta["truncation"] = info["truncation"]
+    return samples_to_record({"stamp_ns": stamps, **fields}, source=source, on_gap=on_gap,
+                             rig=rig, log_ns=log_ns, meta=meta)
 
 
 def bag_message_counts(path: str | os.PathLike) -> dict[str, int]:
@@ -707,20 +610,14 @@ def write_bag(record: Record, path: str | os.PathLike, *, storage: str = "mcap",
         raise RecordError("time is not increasing across the record's segments: write each piece",
                           file=path)
     n = len(record)
-    nan = np.full(n, math.nan)
-    col = {f: (record[ch] if record.has(ch) else nan) for ch, f in SAMPLE_FIELDS.items()}
-    if not record.has("u") and "u_applied" in record.extra:
-        col["u"] = record["u_applied"]
-    seq = record["sequence"] if "sequence" in record.extra else np.arange(n)
-    ureq = record["u_requested"] if "u_requested" in record.extra else col["u"]
-    safety = record["safety"] if "safety" in record.extra else np.zeros(n)
+    col = record_columns(record)   # the Sample's fields (sma_core.contract.from_record)
     with BagWriter(path, storage=storage, chunk_seconds=0) as w:
         w.add_topic(SAMPLE_TOPIC, SAMPLE_TYPE)
         for k in range(n):
             ns = t0_ns + int(round(record.t[k] * 1e9))
             msg = Sample(header=Header(stamp=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000),
-                                       frame_id="sma_shaft"),
-                         sequence=int(seq[k]), u_requested=float(ureq[k]), safety=int(safety[k]),
-                         **{f: float(col[f][k]) for f in SAMPLE_FIELDS.values()})
+                                       frame_id=contract.SHAFT_FRAME),
+                         sequence=int(col["sequence"][k]), safety=int(col["safety"][k]),
+                         **{f: float(col[f][k]) for f in FLOAT_FIELDS})
             w.write(SAMPLE_TOPIC, ns, store.serialize_cdr(msg, SAMPLE_TYPE))
     return Path(path)

@@ -31,6 +31,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from .contract import CHANNEL_FIELDS, Sample, samples_to_record
 from .drive import clip_command
 from .model import Model
 from .safety import DriveDecision, DriveSafety, SafetyBits, SafetyLimits
@@ -54,8 +55,9 @@ _STATE_CHANNELS = ("theta", "torque", "T_a", "T_b")
 _CURRENT_CHANNELS = ("i_a", "i_b")
 
 #: A controller: ``controller(t, sample) -> u`` (or None: no command sent this tick).
-#: ``sample`` maps ``theta, torque, T_a, T_b, i_a, i_b, u, u_requested, safety`` to the
-#: readings of tick ``k`` (as a ``sma_msgs/Sample`` carries them); ``t`` is ``t_k``, s.
+#: ``sample`` gives ``theta, torque, T_a, T_b, i_a, i_b, u, u_requested, safety`` of tick
+#: ``k`` by name (``sample["T_a"]``; with ``command_delay=1`` a ``sma_core.contract.Sample``);
+#: ``t`` is ``t_k``, s.
 Controller = Callable[[float, Mapping[str, float]], "float | None"]
 
 
@@ -99,23 +101,18 @@ class BenchRecord:
         """True where the drive was enabled (safety == 0)."""
         return self.data["safety"] == 0
 
-    def to_record(self, *, rig=None):
-        """A :class:`sma_core.record.Record` of the drive-enabled run (the spec's columns).
-
-        A record's channels are finite, so the samples with the drive cut
-        (``u`` NaN) are refused: trim them first (``rec.segment(k0, k1)``).
-        """
-        from .record import Record, RecordError
-        cut = np.flatnonzero(~self.enabled)
-        if cut.size:
-            k = int(cut[0])
-            raise RecordError(f"the drive was cut at t = {self.t[k]:.4f} s (safety "
-                              f"{int(self.data['safety'][k])}); a record holds drive-enabled "
-                              f"samples only: take segment() of an enabled stretch", index=k)
-        channels = {c: self.data[c] for c in ("u", "i_a", "i_b", "theta", "T_a", "T_b")}
-        if np.all(np.isfinite(self.data["torque"])):
-            channels["torque"] = self.data["torque"]
-        return Record(self.t, channels, rig=rig)
+    def to_record(self, *, rig=None, on_gap: str = "refuse"):
+        """A :class:`sma_core.records.types.Record` of the run, by the contract's rules
+        (:func:`sma_core.contract.samples_to_record`): where the drive was cut (``u``
+        NaN) the input is the measured currents and ``u`` is the extra column
+        ``u_applied``; ``t`` as it is here; ``sequence``, ``u_requested`` and ``safety``
+        are extra columns."""
+        columns = {"stamp_ns": np.round(self.t * 1e9).astype(np.int64),
+                   "sequence": np.arange(len(self), dtype=np.int64) + round(self.t[0] * self.rate_hz)}
+        for c in COLUMNS:
+            columns[CHANNEL_FIELDS.get(c, c)] = self.data[c]
+        return samples_to_record(columns, source="in-process bench", on_gap=on_gap, rig=rig,
+                                 origin_ns=0)
 
     def segment(self, start: int, stop: int) -> "BenchRecord":
         """Samples ``start:stop`` (time kept as it is)."""
@@ -172,7 +169,7 @@ class SimulatedDAQ:
     One tick::
 
         daq.command(u)          # each command that arrived since the last tick
-        s = daq.sample()        # sample k at t_k = k / rate_hz (a dict, as sma_msgs/Sample)
+        s = daq.sample()        # sample k at t_k = k / rate_hz (a sma_core.contract.Sample)
         daq.advance()           # integrate to t_k+1 with the currents of sample k
     """
 
@@ -189,6 +186,9 @@ class SimulatedDAQ:
         self.safety = _make_safety(safety, self.rig)
         self.sensors = sensors if sensors is not None else Sensors()
         self.k = 0
+        #: Stamp of tick 0, ns: 0 (sim time), or the system clock at start (a real-time plant).
+        self.origin_ns = 0
+        self.reasons: tuple[str, ...] = ()
         self.observation: dict[str, float] = {}
         self.decision: DriveDecision | None = None
         self._reading: dict[str, float] | None = None
@@ -208,31 +208,34 @@ class SimulatedDAQ:
         self._reading = self.sensors.read(self.observation, _STATE_CHANNELS)
         return dict(self._reading)
 
-    def sample(self) -> dict[str, float]:
-        """Steps 1-3: sample k, with the drive decision for [t_k, t_k+1).
+    @property
+    def stamp_ns(self) -> int:
+        """Stamp of the current tick: ``origin_ns + round(k * 1e9 / rate_hz)`` (exactly periodic)."""
+        return self.origin_ns + round(self.k * 1e9 / self.rate_hz)
 
-        Keys: ``t`` (s), ``sequence`` (k), the channels of :data:`sma_core.sensors.SENSOR_CHANNELS`,
-        ``u``, ``u_requested``, ``safety`` (bits) and ``reasons`` (tuple of str).
-        """
+    def sample(self) -> Sample:
+        """Steps 1-3: sample k (:class:`sma_core.contract.Sample`), with the drive decision
+        for [t_k, t_k+1); its reasons, when the drive is cut, in :attr:`reasons`."""
         reading = self._reading if self._reading is not None else self.read()
         self._reading = None
-        d = self.safety.update(self.time, reading["T_a"], reading["T_b"])
-        self.decision = d
-        i_a, i_b = d.currents
-        reading.update(self.sensors.read({"i_a": i_a, "i_b": i_b}, _CURRENT_CHANNELS))
-        return {"t": self.time, "sequence": self.k, **reading, "u": d.u,
-                "u_requested": d.u_requested, "safety": int(d.bits), "reasons": d.reasons}
+        return self._decided(self.safety.update(self.time, reading["T_a"], reading["T_b"]),
+                             reading)
 
-    def cut(self, reason: str) -> dict[str, float]:
+    def cut(self, reason: str) -> Sample:
         """Drive off now (shutdown, device error): sample k with currents (0, 0) and DEVICE_FAULT."""
         reading = self._reading if self._reading is not None else self.read()
         self._reading = None
         d = self.safety.cut(reason) if hasattr(self.safety, "cut") else DriveDecision(
             (0.0, 0.0), math.nan, math.nan, SafetyBits.DEVICE_FAULT, (reason,))
+        return self._decided(d, reading)
+
+    def _decided(self, d: DriveDecision, reading: dict[str, float]) -> Sample:
         self.decision = d
-        reading.update(self.sensors.read({"i_a": 0.0, "i_b": 0.0}, _CURRENT_CHANNELS))
-        return {"t": self.time, "sequence": self.k, **reading, "u": d.u,
-                "u_requested": d.u_requested, "safety": int(d.bits), "reasons": d.reasons}
+        self.reasons = d.reasons
+        i_a, i_b = d.currents
+        reading.update(self.sensors.read({"i_a": i_a, "i_b": i_b}, _CURRENT_CHANNELS))
+        return Sample.from_channels(self.stamp_ns, self.k, reading, u=d.u,
+                                    u_requested=d.u_requested, safety=int(d.bits))
 
     def advance(self) -> None:
         """Step 5: integrate one DAQ period holding the currents of the last sample."""
@@ -311,7 +314,7 @@ def run_closed_loop(model: Model, controller: Controller, duration: float, rate_
         true["i_a"][k] = cur_a[k]
         true["i_b"][k] = cur_b[k]
         if command_delay == 1:
-            pending = controller(sample["t"], sample)
+            pending = controller(daq.time, sample)
         else:
             previous = {c: sample[c] for c in previous}
             pending = None

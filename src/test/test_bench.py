@@ -7,7 +7,6 @@ import pytest
 
 from sma_core.bench import SimulatedDAQ, run_closed_loop, run_open_loop, sine_command
 from sma_core.model import Model
-from sma_core.record import RecordError
 from sma_core.safety import SafetyBits, SafetyLimits
 from sma_core.simulate import simulate
 
@@ -91,12 +90,21 @@ def test_nan_command_is_refused_and_reported_next_tick():
     assert rec.safety[61] == 0 and rec.u[61] == 0.5
 
 
-def test_to_record_takes_enabled_samples_only():
+def test_to_record_follows_the_contract_rules_for_a_cut_drive():
+    """The in-process bench's record is made by the one samples -> Record conversion: the
+    first tick is cut (no command yet), so the input is the measured currents and u is kept
+    as the extra column u_applied (NaN there); an enabled stretch has u as its input."""
     rec = run_closed_loop(MODEL, lambda t, s: 1.0, 0.1, RATE)
-    with pytest.raises(RecordError, match="drive was cut"):
-        rec.to_record()
+    assert rec.safety[0] != 0 and np.isnan(rec.u[0])
+    whole = rec.to_record()
+    assert "u" not in whole.channel_names and {"i_a", "i_b", "theta"} <= set(whole.channel_names)
+    assert np.isnan(whole["u_applied"][0]) and np.all(whole["u_applied"][1:] == 1.0)
+    assert any("drive was cut" in n for n in whole.meta["notes"])
+    np.testing.assert_array_equal(whole["safety"], rec.safety)
     r = rec.segment(1, len(rec)).to_record()
     assert len(r) == len(rec) - 1 and set(r.channel_names) >= {"u", "theta", "T_a", "i_a"}
+    np.testing.assert_allclose(r.t, rec.t[1:], atol=1e-9)   # time kept as it is
+    assert r.meta["lost_samples"] == 0
 
 
 def test_simulated_daq_refuses_advance_before_a_decision():

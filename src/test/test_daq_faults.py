@@ -170,7 +170,7 @@ def test_fault_drives_safe_is_reported_and_recovers(bench, name):
         if remove is not None:
             time.sleep(0.2)
             s = run.last()
-            assert not (s is not None and s.safety == 0 and s.t_sample > t_fault + 0.05 and
+            assert not (s is not None and s.safety == 0 and run.driver.monotonic(s) > t_fault + 0.05 and
                         run.device.currents() != (0.0, 0.0))
             remove(run.device)
         run.wait(run.driving, 10.0, f"recovery after {name}")
@@ -185,12 +185,12 @@ def test_fault_drives_safe_is_reported_and_recovers(bench, name):
 def test_cut_samples_carry_device_fault_during_recovery(bench):
     with Running(bench, "serial") as run:
         run.wait(run.driving, 10.0, "drive enabled")
-        t0 = run.last().t_sample
+        t0 = run.driver.monotonic(run.last())
         run.device.bad_checksum(1)
         run.wait(lambda: run.driver.stats.errors["checksum"] > 0, 5.0, "checksum error seen")
         run.wait(run.driving, 5.0, "drive enabled again")
         with run.lock:
-            after = [s for s in run.samples if s.t_sample > t0]
+            after = [s for s in run.samples if run.driver.monotonic(s) > t0]
         faulted = [s for s in after if s.safety & SafetyBits.DEVICE_FAULT]
         # The recovery hold: 25 good samples with DEVICE_FAULT and both currents off.
         assert len(faulted) >= 25

@@ -146,16 +146,16 @@ def test_silent_controller_is_cut_by_the_watchdog(bench, kind):
         t.join()
         t_sent = sent[0]
         wait(lambda: samples[-1].safety & SafetyBits.STALE_COMMAND, 2.0, "watchdog")
-        k = next(i for i, s in enumerate(samples) if s.t_sample > t_sent and
+        k = next(i for i, s in enumerate(samples) if drv.monotonic(s) > t_sent and
                  s.safety & SafetyBits.STALE_COMMAND)
         first, before = samples[k], samples[k - 1]
         # The last command was taken at a tick no later than the first sampled after it was
         # sent (contract: a command arriving in (t_k-1, t_k] counts at t_k) ...
-        t_taken = next(s.t_sample for s in samples if s.t_sample >= t_sent)
+        t_taken = next(drv.monotonic(s) for s in samples if drv.monotonic(s) >= t_sent)
         # ... and no tick has the drive on command_timeout or more after that.
         # (It may cut earlier than command_timeout after the send, in host time: a backlog of
         # frames sampled before the send takes it at an earlier-sampled tick.)
-        assert before.safety == 0 and before.t_sample < t_taken + timeout
+        assert before.safety == 0 and drv.monotonic(before) < t_taken + timeout
         wait(lambda: currents(bench, kind) == (0.0, 0.0), 1.0, "device currents off")
         # The controller comes back: the drive resumes at once, no fault latched.
         drv.command(1.5)

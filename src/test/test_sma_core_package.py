@@ -5,7 +5,7 @@ import pathlib
 
 from catkin_pkg.package import parse_package
 
-PACKAGE_DIR = pathlib.Path(__file__).resolve().parent.parent
+PACKAGE_DIR = pathlib.Path(__file__).resolve().parent.parent / 'sma_core'
 
 
 def test_manifest_is_valid_format_3():
@@ -19,5 +19,5 @@ def test_manifest_is_valid_format_3():
 
 def test_imports_from_the_source_tree():
     module = importlib.import_module('sma_core')
-    assert pathlib.Path(list(module.__path__)[0]).resolve() == (PACKAGE_DIR / 'sma_core').resolve()
+    assert pathlib.Path(list(module.__path__)[0]).resolve() == PACKAGE_DIR.resolve()
 

@@ -46,9 +46,10 @@ from sma_core.daq.channels import default_map_path, load_channel_map  # noqa: E4
 from sma_core.daq.driver import DaqDriver  # noqa: E402
 from sma_core.daq.hil_bench import BenchProcess  # noqa: E402
 from sma_msgs.msg import DriveCommand, Sample  # noqa: E402
-from sma_plant.contract import (COMMAND_QOS, COMMAND_TOPIC, DIAGNOSTICS_QOS,  # noqa: E402
-                                DIAGNOSTICS_TOPIC, SAMPLE_QOS, SAMPLE_TOPIC, stamp_to_ns)
-from sma_plant.polled import PolledSubscription  # noqa: E402
+from sma_core.contract import COMMAND_TOPIC, DIAGNOSTICS_TOPIC, SAMPLE_TOPIC  # noqa: E402
+from sma_ros.profiles import COMMAND_QOS, DIAGNOSTICS_QOS, SAMPLE_QOS  # noqa: E402
+from sma_ros.messages import stamp_to_ns  # noqa: E402
+from sma_ros.polled import PolledSubscription  # noqa: E402
 
 
 def driver_command():

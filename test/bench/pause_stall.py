@@ -16,8 +16,10 @@ sys.path.insert(0, str(ROOT / "tools")); sys.path.insert(0, str(ROOT / "test"))
 os.environ.update(ROS_DOMAIN_ID="77", ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
 import ros_executables, rclpy
 from sma_msgs.msg import Sample
-from sma_plant.contract import SAMPLE_QOS, SAMPLE_TOPIC, stamp_to_ns
-from sma_plant.polled import PolledSubscription
+from sma_core.contract import SAMPLE_TOPIC
+from sma_ros.profiles import SAMPLE_QOS
+from sma_ros.messages import stamp_to_ns
+from sma_ros.polled import PolledSubscription
 def start(pkg, exe, *params):
     cmd=[ros_executables.executable_path(pkg, exe), "--ros-args"]
     for p in params: cmd += ["-p", p]

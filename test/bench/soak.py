@@ -88,9 +88,9 @@ class Watcher:
         from fault_probe import COMMAND_READER_QOS
         from rclpy.context import Context
         from sma_msgs.msg import DriveCommand, Sample
-        from sma_plant.contract import (COMMAND_TOPIC, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC,
-                                        SAMPLE_QOS, SAMPLE_TOPIC)
-        from sma_plant.polled import PolledSubscription
+        from sma_core.contract import COMMAND_TOPIC, DIAGNOSTICS_TOPIC, SAMPLE_TOPIC
+        from sma_ros.profiles import DIAGNOSTICS_QOS, SAMPLE_QOS
+        from sma_ros.polled import PolledSubscription
         self.rclpy = rclpy
         self.context = Context()
         rclpy.init(context=self.context)
@@ -121,7 +121,7 @@ class Watcher:
         self._thread.start()
 
     def _run(self):
-        from sma_plant.contract import stamp_to_ns
+        from sma_ros.messages import stamp_to_ns
         while not self._stop.is_set():
             got = self.samples.take_all()
             cmds = self.commands.take_all()

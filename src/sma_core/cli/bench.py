@@ -132,18 +132,8 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 def check_model(args) -> None:
     """Build the plant's model here first, so a bad rig/effect/parameter fails before any process."""
-    from ..model import Model
-    from ..rig import load_rig
-    values = {}
-    for entry in args.parameters:
-        name, sep, text = entry.partition("=")
-        try:
-            values[name.strip()] = float(text)
-        except ValueError:
-            raise ValueError(f"--set {entry!r}: expected NAME=VALUE with a number") from None
-        if not sep:
-            raise ValueError(f"--set {entry!r}: expected NAME=VALUE")
-    Model(load_rig(args.rig), args.effects).with_parameters(values)
+    from ..assignments import build_model
+    build_model(args.rig, args.effects, args.parameters, names=("--rig", "--effects", "--set"))
 
 
 def _ros_list(items) -> str:
@@ -229,37 +219,25 @@ def run_processes(args, workdir: Path) -> tuple[Path, float]:
 
 
 def samples_to_record(path: Path, rig=None):
-    """The recorded Samples as a Record (t from the first sample), plus facts about them."""
-    from ..record import Record
+    """The recorded Samples as a Record (the contract's rules), plus facts about them."""
+    from ..contract import FIELDS, samples_to_record as to_record
     d = np.load(path)
-    seq = d["sequence"].astype(np.int64)
-    stamp = d["stamp_ns"]
-    if seq.size < 2:
-        raise BenchError(f"only {seq.size} samples were recorded")
-    gaps = np.diff(seq) - 1
-    lost = int(gaps[gaps > 0].sum())
-    if np.any(np.diff(stamp) <= 0):
-        k = int(np.flatnonzero(np.diff(stamp) <= 0)[0]) + 1
-        raise BenchError(f"sample stamps go backwards at sequence {seq[k]}")
-    cut = np.flatnonzero(d["safety"] != 0)
-    t = (stamp - stamp[0]) * 1e-9
-    channels = {"i_a": d["current_a"], "i_b": d["current_b"], "theta": d["theta"],
-                "T_a": d["temperature_a"], "T_b": d["temperature_b"]}
-    if cut.size:
-        # While the drive is cut u is NaN (driver contract): the measured currents are the
-        # record's input then, as the data format allows (u or both currents).
-        k = int(cut[0])
-        print(f"sma bench: warning: the plant cut the drive for {cut.size} samples, first at "
-              f"sequence {seq[k]} (safety bits {int(d['safety'][k])}); the record's input is the "
-              f"measured currents, u is left out", file=sys.stderr)
-    else:
-        channels["u"] = d["u"]
-    if np.all(np.isfinite(d["torque"])):
-        channels["torque"] = d["torque"]
-    facts = {"samples": int(seq.size), "lost": lost, "cut": int(cut.size),
-             "first_sequence": int(seq[0]),
+    if d["sequence"].size < 2:
+        raise BenchError(f"only {d['sequence'].size} samples were recorded")
+    try:
+        record = to_record({"stamp_ns": d["stamp_ns"], **{f: d[f] for f in FIELDS}},
+                           source=str(path), rig=rig)
+    except ValueError as error:
+        raise BenchError(f"the samples do not make a record: {error}") from None
+    cut = int(np.count_nonzero(d["safety"] != 0))
+    if cut:
+        print(f"sma bench: warning: the plant cut the drive for {cut} samples; the record's input "
+              f"is the measured currents (u kept as u_applied)", file=sys.stderr)
+    t = record.t
+    facts = {"samples": len(record), "lost": record.meta.get("lost_samples", 0), "cut": cut,
+             "first_sequence": int(d["sequence"][0]),
              "duration": float(t[-1] + np.median(np.diff(t)))}
-    return Record(t, channels, rig=rig, sources=(str(path),)), facts
+    return record, facts
 
 
 def plot_channels(record, path: Path, title: str = "") -> Path:

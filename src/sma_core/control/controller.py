@@ -141,18 +141,33 @@ class Controller:
         """
         law = self.law if law is None else law
         mode = self.mode if mode is None else mode
-        check_mode_law(mode, law)
-        if mode == "torque" and not self.terms.k_load > 0.0:
-            raise ValueError("torque mode needs an elastic load: the model's k_load must be > 0 "
-                             f"N*m/rad (got {self.terms.k_load})")
+        self._check_configuration(law, mode)
         self.law, self.mode = law, mode
         self._needed = ("theta", "T_a", "T_b") + (("torque",) if mode == "torque" else ())
         self._resume = True
         self._load_gains()
 
-    def set_settings(self, values: Mapping[str, float]) -> None:
-        """Change ``differentiator_hz``, ``deadband`` or ``stale_periods`` (``rate_hz`` is fixed);
-        all are checked first, and nothing changes if one is refused."""
+    def check_change(self, *, gains: Mapping[str, float] | None = None,
+                     settings: Mapping[str, float] | None = None, law: str | None = None,
+                     mode: str | None = None) -> None:
+        """ValueError with the reason when :meth:`set_gains`, :meth:`set_settings` or
+        :meth:`configure` would refuse these values; nothing changes (a node's live check)."""
+        if gains:
+            checked_gains({**self._gains, **gains})
+        if settings:
+            self._new_settings(settings)
+        if law is not None or mode is not None:
+            self._check_configuration(self.law if law is None else law,
+                                      self.mode if mode is None else mode)
+
+    def _check_configuration(self, law: str, mode: str) -> None:
+        check_mode_law(mode, law)
+        if mode == "torque" and not self.terms.k_load > 0.0:
+            raise ValueError("torque mode needs an elastic load: the model's k_load must be > 0 "
+                             f"N*m/rad (got {self.terms.k_load})")
+
+    def _new_settings(self, values: Mapping[str, float]):
+        """(settings, differentiator) after ``values``; ValueError if one is refused."""
         new = dict(self.settings)
         for name, value in values.items():
             if name not in SETTINGS:
@@ -163,6 +178,13 @@ class Controller:
         diff = self.diff
         if new["differentiator_hz"] != self.settings["differentiator_hz"]:
             diff = LowPassDifferentiator(new["differentiator_hz"], new["rate_hz"])
+        return new, diff
+
+    def set_settings(self, values: Mapping[str, float]) -> None:
+        """Change ``differentiator_hz``, ``deadband`` or ``stale_periods`` (``rate_hz`` is fixed);
+        all are checked first, and nothing changes if one is refused."""
+        new, diff = self._new_settings(values)
+        if diff is not self.diff:
             self._resume = True
         self.settings = new
         self.diff = diff

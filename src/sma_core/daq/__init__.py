@@ -22,9 +22,9 @@ from .backend import (Backend, DeviceError, DeviceInfo, DeviceTimeout, DeviceUna
 from .channels import (ChannelMap, ChannelMapError, default_map_path, dump_channel_map,
                        load_channel_map)
 from .device import Daq, Measurement, make_backend
-from .driver import DaqDriver, DriverSample
+from .driver import DaqDriver
 
 __all__ = ["Backend", "ChannelMap", "ChannelMapError", "Daq", "DaqDriver", "DeviceError",
-           "DeviceInfo", "DeviceTimeout", "DeviceUnavailable", "DriverSample", "Measurement",
+           "DeviceInfo", "DeviceTimeout", "DeviceUnavailable", "Measurement",
            "ProtocolError", "RawSample", "SensorFault", "default_map_path", "dump_channel_map",
            "load_channel_map", "make_backend"]

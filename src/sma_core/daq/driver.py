@@ -52,30 +52,43 @@ import threading
 import time
 from typing import Callable
 
+from ..contract import Sample
 from ..rig import Rig
-from ..safety import DriveSafety, SafetyBits, SafetyLimits
+from ..safety import DriveSafety, SafetyBits, SafetyLimits, describe
 from .backend import DeviceError, DeviceTimeout, DeviceUnavailable, ProtocolError, SensorFault
-from .channels import ChannelMap
+from .channels import ChannelMap, ChannelMapError, default_map_path, load_channel_map
 from .device import Backoff, Daq, Measurement, confirmable
 from .stats import DaqStats
 from .trip import DISARM
 
 
-@dataclasses.dataclass(frozen=True)
-class DriverSample:
-    """One published sample: the fields of ``sma_msgs/Sample``; ``t_sample`` on host monotonic s."""
-
-    sequence: int
-    t_sample: float
-    theta: float
-    torque: float
-    temperature_a: float
-    temperature_b: float
-    current_a: float
-    current_b: float
-    u: float
-    u_requested: float
-    safety: int
+def channel_map_for(value: str, device: str = "") -> ChannelMap:
+    """The channel map a user names: a YAML file, or a map shipped with sma_core
+    (``adam6024``, ``bench_serial``, ...), with its device address overridden by
+    ``device`` (Modbus ``host:port`` or a port, serial a device path; "" = as in the map).
+    ChannelMapError naming what is wrong."""
+    if not value:
+        raise ChannelMapError("parameter channel_map is empty: give a channel-map YAML file or "
+                              "a shipped name (adam6024, serial, bench_modbus, bench_serial)")
+    if value.endswith((".yaml", ".yml")) or "/" in value:
+        cmap = load_channel_map(value)
+    else:
+        cmap = load_channel_map(default_map_path(value))
+    if not device:
+        return cmap
+    d = dict(cmap.device)
+    if cmap.backend == "modbus":
+        host, sep, port = device.rpartition(":")
+        try:
+            d["port"] = int(port)
+        except ValueError:
+            raise ChannelMapError(f"parameter device: {device!r} is not host:port or a port "
+                                  "number for a Modbus device") from None
+        if sep and host:
+            d["host"] = host
+    else:
+        d["port"] = device
+    return dataclasses.replace(cmap, device=d)
 
 
 def error_kind(exc: DeviceError) -> str:
@@ -95,8 +108,10 @@ class DaqDriver:
     Parameters
     ----------
     cmap : ChannelMap
-    publish : callable(DriverSample)
-        Called from the sampling thread once per good sample.
+    publish : callable(sma_core.contract.Sample)
+        Called from the sampling thread once per good sample, stamped on the system
+        clock: the device's sample instant (host monotonic) plus the offset of the
+        system clock taken once at construction, so stamps keep the device's spacing.
     rate : float
         Sample rate asked of the device (serial) or poll rate (Modbus), Hz.
     rig, limits : the drive law and the safety thresholds.
@@ -132,7 +147,7 @@ class DaqDriver:
         :meth:`command`.
     """
 
-    def __init__(self, cmap: ChannelMap, publish: Callable[[DriverSample], None], *,
+    def __init__(self, cmap: ChannelMap, publish: Callable[[Sample], None], *,
                  rate: float = 500.0, rig: Rig | None = None, limits: SafetyLimits | None = None,
                  recovery_samples: int = 50, reconnect_after: float = 0.5,
                  max_latency: float = 0.1, stale_after: float = 0.01,
@@ -187,10 +202,25 @@ class DaqDriver:
         self._skipped_pending = 0
         self._err_t = 0.0
         self._err_suppressed = 0
-        self.last_sample: DriverSample | None = None
+        self.last_sample: Sample | None = None
+        #: system clock - monotonic clock, ns: a sample's stamp is its instant plus this.
+        self.clock_offset_ns = time.time_ns() - time.monotonic_ns()
         self.trips: dict[str, tuple[int, int]] = {}
         self._trip_report: str | None = None
         self._arm_trip()
+
+    def monotonic(self, sample: Sample) -> float:
+        """The instant of ``sample`` on the host's monotonic clock, s."""
+        return (sample.stamp_ns - self.clock_offset_ns) * 1e-9
+
+    def final_sample(self) -> Sample | None:
+        """After the cut (shutdown): the last sample again, one tick on, currents 0, ``u`` NaN,
+        DEVICE_FAULT; None when nothing was sampled. It becomes :attr:`last_sample`."""
+        last = self.last_sample
+        if last is None:
+            return None
+        self.last_sample = last.cut(self.clock_offset_ns + time.monotonic_ns(), last.sequence + 1)
+        return self.last_sample
 
     # ------------------------------------------------------------ limits
     def set_limits(self, limits: SafetyLimits) -> None:
@@ -443,6 +473,18 @@ class DaqDriver:
         with self._drive_lock:
             self.daq.safe()
 
+    def _log_transition(self, sample: Sample) -> None:
+        """A log line at each change of the safety state."""
+        last = self.last_sample
+        bits = sample.safety
+        if last is not None and last.safety == bits:
+            return
+        if bits:
+            self._log("warn" if bits == SafetyBits.STALE_COMMAND else "error",
+                      f"currents cut ({describe(bits)})")
+        else:
+            self._log("info", "drive enabled")
+
     def _fell_behind(self, age: float, detected: float) -> None:
         """A reading ``age`` s old, found so at ``detected`` (monotonic s): outputs safe
         now, held with DEVICE_FAULT until caught up."""
@@ -515,9 +557,11 @@ class DaqDriver:
             seq = self._pub_seq + gap + 1
         self._pub_seq, self._last_pub_t = seq, m.t_sample
         self._skipped_pending = 0
-        sample = DriverSample(seq, m.t_sample, m.theta, m.torque, m.temperature_a,
-                              m.temperature_b, i_a, i_b, u_applied, d.u_requested, int(d.bits))
+        sample = Sample(self.clock_offset_ns + round(m.t_sample * 1e9), seq, m.theta, m.torque,
+                        m.temperature_a, m.temperature_b, i_a, i_b, u_applied, d.u_requested,
+                        int(d.bits))
         self.publish(sample)
+        self._log_transition(sample)
         self.last_sample = sample
         self.stats.sample(gap, m.host_time, m.due, time.monotonic() - m.t_sample)
         self._last_seq = m.sequence
@@ -527,4 +571,4 @@ class DaqDriver:
         return True
 
 
-__all__ = ["DaqDriver", "DriverSample", "error_kind"]
+__all__ = ["DaqDriver", "channel_map_for", "error_kind"]

@@ -9,8 +9,9 @@ the nominal period ``T`` and the process's CPU time over the run:
     missed periods  sum over intervals of max(0, round((t_k+1 - t_k) / T) - 1)
     CPU share       CPU time of the process / wall time of the run        (1 = one core)
 
-The instants are recorded by the controller node (``timing_log``); this module
-only analyses them, so it runs without ROS.
+The instants are the stamps of the controller's state messages, recorded by the
+recorder node (``sma_core.experiments.ros_run``); this module only analyses them,
+so it runs without ROS.
 """
 
 from __future__ import annotations

@@ -1,11 +1,13 @@
 """Run the suite's ROS executables as processes, without importing ROS (for sma-experiment).
 
 The core never imports rclpy; to measure the controller node's loop over ROS
-the experiment starts the plant and the controller as processes of the sourced
-workspace, found as ``ros2 run`` finds them (``<prefix>/lib/<package>/<exe>``
-for each prefix of ``AMENT_PREFIX_PATH``), lets them run, stops them with
-SIGINT and reads the timing log the controller wrote
-(``timing_log`` parameter of ``sma_control/controller``).
+the experiment starts the plant, the controller and the recorder as processes of
+the sourced workspace, found as ``ros2 run`` finds them (``<prefix>/lib/<package>/<exe>``
+for each prefix of ``AMENT_PREFIX_PATH``), lets them run, and measures from the
+outside, as a user would: the instants of the loop are the stamps of the
+controller's state messages (one per period, stamped when it ran) in the bag the
+recorder wrote, and its CPU time is the process's own (``/proc/<pid>/stat``). The
+product node carries no instrumentation.
 """
 
 from __future__ import annotations
@@ -53,43 +55,47 @@ def wait_for_text(path: Path, text: str, timeout: float, proc=None) -> bool:
     return False
 
 
-def wait_for_file(path: Path, timeout: float) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if path.exists():
-            return True
-        time.sleep(0.05)
-    return path.exists()
+def cpu_seconds(pid: int) -> float:
+    """CPU time (user + system) of a process so far, s (``/proc/<pid>/stat``)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def read_timing_log(path: Path) -> dict:
-    """The analysis (``loop_timing``) of a controller's timing log (npz)."""
-    with np.load(path) as z:
-        times = z["times_s"]
-        period = float(z["period_s"])
-        cpu = float(z["cpu_s"])
-        wall = float(z["wall_s"])
-        executor = str(z["executor"])
-    result = loop_timing(times, period, cpu, wall)
-    result["executor"] = executor
-    return result
+def state_instants(bag: Path) -> np.ndarray:
+    """The stamps (s) of the controller's state messages in a bag: the loop's instants."""
+    from rosbags.rosbag2 import Reader
+    from ..bag import suite_typestore
+    store = suite_typestore()
+    out = []
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic.endswith("/sma/controller/state")]
+        for conn, _, raw in reader.messages(connections=conns):
+            st = store.deserialize_cdr(raw, conn.msgtype).header.stamp
+            out.append(st.sec + st.nanosec * 1e-9)
+    return np.sort(np.asarray(out))
 
 
 def controller_loop_timing(duration: float, out_dir: Path, executor: str, *,
                            controller_args: Sequence[str] = (), with_plant: bool = True,
                            startup_s: float = 3.0, environ=None) -> dict:
-    """Run plant + controller for ``duration`` s and return the controller's loop timing."""
+    """Run plant + controller (+ the recorder of its states) for ``duration`` s; the
+    controller's loop timing (``loop_timing``), its instants kept in ``timing_<executor>.npz``."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    log = out_dir / f"timing_{executor}.npz"
-    if log.exists():
-        log.unlink()
+    bag = out_dir / f"states_{executor}"
+    if bag.exists():
+        import shutil
+        shutil.rmtree(bag)
     procs = []
     try:
         if with_plant:
             procs.append(start("sma_plant", "plant", ["--ros-args", "-p", "seed:=0"],
                                out_dir / f"plant_{executor}.log", environ))
-        args = ["--ros-args", "-p", f"executor:={executor}", "-p", f"timing_log:={log}",
-                "-p", f"timing_skip_s:={startup_s}", *controller_args]
+        recorder_log = out_dir / f"recorder_{executor}.log"
+        recorder = start("sma_identification", "recorder",
+                         ["--ros-args", "-p", "autostart:=true", "-p", f"bag_path:={bag}",
+                          "-p", "topics:=[sma/controller/state]"], recorder_log, environ)
+        procs.append(recorder)
+        args = ["--ros-args", "-p", f"executor:={executor}", *controller_args]
         if not with_plant:  # no driver announces a rig: name the controller's model
             args[1:1] = ["-p", "rig:=default"]
         ctrl_log = out_dir / f"controller_{executor}.log"
@@ -98,15 +104,28 @@ def controller_loop_timing(duration: float, out_dir: Path, executor: str, *,
         # start-up (imports, the phase law's compile) takes seconds, more on a loaded machine
         if not wait_for_text(ctrl_log, "control at", 120.0, ctrl):
             raise RuntimeError(f"the controller did not start; see {ctrl_log}")
-        time.sleep(startup_s + duration)
+        time.sleep(startup_s)
+        t0, cpu0 = time.time(), cpu_seconds(ctrl.pid)
+        time.sleep(duration)
+        t1, cpu1 = time.time(), cpu_seconds(ctrl.pid)
+        if stop(recorder) != 0:
+            raise RuntimeError(f"the recorder failed; see {recorder_log}")
     finally:
         for proc in reversed(procs):
-            stop(proc)
-    if not wait_for_file(log, 5.0):
-        raise RuntimeError(f"the controller wrote no timing log {log}; see "
-                           f"{out_dir / f'controller_{executor}.log'}")
-    return read_timing_log(log)
+            if proc.poll() is None:
+                stop(proc)
+    times = state_instants(bag)
+    times = times[(times >= t0) & (times <= t1)]
+    period = 1.0 / 500.0
+    for a, b in zip(controller_args[::2], controller_args[1::2]):
+        if a == "-p" and b.startswith("rate_hz:="):
+            period = 1.0 / float(b.split(":=", 1)[1])
+    np.savez(out_dir / f"timing_{executor}.npz", times_s=times, period_s=period,
+             cpu_s=cpu1 - cpu0, wall_s=t1 - t0, executor=executor)
+    result = loop_timing(times, period, cpu1 - cpu0, t1 - t0)
+    result["executor"] = executor
+    return result
 
 
-__all__ = ["ExecutableNotFound", "controller_loop_timing", "find_executable", "read_timing_log",
-           "start", "stop"]
+__all__ = ["ExecutableNotFound", "controller_loop_timing", "cpu_seconds", "find_executable",
+           "start", "state_instants", "stop"]

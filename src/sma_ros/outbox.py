@@ -10,60 +10,25 @@ controller was stopped, so its command watchdog never cut (docs/faults.md).
 
 Here the loop only serialises each message (``rclpy.serialization``, CPU work;
 the message object may be reused at once) and queues it; one thread publishes
-the bytes with ``rcl_publish_serialized_message`` through ctypes, which releases
-the GIL for the call. A stalled reader then holds up delivery, never the loop.
+the bytes through :func:`sma_ros.rclpy_private.publish_serialized`, which
+releases the GIL for the call (where rclpy's private path is verified; else the
+public ``publish`` of the bytes). A stalled reader then holds up delivery, never
+the loop.
 """
 
 from __future__ import annotations
 
 import collections
-import ctypes
 import threading
 import time
 
 from rclpy.serialization import serialize_message
 
-
-class _Allocator(ctypes.Structure):
-    """rcutils_allocator_t (unused by a publish, but part of the struct)."""
-
-    _fields_ = [('allocate', ctypes.c_void_p), ('deallocate', ctypes.c_void_p),
-                ('reallocate', ctypes.c_void_p), ('zero_allocate', ctypes.c_void_p),
-                ('state', ctypes.c_void_p)]
-
-
-class _SerializedMessage(ctypes.Structure):
-    """rcl_serialized_message_t (rcutils_uint8_array_t)."""
-
-    _fields_ = [('buffer', ctypes.c_void_p), ('buffer_length', ctypes.c_size_t),
-                ('buffer_capacity', ctypes.c_size_t), ('allocator', _Allocator)]
-
-
-class _ErrorString(ctypes.Structure):
-    """rcutils_error_string_t."""
-
-    _fields_ = [('str', ctypes.c_char * 1024)]
+from .rclpy_private import publish_serialized
 
 
 #: A single publish longer than this, s, is reported on /diagnostics (WARN).
 STALL_WARN = 0.1
-
-_lib = {}
-
-
-def _rcl():
-    """librcl and librcutils as rclpy loaded them (dlopen finds a loaded soname)."""
-    if not _lib:
-        rcl = ctypes.CDLL('librcl.so')
-        rcl.rcl_publish_serialized_message.argtypes = [
-            ctypes.c_void_p, ctypes.POINTER(_SerializedMessage), ctypes.c_void_p]
-        rcl.rcl_publish_serialized_message.restype = ctypes.c_int32
-        rcutils = ctypes.CDLL('librcutils.so')
-        rcutils.rcutils_get_error_string.restype = _ErrorString
-        rcutils.rcutils_reset_error.restype = None
-        _lib.update(rcl=rcl, rcutils=rcutils)
-    return _lib['rcl'], _lib['rcutils']
-
 
 def _topic(publisher) -> str:
     try:
@@ -91,7 +56,6 @@ class Outbox:
     def __init__(self, capacity: int = 10000, logger=None, threaded: bool = True):
         if capacity < 1:
             raise ValueError(f'capacity must be at least 1 message, got {capacity!r}')
-        _rcl()
         self.capacity = int(capacity)
         self._logger = logger
         self._queue: collections.deque = collections.deque()
@@ -199,22 +163,9 @@ class Outbox:
                     self._cv.notify_all()
 
     def _send(self, publisher, data: bytes) -> None:
-        rcl, rcutils = _rcl()
-        msg = _SerializedMessage(ctypes.cast(ctypes.c_char_p(data), ctypes.c_void_p),
-                                 len(data), len(data), _Allocator())
-        try:
-            # The handle's context keeps the rcl publisher alive through the call.
-            with publisher.handle:
-                ret = rcl.rcl_publish_serialized_message(publisher.handle.pointer,
-                                                         ctypes.byref(msg), None)
-        except Exception as exc:  # noqa: BLE001 (a publisher destroyed meanwhile)
-            self._error(f'{_topic(publisher)}: {type(exc).__name__}: {exc}')
-            return
-        if ret != 0:
-            why = rcutils.rcutils_get_error_string().str.decode(errors='replace')
-            rcutils.rcutils_reset_error()
-            self._error(f'{_topic(publisher)}: rcl_publish_serialized_message '
-                        f'returned {ret}: {why}')
+        error = publish_serialized(publisher, data)
+        if error is not None:
+            self._error(f'{_topic(publisher)}: {error}')
             return
         self.published += 1
 

@@ -1,8 +1,15 @@
 """Packaging of sma_core, the suite's ROS-free library.
 
 Built by colcon as an ament_python package (./sma setup), and also
-pip-installable on its own: ``pip install ./src``.
+pip-installable on its own: ``pip install ./src/sma_core``.
+
+The package root is the module's own directory (``package_dir``: ``sma_core``
+is ``.``), so ``src/`` holds the two colcon packages side by side, ``sma_core``
+and ``sma_ros``, and colcon finds both (it does not look inside a package).
+setuptools leaves this setup script out of the modules it installs.
 """
+
+from glob import glob
 
 from setuptools import find_packages
 from setuptools import setup
@@ -12,12 +19,17 @@ package_name = 'sma_core'
 setup(
     name=package_name,
     version='0.1.0',
-    packages=find_packages(include=['sma_core', 'sma_core.*']),
-    package_data={'sma_core': ['*.yaml', '**/*.yaml']},
+    packages=[package_name] + [f'{package_name}.{p}' for p in find_packages('.')],
+    package_dir={package_name: '.'},
+    package_data={package_name: ['rigs/*.yaml', 'daq/maps/*.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages',
             ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        # The shipped rigs and channel maps, where ROS tools look (found by name from
+        # Python through the package itself: sma_core.rig.load_rig, daq.channels).
+        ('share/' + package_name + '/config/rigs', sorted(glob('rigs/*.yaml'))),
+        ('share/' + package_name + '/config/maps', sorted(glob('daq/maps/*.yaml'))),
     ],
     python_requires='>=3.10',
     install_requires=['setuptools', 'numpy', 'scipy', 'numba', 'pyyaml', 'matplotlib'],

@@ -1,0 +1,107 @@
+"""The contract's values as ROS messages: stamps, ``Sample``, ``Rig``.
+
+``sma_core.contract.Sample`` and ``sma_msgs/Sample`` have the same fields
+(``sma_core.contract.FIELDS``); these functions are the only place one becomes
+the other.
+"""
+
+from sma_core.contract import FIELDS
+from sma_core.contract import Sample
+from sma_core.contract import SHAFT_FRAME
+from sma_core.rig import Rig
+from sma_core.rig import RIG_KEYS
+from sma_core.rig import RigError
+from sma_msgs.msg import FitSummary
+from sma_msgs.msg import Rig as RigMsg
+from sma_msgs.msg import Sample as SampleMsg
+
+
+def stamp_to_ns(stamp):
+    """builtin_interfaces/Time -> integer nanoseconds."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def ns_to_stamp(ns, msg):
+    """Fill a builtin_interfaces/Time from integer nanoseconds (>= 0); returns it."""
+    msg.sec, msg.nanosec = divmod(int(ns), 1_000_000_000)
+    return msg
+
+
+def fill_sample(msg, sample):
+    """Write a ``sma_core.contract.Sample`` into a sma_msgs/Sample (reused: no allocation)."""
+    ns_to_stamp(sample.stamp_ns, msg.header.stamp)
+    msg.header.frame_id = SHAFT_FRAME
+    msg.sequence = int(sample.sequence)
+    msg.theta = float(sample.theta)
+    msg.torque = float(sample.torque)
+    msg.temperature_a = float(sample.temperature_a)
+    msg.temperature_b = float(sample.temperature_b)
+    msg.current_a = float(sample.current_a)
+    msg.current_b = float(sample.current_b)
+    msg.u = float(sample.u)
+    msg.u_requested = float(sample.u_requested)
+    msg.safety = int(sample.safety)
+    return msg
+
+
+def sample_message(sample):
+    return fill_sample(SampleMsg(), sample)
+
+
+def sample_of(msg):
+    """The ``sma_core.contract.Sample`` a sma_msgs/Sample carries."""
+    return Sample(stamp_to_ns(msg.header.stamp), *(getattr(msg, f) for f in FIELDS))
+
+
+#: The float fields of sma_msgs/ControllerState that a ``sma_core.control.ControlStep`` fills.
+STATE_FIELDS = ('reference', 'reference_rate', 'measured', 'error', 'xi_a', 'xi_b',
+                'sliding_variable', 'virtual_input', 'u')
+
+
+def fill_controller_state(msg, step, law, mode, stamp_ns):
+    """Write a ``sma_core.control.ControlStep`` into a sma_msgs/ControllerState (reused)."""
+    ns_to_stamp(stamp_ns, msg.header.stamp)
+    msg.law, msg.mode = law, mode
+    for field in STATE_FIELDS:
+        setattr(msg, field, float(getattr(step, field)))
+    msg.saturated, msg.safe_state, msg.reason = bool(step.saturated), bool(step.safe_state), step.reason
+    return msg
+
+
+def rig_message(rig, stamp_ns=0):
+    """sma_msgs/Rig of a ``sma_core.rig.Rig``: its keys and values, and its source."""
+    msg = RigMsg()
+    ns_to_stamp(stamp_ns, msg.header.stamp)
+    msg.source = str(rig.source)
+    msg.keys = list(RIG_KEYS)
+    msg.values = [float(getattr(rig, k)) for k in RIG_KEYS]
+    return msg
+
+
+def rig_of(msg):
+    """The ``sma_core.rig.Rig`` a sma_msgs/Rig describes; RigError naming a bad key or value."""
+    if len(msg.keys) != len(msg.values):
+        raise RigError(f'{msg.source}: {len(msg.keys)} keys but {len(msg.values)} values')
+    return Rig.from_mapping(dict(zip(msg.keys, map(float, msg.values))),
+                            source=msg.source or 'the driver')
+
+
+def fit_summary(report, record, out_dir, stamp_ns):
+    """sma_msgs/FitSummary of a diagnosis report (shared/spec/data-format.md)."""
+    msg = FitSummary()
+    ns_to_stamp(stamp_ns, msg.header.stamp)
+    msg.record = str(record)
+    base = report.get('baseline', {})
+    msg.effects = [str(e) for e in base.get('effects', [])]
+    params = base.get('parameters', {})
+    msg.parameter_names = list(map(str, params))
+    msg.parameter_values = [float(v) for v in params.values()]
+    fits = base.get('fit_percent', {})
+    msg.channels = list(map(str, fits))
+    msg.fit_percent = [float('nan') if v is None else float(v) for v in fits.values()]
+    msg.bic = float(base.get('bic', float('nan')))
+    verdict = report.get('verdict', {})
+    msg.missing_effect = verdict.get('missing_effect') or ''
+    msg.confidence = str(verdict.get('confidence', ''))
+    msg.report_path = str(out_dir)
+    return msg
