@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages
 from setuptools import setup
 
@@ -11,6 +13,8 @@ setup(
         ('share/ament_index/resource_index/packages',
             ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        # One parameter file per node (ros__parameters, every default): --params-file.
+        ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -32,6 +36,7 @@ setup(
         'console_scripts': [
             # 'executable = sma_control.module:main',  (installed to lib/sma_control/, run with ./sma run)
             'controller = sma_control.controller_node:main',
+            'command_source = sma_control.command_source_node:main',
         ],
     },
 )

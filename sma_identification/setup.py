@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages
 from setuptools import setup
 
@@ -11,6 +13,8 @@ setup(
         ('share/ament_index/resource_index/packages',
             ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        # One parameter file per node (ros__parameters, every default): --params-file.
+        ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages
 from setuptools import setup
 
@@ -11,6 +13,8 @@ setup(
         ('share/ament_index/resource_index/packages',
             ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        # One parameter file per node (ros__parameters, every default): --params-file.
+        ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
         ('share/' + package_name + '/launch', ['launch/bench.launch.py']),
     ],
     install_requires=['setuptools'],
@@ -33,7 +37,6 @@ setup(
         'console_scripts': [
             # 'executable = sma_plant.module:main',  (installed to lib/sma_plant/, run with ./sma run)
             'plant = sma_plant.plant_node:main',
-            'sine_recorder = sma_plant.sine_recorder_node:main',
             'daq_driver = sma_plant.daq_driver_node:main',
             'replay = sma_plant.replay_node:main',
             'driver = sma_plant.driver_select:main',

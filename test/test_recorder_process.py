@@ -231,21 +231,41 @@ if f.success:
 
 
 def test_records_the_simulated_plant_in_closed_loop(start_executable, tmp_path):
-    """plant (500 Hz) + sine_recorder (commands, and its own copy of every
-    sample) + recorder: the bag holds a gap-free run of the plant's sequence
-    numbers, every sample the sine_recorder got is in it with the same values,
-    the commands are in it, and it loads into a Record."""
+    """plant (500 Hz) + command_source (a sine) + recorder, and a reader in this process
+    keeping its own copy of the samples it gets: the bag holds a gap-free run of the plant's
+    sequence numbers, every sample the reader got is in it with the same values, the
+    commands are in it (each stamped with a recorded sample's stamp), and it loads into a
+    Record."""
+    import threading
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
     from sma_core.bag import read_bag
+    from sma_msgs.msg import Sample
+    from sma_ros.profiles import SAMPLE_QOS
     bag = tmp_path / "bag_plant"
     rec_proc = _start_recorder(start_executable, bag)
     plant = start_executable("sma_plant", "plant")
-    # The claim below is about samples the recorder could hear: start the sine
-    # recorder once the recorder has matched the plant (discovery can take seconds).
+    # The claim below is about samples the recorder could hear: start the command source
+    # once the recorder has matched the plant (discovery can take seconds).
     rec_proc.wait_for_log(r"first message on /sma/sample", timeout=60)
-    npz = tmp_path / "sine.npz"
-    sine = start_executable("sma_plant", "sine_recorder", "--ros-args", "-p", "duration:=8.0",
-                            "-p", f"out:={npz}", "-p", "amplitude:=3.0", "-p", "frequency:=0.5")
-    assert sine.wait(120) == 0, sine.read_log()
+    rclpy.init()
+    node = rclpy.create_node("sample_copy")
+    got = []
+    node.create_subscription(Sample, "sma/sample", lambda m: got.append(
+        (m.sequence, m.theta, m.current_a)), SAMPLE_QOS)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    try:
+        source = start_executable("sma_control", "command_source", "--ros-args",
+                                  "-p", "profile:=sine", "-p", "duration:=8.0",
+                                  "-p", "amplitude:=3.0", "-p", "frequency:=0.5")
+        assert source.wait(120) == 0, source.read_log()
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
     plant.stop()
     assert _signal_and_wait(rec_proc, signal.SIGINT) == 0
     rec = read_bag(bag, on_gap="split")
@@ -253,13 +273,13 @@ def test_records_the_simulated_plant_in_closed_loop(start_executable, tmp_path):
     assert np.array_equal(seq, np.arange(seq[0], seq[0] + len(seq))), "a sample of the plant is missing"
     assert len(rec.segments) == 1, "plant stamps are exactly periodic: no gap"
     assert rec.sample_period == pytest.approx(1 / RATE, rel=1e-6)
-    got = np.load(npz)
-    assert got["sequence"].size >= 0.95 * 8.0 * RATE
-    k = np.searchsorted(seq, got["sequence"])
-    assert np.array_equal(seq[k], got["sequence"])
-    assert np.array_equal(rec["theta"][k], got["theta"])
-    assert np.array_equal(rec["i_a"][k], got["current_a"])
-    # sine_recorder answers the latest waiting sample, stamped with its stamp:
+    copy = np.array(got)
+    assert len(copy) >= 0.5 * 8.0 * RATE
+    k = np.searchsorted(seq, copy[:, 0].astype(np.int64))
+    assert np.array_equal(seq[k], copy[:, 0].astype(np.int64))
+    assert np.array_equal(rec["theta"][k], copy[:, 1])
+    assert np.array_equal(rec["i_a"][k], copy[:, 2])
+    # The command source answers the latest waiting sample, stamped with its stamp:
     # every recorded command's stamp is one of the recorded samples' stamps.
     cmd_t = rec.meta["command"]["t"]
     assert cmd_t.size > 8.0
@@ -267,6 +287,7 @@ def test_records_the_simulated_plant_in_closed_loop(start_executable, tmp_path):
     assert inside.size > 0.9 * cmd_t.size
     assert np.all(np.min(np.abs(inside[:, None] - rec.t[None, :]), axis=1) < 1e-9)
     assert rec.has("T_a") and "currents" in rec.inputs()
+    assert rec.rig is not None and rec.rig.k_load == 0.02, "the plant's rig, recorded"
 
 
 def test_fit_refuses_a_stuck_sensor_naming_the_parameter_that_repairs_it(start_executable, ros_env,

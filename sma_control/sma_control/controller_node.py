@@ -48,7 +48,7 @@ from sma_ros.runner import run
 from std_msgs.msg import Float64
 
 from .parameters import REFERENCE
-from .parameters import TABLE
+from .parameters import CONTROLLER as TABLE
 
 class ControllerNode(Node):
     """The controller; ConfigurationError naming a refused start-up value."""

@@ -21,7 +21,8 @@ REFERENCE = {  # reference generator parameters: name -> (default, description, 
     'frequency_end': (2.0, 'Chirp end frequency, Hz.', (1e-3, 100.0)),
     'sweep_duration': (20.0, 'Chirp sweep duration, s.', (1e-3, 1e6)),
 }
-TABLE = (
+#: The controller's parameters.
+CONTROLLER = (
     Param('law', 'smc', 'Control law: fl (feedback linearisation) or smc (sliding mode).' + LIVE,
           choices=LAWS),
     Param('mode', 'position', 'Controlled output: position (theta) or torque (T_l = k_load '

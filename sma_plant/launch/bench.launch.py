@@ -1,19 +1,26 @@
-"""The bench: one driver (simulated plant, DAQ, or replay) and, optionally, the controller.
+"""The bench: one driver (simulated plant, DAQ, or replay), the controller, and the recorder.
 
 Needs a full ROS 2 Jazzy install (the ``launch`` and ``launch_ros`` packages;
 the PyPI wheels this workspace builds with have neither)::
 
-    ros2 launch sma_plant bench.launch.py driver:=sim
-    ros2 launch sma_plant bench.launch.py driver:=daq channel_map:=/path/to/my_bench.yaml
+    ros2 launch sma_plant bench.launch.py
+    ros2 launch sma_plant bench.launch.py namespace:=left recorder:=true
+    ros2 launch sma_plant bench.launch.py driver:=daq channel_map:=/path/to/my_bench.yaml rig:=mine.yaml
     ros2 launch sma_plant bench.launch.py driver:=replay record:=run.csv controller:=false
 
 Switching drivers is the one argument ``driver``; every other node is the same.
-The DAQ driver is a lifecycle node; here it configures and activates itself
-(``autostart:=true``). To drive its lifecycle by hand instead, pass
-``autostart:=false`` and use ``ros2 lifecycle set /daq_driver configure`` /
-``activate`` (docs/daq.md).
+``namespace`` puts every node under it (their topics are relative: ``/left/sma/sample``);
+``rig`` is the driver's (the controller takes the rig the driver announces);
+``use_sim_time:=true`` runs the plant faster than real time as the clock (``real_time:=false``)
+and the other nodes on it. The DAQ driver is a lifecycle node; here it configures and
+activates itself (``autostart:=true``); ``autostart:=false`` leaves that to
+``ros2 lifecycle set`` (docs/daq.md). Each node's shipped parameter file
+(``share/<package>/config/<node>.yaml``) is loaded first, these arguments over it.
 """
 
+import os
+
+from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.actions import OpaqueFunction
@@ -24,23 +31,41 @@ from launch_ros.actions import Node
 DRIVERS = {'sim': 'plant', 'daq': 'daq_driver', 'replay': 'replay'}
 
 
+def _config(package, node):
+    return os.path.join(get_package_share_directory(package), 'config', f'{node}.yaml')
+
+
 def _nodes(context):
-    driver = LaunchConfiguration('driver').perform(context)
+    arg = {name: LaunchConfiguration(name).perform(context) for name in (
+        'driver', 'namespace', 'use_sim_time', 'rig', 'channel_map', 'device', 'autostart',
+        'record', 'controller', 'recorder', 'bag_path')}
+    driver = arg['driver']
     if driver not in DRIVERS:
         raise RuntimeError(f"driver:={driver!r} is not one of {', '.join(DRIVERS)}")
-    rig = LaunchConfiguration('rig').perform(context)
-    params = {'rig': rig}
+    sim_time = arg['use_sim_time'] == 'true'
+    params = {}
+    if arg['rig']:
+        params['rig'] = arg['rig']
+    if driver == 'sim' and sim_time:
+        params['real_time'] = False
     if driver == 'daq':
-        params.update(channel_map=LaunchConfiguration('channel_map').perform(context),
-                      device=LaunchConfiguration('device').perform(context),
-                      autostart=LaunchConfiguration('autostart').perform(context) == 'true')
+        params.update(channel_map=arg['channel_map'], device=arg['device'],
+                      autostart=arg['autostart'] == 'true')
     elif driver == 'replay':
-        params.update(record=LaunchConfiguration('record').perform(context))
-    nodes = [Node(package='sma_plant', executable=DRIVERS[driver], name=DRIVERS[driver],
-                  output='screen', parameters=[params])]
-    if LaunchConfiguration('controller').perform(context) == 'true':
+        params.update(record=arg['record'])
+    exe = DRIVERS[driver]
+    nodes = [Node(package='sma_plant', executable=exe, name=exe, namespace=arg['namespace'],
+                  output='screen', parameters=[_config('sma_plant', exe), params])]
+    clock = {'use_sim_time': sim_time and driver == 'sim'}
+    if arg['controller'] == 'true':
         nodes.append(Node(package='sma_control', executable='controller', name='controller',
-                          output='screen', parameters=[{'rig': rig}]))
+                          namespace=arg['namespace'], output='screen',
+                          parameters=[_config('sma_control', 'controller'), clock]))
+    if arg['recorder'] == 'true':
+        nodes.append(Node(package='sma_identification', executable='recorder', name='recorder',
+                          namespace=arg['namespace'], output='screen',
+                          parameters=[_config('sma_identification', 'recorder'), clock,
+                                      {'autostart': True, 'bag_path': arg['bag_path']}]))
     return nodes
 
 
@@ -48,7 +73,15 @@ def generate_launch_description():
     return LaunchDescription([
         DeclareLaunchArgument('driver', default_value='sim', choices=list(DRIVERS),
                               description='sim: simulated plant; daq: real DAQ; replay: a record'),
-        DeclareLaunchArgument('rig', default_value='', description='rig YAML ("" = defaults)'),
+        DeclareLaunchArgument('namespace', default_value='',
+                              description='namespace of every node (e.g. left): their topics '
+                                          'are relative, so the bench moves with it'),
+        DeclareLaunchArgument('use_sim_time', default_value='false', choices=['true', 'false'],
+                              description='driver:=sim: the plant runs faster than real time '
+                                          'as the clock, the other nodes on sim time'),
+        DeclareLaunchArgument('rig', default_value='',
+                              description='the driver\'s rig: a shipped name or a YAML file '
+                                          '("" = the driver\'s default)'),
         DeclareLaunchArgument('channel_map', default_value='adam6024',
                               description='driver:=daq: channel-map YAML or a shipped name'),
         DeclareLaunchArgument('device', default_value='',
@@ -59,5 +92,11 @@ def generate_launch_description():
                               description='driver:=replay: CSV file or bag directory'),
         DeclareLaunchArgument('controller', default_value='true', choices=['true', 'false'],
                               description='also start sma_control/controller'),
+        DeclareLaunchArgument('recorder', default_value='false', choices=['true', 'false'],
+                              description='also start sma_identification/recorder, recording '
+                                          'from the start'),
+        DeclareLaunchArgument('bag_path', default_value='',
+                              description='recorder:=true: the bag ("" = a new one in '
+                                          'recordings/)'),
         OpaqueFunction(function=_nodes),
     ])

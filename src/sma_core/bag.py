@@ -319,7 +319,7 @@ def _decode_flat(raws: list[bytes], layout) -> dict[str, np.ndarray] | None:
     return out
 
 
-def _collect(messages, store, types, sample_topic, source):
+def _collect(messages, store, types, sample_topic, source, found=None):
     """Deserialize: (stamps ns, log times ns, Sample scalar fields, command stamps, command u).
 
     Samples are decoded a chunk at a time: in one vectorised pass when the
@@ -373,6 +373,10 @@ def _collect(messages, store, types, sample_topic, source):
             logs.append(ts)
             if len(raws) >= _CHUNK:
                 flush()
+        elif types[topic] == "sma_msgs/msg/Rig":
+            msg = deserialize(raw, types[topic], k)
+            if found is not None:   # the driver's rig (the last one announced)
+                found["rig"] = _rig_of(msg, source)
         else:
             msg = deserialize(raw, types[topic], k)
             st = msg.header.stamp
@@ -384,17 +388,52 @@ def _collect(messages, store, types, sample_topic, source):
     return cat(stamp_parts, np.int64), cat(log_parts, np.int64), fields, cmd_t, cmd_u
 
 
+def _rig_of(msg, source: str):
+    """The sma_core.rig.Rig of a recorded sma_msgs/Rig; RecordError when it is refused."""
+    from .contract.rig_message import rig_from_fields
+    from .rig import RigError
+    try:
+        return rig_from_fields(msg.source, msg.keys, msg.values, f"{source} (sma/rig)")
+    except RigError as error:
+        raise RecordError(f"the recorded rig is refused: {error}", file=source) from None
+
+
 def _same_value(a, b) -> bool:
     return (a == b) or (isinstance(a, float) and math.isnan(a) and math.isnan(float(b)))
 
 
+class _Named(set):
+    """The topics a reader wants: names given in full, or (``None``) a suite topic in any
+    namespace (``/left/sma/sample`` answers to the contract's ``sma/sample``)."""
+
+    def __init__(self, *pairs):
+        super().__init__()
+        self.pairs = pairs      # (full name or None, relative name)
+
+    def __contains__(self, topic) -> bool:
+        return any(topic == full if full else topic == "/" + rel or topic.endswith("/" + rel)
+                   for full, rel in self.pairs)
+
+    def pick(self, conns, k: int, source: str) -> str | None:
+        full, rel = self.pairs[k]
+        names = sorted({c.topic for c in conns if (c.topic == full if full else
+                        c.topic == "/" + rel or c.topic.endswith("/" + rel))})
+        if len(names) > 1:
+            raise RecordError(f"the bag holds {len(names)} {rel} topics ({', '.join(names)}): "
+                              "name the one to read (sample_topic=...)", file=source)
+        return names[0] if names else None
+
+
 def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
-             sample_topic: str = SAMPLE_TOPIC, command_topic: str = COMMAND_TOPIC) -> Record:
+             sample_topic: str | None = None, command_topic: str | None = None) -> Record:
     """Load a rosbag2 bag (directory, or its single .mcap / .db3 file) into a Record.
 
     Every ``sample_topic`` message (sma_msgs/Sample) becomes one sample at its
     ``header.stamp``; ``t`` starts at 0 at the first sample (``meta["t0_ns"]``
-    holds the first stamp, ns since the epoch). Channels: see
+    holds the first stamp, ns since the epoch). By default the sample and command
+    topics are the contract's (``sma/sample``, ``sma/command``) in whatever
+    namespace the bag recorded them (``/left/sma/sample``); a bag of two
+    namespaces needs the one named. Channels: see
     ``sma_core.contract.CHANNEL_FIELDS``; a channel NaN in every message (no load cell) is
     absent, one NaN in some messages only is a :class:`RecordError` naming the
     sample. Other scalar fields (sequence, u_requested, safety, ...) and the
@@ -404,30 +443,44 @@ def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
     docs/driver-contract.md) leaves the measured currents as the input: ``u``
     moves to the extra column ``u_applied`` (noted in ``meta["notes"]``); NaN
     ``u`` with ``safety == 0`` is an error. These rules, restarts, lost samples
-    and gaps are those of :func:`sma_core.contract.samples_to_record`.
+    and gaps are those of :func:`sma_core.contract.samples_to_record`. The rig is
+    ``rig``, else the one the driver announced on ``sma/rig`` when the bag holds it.
     """
     if on_gap not in ON_GAP:
         raise ValueError(f"on_gap must be one of {ON_GAP}, got {on_gap!r}")
     path = Path(path)
     source = str(path)
-    conns, messages, info = _open_bag(path, {sample_topic, command_topic})
-    needed = [c for c in conns if c.topic in (sample_topic, command_topic)]
-    if not any(c.topic == sample_topic for c in needed):
+    wanted = _Named((sample_topic, contract.SAMPLE_TOPIC), (command_topic, contract.COMMAND_TOPIC),
+                    (None, contract.RIG_TOPIC))
+    conns, messages, info = _open_bag(path, wanted)
+    sample_topic = wanted.pick(conns, 0, source)
+    if sample_topic is None:
         topics = sorted({c.topic for c in conns})
-        raise RecordError(f"no {sample_topic} topic in the bag (it has {topics})", file=source)
+        raise RecordError(f"no {wanted.pairs[0][0] or contract.SAMPLE_TOPIC} topic in the bag "
+                          f"(it has {topics})", file=source)
+    command_topic = wanted.pick(conns, 1, source)
+    rig_topic = wanted.pick(conns, 2, source) if rig is None else None
+    chosen = {t for t in (sample_topic, command_topic, rig_topic) if t}
+    needed = [c for c in conns if c.topic in chosen]
     store = _typestore_for(needed, source)
     types = {c.topic: c.msgtype for c in needed}
     sample_type = types[sample_topic]
+    messages = ((t, ts, raw) for t, ts, raw in messages if t in chosen)
+    found = {}
 
     try:
-        stamps, log_ns, fields, cmd_t, cmd_u = _collect(messages, store, types, sample_topic, source)
+        stamps, log_ns, fields, cmd_t, cmd_u = _collect(messages, store, types, sample_topic,
+                                                        source, found)
     except _Reread as short:
         files = sorted(path.glob("*.mcap")) if path.is_dir() else []
         if len(files) != 1:
             raise RecordError(f"read fewer messages than metadata.yaml counts (got, expected): "
                               f"{short.args[0]}", file=source) from None
-        conns, messages, info = _mcap_stream(files[0], {sample_topic, command_topic})
-        stamps, log_ns, fields, cmd_t, cmd_u = _collect(messages, store, types, sample_topic, source)
+        conns, messages, info = _mcap_stream(files[0], chosen)
+        stamps, log_ns, fields, cmd_t, cmd_u = _collect(messages, store, types, sample_topic,
+                                                        source, found)
+    if rig is None and "rig" in found:
+        rig = found["rig"]
     if not info["complete"]:
         warnings.warn(f"{source}: bag storage ends mid-record (its writer was killed?); read "
                       f"{len(stamps)} samples from its complete chunks", RecordWarning, stacklevel=2)

@@ -118,10 +118,10 @@ class DriverTopics:
 
     def publish_diagnostics(self, stamp_ns, statuses, hardware_id):
         """/diagnostics: ``statuses`` are (name suffix, ``contract.report.Status``) pairs,
-        named ``<node>: <suffix>``."""
+        named ``<node>: <suffix>`` (``left/plant: drive`` for a plant in /left)."""
         array = DiagnosticArray()
         ns_to_stamp(stamp_ns, array.header.stamp)
-        name = self.node.get_name()
+        name = self.node.get_fully_qualified_name().lstrip('/')
         array.status = [diagnostic_status(f'{name}: {suffix}', hardware_id, status)
                         for suffix, status in statuses]
         self.outbox.publish(self.diag_pub, array)

@@ -8,9 +8,8 @@ the other.
 from sma_core.contract import FIELDS
 from sma_core.contract import Sample
 from sma_core.contract import SHAFT_FRAME
-from sma_core.rig import Rig
-from sma_core.rig import RIG_KEYS
-from sma_core.rig import RigError
+from sma_core.contract.rig_message import rig_fields
+from sma_core.contract.rig_message import rig_from_fields
 from sma_msgs.msg import FitSummary
 from sma_msgs.msg import Rig as RigMsg
 from sma_msgs.msg import Sample as SampleMsg
@@ -72,18 +71,13 @@ def rig_message(rig, stamp_ns=0):
     """sma_msgs/Rig of a ``sma_core.rig.Rig``: its keys and values, and its source."""
     msg = RigMsg()
     ns_to_stamp(stamp_ns, msg.header.stamp)
-    msg.source = str(rig.source)
-    msg.keys = list(RIG_KEYS)
-    msg.values = [float(getattr(rig, k)) for k in RIG_KEYS]
+    msg.source, msg.keys, msg.values = rig_fields(rig)
     return msg
 
 
 def rig_of(msg):
     """The ``sma_core.rig.Rig`` a sma_msgs/Rig describes; RigError naming a bad key or value."""
-    if len(msg.keys) != len(msg.values):
-        raise RigError(f'{msg.source}: {len(msg.keys)} keys but {len(msg.values)} values')
-    return Rig.from_mapping(dict(zip(msg.keys, map(float, msg.values))),
-                            source=msg.source or 'the driver')
+    return rig_from_fields(msg.source, msg.keys, msg.values)
 
 
 def fit_summary(report, record, out_dir, stamp_ns):

@@ -126,4 +126,25 @@ def on_change(node, table, *, check: Callable[[dict], None] | None = None,
             lambda parameters: apply({q.name: q.value for q in parameters}))
 
 
-__all__ = ['ConfigurationError', 'Param', 'STRING_ARRAY', 'declare', 'on_change']
+__all__ = ['ConfigurationError', 'Param', 'STRING_ARRAY', 'declare', 'defaults', 'on_change',
+           'parameter_file']
+
+
+def defaults(table) -> dict:
+    """The start-up defaults of a table, as a ``ros__parameters`` file holds them (a string
+    array whose default is empty is left out: a parameter file cannot type ``[]``)."""
+    return {p.name: p.default for p in table if p.default is not STRING_ARRAY}
+
+
+def parameter_file(table, node: str, package: str) -> str:
+    """The text of the shipped parameter file of a node: every default, for any node name
+    and namespace (``/**``)."""
+    import yaml
+    lines = [f'# Parameters of {package}/{node} and their defaults (their descriptions, ranges and',
+             f'# checks: {package}/parameters.py). Any node name, any namespace:',
+             f'#   ros2 run {package} {node} --ros-args --params-file '
+             f'$(ros2 pkg prefix {package})/share/{package}/config/{node}.yaml',
+             '/**:', '  ros__parameters:']
+    body = yaml.safe_dump(defaults(table), default_flow_style=False, sort_keys=False, width=100)
+    lines += ['    ' + line for line in body.splitlines()]
+    return '\n'.join(lines) + '\n'

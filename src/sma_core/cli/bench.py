@@ -1,30 +1,26 @@
-"""``./sma bench``: the main job on the simulated bench, over ROS 2.
+"""``./sma bench``: the main job on the simulated bench, over ROS 2, on the user's path.
 
-record -> compare -> where it fails -> verdict -> add -> error falls. The
-plant runs with an effect switched on (``--effects``, default ``latent_heat``)
-that the fitter is not told; the record is then diagnosed
-(``sma_core.identify.api.diagnose``) into ``DIR/diagnosis/``. ``--no-diagnosis``
-stops after the record.
+record -> compare -> where it fails -> verdict -> add -> error falls. It starts,
+as processes talking over DDS, what a user starts: the recorder
+(``sma_identification/recorder``, recording from the start), the simulated plant
+(``sma_plant/plant``) with an effect switched on (``--effects``, default
+``latent_heat``) that the fitter is not told, and the command source
+(``sma_control/command_source``) playing the drive command: ``--profile
+random-steps`` (default: the identification excitation, |u| <= ``--amplitude``),
+``--profile sine`` (``u = offset + amplitude sin(2 pi frequency t)``) or a ``t,u``
+CSV file (``--profile experiment.csv``, what the discovery writes). When the
+profile is played it stops them and writes, in ``--out DIR``:
 
-Starts the plant node (``sma_plant/plant``) and the sine recorder
-(``sma_plant/sine_recorder``) as real processes talking over DDS, drives
-``u = offset + amplitude sin(2 pi frequency t)`` for ``duration`` seconds,
-then writes, in ``--out DIR``:
-
-- ``record.csv``: the record in the format of ``shared/spec/data-format.md``
-  (columns t, u, i_a, i_b, theta, torque, T_a, T_b; t from 0 at the first
-  drive-enabled sample), written with ``sma_core.record.write_csv``;
+- ``bag/``: the recording, a rosbag2 bag (MCAP) as ``ros2 bag info`` reads it;
+- ``record.csv``: its drive-enabled stretch of ``--duration`` s, in the format of
+  ``shared/spec/data-format.md`` (t from 0);
 - ``channels.png``: one subplot per channel, units on the axes;
-- ``diagnosis/``: report.json, report.html and the plots of the diagnosis.
+- ``diagnosis/``: the diagnosis of the bag (``sma_core.identify.api.diagnose``,
+  with the rig the plant announced and the bag recorded): report.json, report.html.
 
-The drive command is ``--profile random-steps`` (default: the identification
-command of ``sma_core.identify.excitation``, |u| <= ``--amplitude``) or
-``--profile sine`` (``u = offset + amplitude sin(2 pi frequency t)``).
-
-``--fast`` runs the plant faster than real time (sim time, lockstep with the
-recorder), so a 60 s experiment takes a few seconds; the record is the same
-kind of record (stamps in sim time). This module starts processes but imports
-no ROS: the nodes do the ROS side.
+``--no-diagnosis`` stops after the record. ``--fast`` runs the plant faster than
+real time (sim time, lockstep with the command source), so a 60 s experiment
+takes seconds. This module starts processes but imports no ROS.
 
 Exit status: 0 done; 1 the run failed (the message says where; logs are
 printed); 2 bad arguments (nothing started, nothing written).
@@ -36,6 +32,7 @@ import argparse
 import importlib.util
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -46,12 +43,15 @@ from pathlib import Path
 import numpy as np
 
 from ..bench import DEFAULT_RIG
+from ..command_profile import ProfileError, load_profile
 from ..processes import ExecutableNotFound, find_executable, stop
 from ..rig import rig_path
 
-PACKAGE = "sma_plant"
-#: Module of each executable, for a source tree that is not built (python -m fallback).
-MODULES = {"plant": "sma_plant.plant_node", "sine_recorder": "sma_plant.sine_recorder_node"}
+#: The processes of the bench: name -> (package, executable, module for python -m).
+PROCESSES = {"recorder": ("sma_identification", "recorder", "sma_identification.recorder_node"),
+             "plant": ("sma_plant", "plant", "sma_plant.plant_node"),
+             "command_source": ("sma_control", "command_source",
+                                "sma_control.command_source_node")}
 
 #: The plant's command watchdog during the bench, s (the driver's default is 0.1 s).
 BENCH_COMMAND_TIMEOUT = 1.0
@@ -60,39 +60,47 @@ BENCH_COMMAND_TIMEOUT = 1.0
 PLOT_CHANNELS = (("u", "u (-)"), ("i_a", "i_a (A)"), ("i_b", "i_b (A)"), ("theta", "theta (rad)"),
                  ("torque", "torque (N*m)"), ("T_a", "T_a (degC)"), ("T_b", "T_b (degC)"))
 
+#: What the recorder's and the command source's logs say (their own formats).
+NEWEST = r"newest sample stamp (\d+)\.(\d{9})"
+PLAYED = r"profile played: last sample stamp (\d+)\.(\d{9})"
+
 
 class BenchError(RuntimeError):
     """The run failed; the message says where."""
 
 
 def executable(name: str) -> list[str]:
-    """Command line of a sma_plant executable: ament index first (as ros2 run), else python -m."""
+    """Command line of a bench process: ament index first (as ros2 run), else python -m."""
+    package, exe, module = PROCESSES[name]
     try:
-        return [str(find_executable(PACKAGE, name))]
+        return [str(find_executable(package, exe))]
     except ExecutableNotFound:
-        if importlib.util.find_spec(PACKAGE) is not None:
-            return [sys.executable, "-m", MODULES[name]]
-        raise BenchError(f"cannot find the executable {PACKAGE}/{name}: run through ./sma bench, "
+        if importlib.util.find_spec(package) is not None:
+            return [sys.executable, "-m", module]
+        raise BenchError(f"cannot find the executable {package}/{exe}: run through ./sma bench, "
                          f"or source the workspace (eval \"$(./sma env)\") after ./sma setup")
 
 
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(
-        prog="sma bench", description="Run the simulated plant over ROS 2 with an effect hidden "
-        "from the fitter, write DIR/record.csv and DIR/channels.png, and diagnose the record "
-        "into DIR/diagnosis/.")
+        prog="sma bench", description="Run the simulated plant, a command source and the "
+        "recorder over ROS 2 with an effect hidden from the fitter; write DIR/bag, "
+        "DIR/record.csv and DIR/channels.png, and diagnose the bag into DIR/diagnosis/.")
     p.add_argument("--out", required=True, type=Path, help="output directory")
-    p.add_argument("--profile", choices=("random-steps", "sine"), default="random-steps",
-                   help="drive command: identification steps (default) or a sine")
+    p.add_argument("--profile", default="random-steps", metavar="random-steps|sine|FILE.csv",
+                   help="drive command: identification steps (default), a sine, or a t,u CSV "
+                        "file (s, u in [-4, 4])")
     p.add_argument("--profile-seed", type=int, default=7,
                    help="seed of the random-steps command (default 7)")
     p.add_argument("--amplitude", type=float, default=4.0,
                    help="largest |u| of the steps, or the sine amplitude (default 4)")
     p.add_argument("--frequency", type=float, default=0.1, help="sine frequency, Hz (default 0.1)")
     p.add_argument("--offset", type=float, default=0.0, help="offset of u (default 0)")
-    p.add_argument("--duration", type=float, default=90.0, help="record length, s (default 90)")
+    p.add_argument("--duration", type=float, default=None,
+                   help="record length, s (default 90; a CSV profile: its length)")
     p.add_argument("--fast", action="store_true",
-                   help="faster than real time (plant in sim time, lockstep with the recorder)")
+                   help="faster than real time (plant in sim time, lockstep with the command "
+                        "source)")
     p.add_argument("--rate", type=float, default=500.0, help="DAQ rate, Hz (default 500)")
     p.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
     p.add_argument("--no-noise", action="store_true", help="ideal sensors (no noise, no ADC)")
@@ -114,9 +122,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     args = p.parse_args(argv)
     for name in ("amplitude", "frequency", "offset", "duration", "rate"):
         value = getattr(args, name)
-        if not math.isfinite(value):
+        if value is not None and not math.isfinite(value):
             p.error(f"--{name} must be a finite number, got {value}")
-    if args.duration <= 0:
+    if args.duration is not None and args.duration <= 0:
         p.error(f"--duration must be > 0 s, got {args.duration}")
     if args.frequency < 0:
         p.error(f"--frequency must be >= 0 Hz, got {args.frequency}")
@@ -124,6 +132,18 @@ def parse_args(argv=None) -> argparse.Namespace:
         p.error(f"--rate must be in [1, 5000] Hz, got {args.rate}")
     if args.profile_seed < 0:
         p.error(f"--profile-seed must be >= 0, got {args.profile_seed}")
+    if args.profile in ("random-steps", "sine"):
+        args.profile = args.profile.replace("-", "_")
+    else:
+        args.profile = str(Path(args.profile).resolve())
+    built_in = args.profile in ("random_steps", "sine")
+    try:
+        profile = load_profile(args.profile, args.duration or (90.0 if built_in else 0.0),
+                               seed=args.profile_seed, amplitude=args.amplitude,
+                               frequency=args.frequency, offset=args.offset)
+    except ProfileError as error:
+        p.error(f"--profile: {error}")
+    args.duration, args.command = profile.duration, profile.describe()
     if not args.no_diagnosis and (args.out / "diagnosis").exists() and not (
             args.out / "diagnosis" / "report.json").exists():
         p.error(f"{args.out / 'diagnosis'} exists and holds no report.json: refusing to replace it")
@@ -169,74 +189,99 @@ def _tail(path: Path, n: int = 3000) -> str:
         return "(no log)"
 
 
-def run_processes(args, workdir: Path) -> tuple[Path, float]:
-    """Start plant and recorder, wait for the recorder, stop the plant. Returns (npz, wall s)."""
-    samples = workdir / "samples.npz"
-    logs = {name: workdir / f"{name}.log" for name in ("plant", "sine_recorder")}
+def _start(name: str, args: list[str], workdir: Path, env: dict) -> subprocess.Popen:
+    with open(workdir / f"{name}.log", "wb") as log:
+        return subprocess.Popen(executable(name) + args, stdout=log, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, env=env, start_new_session=True)
+
+
+def _wait_for(workdir: Path, name: str, pattern: str, timeout: float, procs: dict) -> list:
+    """Wait until a process's log matches ``pattern``; every match. BenchError on a timeout
+    or when one of ``procs`` exits first."""
+    regex, deadline = re.compile(pattern), time.monotonic() + timeout
+    while True:
+        found = regex.findall(_tail(workdir / f"{name}.log", 1_000_000))
+        if found:
+            return found
+        for other, proc in procs.items():
+            if proc.poll() is not None:
+                raise BenchError(f"the {other} exited with status {proc.returncode}:\n"
+                                 f"{_tail(workdir / f'{other}.log')}")
+        if time.monotonic() > deadline:
+            raise BenchError(f"the {name} did not log {pattern!r} within {timeout:g} s:\n"
+                             f"{_tail(workdir / f'{name}.log')}")
+        time.sleep(0.1)
+
+
+def _stamp(found: list) -> int:
+    sec, nsec = found[-1]
+    return int(sec) * 1_000_000_000 + int(nsec)
+
+
+def run_processes(args, workdir: Path, bag: Path) -> float:
+    """Recorder, plant and command source as processes, until the profile is played and the
+    recorder holds all of it; then the bag finalised. Returns the wall time of the run, s."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     timeout = args.timeout if args.timeout is not None else (
         60.0 + args.duration / 2 if args.fast else args.duration + 60.0)
-    procs = {}
+    source = ["--ros-args", "-p", f"profile:={args.profile}", "-p", f"duration:={args.duration!r}",
+              "-p", f"profile_seed:={args.profile_seed}",
+              "-p", f"amplitude:={float(args.amplitude)!r}",
+              "-p", f"frequency:={float(args.frequency)!r}",
+              "-p", f"offset:={float(args.offset)!r}", "-p", "exit_at_end:=false"]
+    recorder = ["--ros-args", "-p", "autostart:=true", "-p", f"bag_path:={bag}",
+                "-p", "stats_period:=0.5"]
+    procs: dict[str, subprocess.Popen] = {}
     t0 = time.monotonic()
     try:
-        with open(logs["plant"], "wb") as log:
-            procs["plant"] = subprocess.Popen(
-                executable("plant") + plant_arguments(args), stdout=log, stderr=subprocess.STDOUT,
-                stdin=subprocess.DEVNULL, env=env, start_new_session=True)
-        recorder_args = ["--ros-args", "-p", f"profile:={args.profile.replace('-', '_')}",
-                         "-p", f"profile_seed:={args.profile_seed}",
-                         "-p", f"amplitude:={float(args.amplitude)!r}",
-                         "-p", f"frequency:={float(args.frequency)!r}",
-                         "-p", f"offset:={float(args.offset)!r}",
-                         "-p", f"duration:={float(args.duration)!r}", "-p", f"out:={samples}"]
-        with open(logs["sine_recorder"], "wb") as log:
-            procs["sine_recorder"] = subprocess.Popen(
-                executable("sine_recorder") + recorder_args, stdout=log,
-                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
-                start_new_session=True)
-        recorder = procs["sine_recorder"]
-        while recorder.poll() is None:
-            if procs["plant"].poll() is not None:
-                raise BenchError(f"the plant exited with status {procs['plant'].returncode} "
-                                 f"during the run:\n{_tail(logs['plant'])}")
-            if time.monotonic() - t0 > timeout:
-                raise BenchError(f"the run took longer than {timeout:g} s (--timeout)")
-            time.sleep(0.1)
+        procs["recorder"] = _start("recorder", recorder, workdir, env)
+        _wait_for(workdir, "recorder", r"recording to", 120.0, procs)
+        procs["plant"] = _start("plant", plant_arguments(args), workdir, env)
+        procs["command_source"] = _start("command_source", source, workdir, env)
+        played = _stamp(_wait_for(workdir, "command_source", PLAYED, timeout, procs))
         wall = time.monotonic() - t0
-        if recorder.returncode != 0:
-            raise BenchError(f"the sine recorder failed (status {recorder.returncode}):\n"
-                             f"{_tail(logs['sine_recorder'])}\n--- plant log ---\n"
-                             f"{_tail(logs['plant'])}")
-        status = stop(procs["plant"])
-        if status != 0:
-            raise BenchError(f"the plant exited with status {status} when stopped:\n"
-                             f"{_tail(logs['plant'])}")
-        return samples, wall
+        # The recorder holds every sample once its progress names one at least that new.
+        deadline = time.monotonic() + 120.0
+        while _stamp(_wait_for(workdir, "recorder", NEWEST, 120.0, procs)) < played:
+            if time.monotonic() > deadline:
+                raise BenchError("the recorder did not catch up with the plant within 120 s")
+            time.sleep(0.2)
+        for name in ("plant", "command_source", "recorder"):
+            status = stop(procs.pop(name))
+            if status != 0:
+                raise BenchError(f"the {name} exited with status {status} when stopped:\n"
+                                 f"{_tail(workdir / f'{name}.log')}")
+        if not (bag / "metadata.yaml").is_file():
+            raise BenchError(f"the recorder did not finalise {bag}:\n"
+                             f"{_tail(workdir / 'recorder.log')}")
+        return wall
     finally:
         for proc in procs.values():
             if proc.poll() is None:
                 stop(proc)
 
 
-def samples_to_record(path: Path, rig=None):
-    """The recorded Samples as a Record (the contract's rules), plus facts about them."""
-    from ..contract import FIELDS, samples_to_record as to_record
-    d = np.load(path)
-    if d["sequence"].size < 2:
-        raise BenchError(f"only {d['sequence'].size} samples were recorded")
-    try:
-        record = to_record({"stamp_ns": d["stamp_ns"], **{f: d[f] for f in FIELDS}},
-                           source=str(path), rig=rig)
-    except ValueError as error:
-        raise BenchError(f"the samples do not make a record: {error}") from None
-    cut = int(np.count_nonzero(d["safety"] != 0))
+def bag_to_record(bag: Path, duration: float):
+    """The run in the bag: its drive-enabled stretch of ``duration`` s from the first enabled
+    sample (t from 0), with the bag's rig; and facts about the whole recording."""
+    from ..bag import read_bag
+    from ..record import Record
+    whole = read_bag(bag, on_gap="split")
+    enabled = np.flatnonzero(whole["safety"] == 0)
+    if enabled.size < 2:
+        raise BenchError(f"the drive was never enabled in {bag}")
+    t0 = float(whole.t[enabled[0]])
+    run = whole.segment(t0, t0 + duration - 0.5 * whole.sample_period)
+    cut = int(np.count_nonzero(run["safety"] != 0))
     if cut:
-        print(f"sma bench: warning: the plant cut the drive for {cut} samples; the record's input "
-              f"is the measured currents (u kept as u_applied)", file=sys.stderr)
-    t = record.t
-    facts = {"samples": len(record), "lost": record.meta.get("lost_samples", 0), "cut": cut,
-             "first_sequence": int(d["sequence"][0]),
-             "duration": float(t[-1] + np.median(np.diff(t)))}
+        raise BenchError(f"the plant cut the drive in {cut} samples of the run (see its log)")
+    columns = run.to_columns()
+    columns["t"] = run.t - t0
+    if "u_applied" in columns:    # cut at the start of the bag, enabled all through the run
+        columns["u"] = columns.pop("u_applied")
+    record = Record.from_columns(columns, rig=whole.rig, sources=(str(bag),))
+    facts = {"samples": len(record), "lost": whole.meta.get("lost_samples", 0),
+             "recorded": len(whole), "duration": float(record.t[-1] + whole.sample_period)}
     return record, facts
 
 
@@ -282,47 +327,45 @@ def main(argv=None) -> int:
         print(f"sma bench: error: {msg}", file=sys.stderr)
         return 2
     from ..record import write_csv
-    from ..rig import load_rig
     args.out.mkdir(parents=True, exist_ok=True)
+    bag = args.out / "bag"
+    if bag.exists():
+        shutil.rmtree(bag)
     workdir = Path(tempfile.mkdtemp(prefix=".bench-", dir=args.out))
     try:
         mode = "faster than real time" if args.fast else "real time"
-        command = _describe_command(args)
         print(f"sma bench: plant at {args.rate:g} Hz, {mode}, effects {args.effects or 'none'} "
-              f"(hidden from the fitter), {command} for {args.duration:g} s", file=sys.stderr)
-        samples, wall = run_processes(args, workdir)
-        record, facts = samples_to_record(samples, rig=load_rig(args.rig))
+              f"(hidden from the fitter), {args.command} for {args.duration:g} s; recorder, "
+              f"plant and command source as processes", file=sys.stderr)
+        wall = run_processes(args, workdir, bag)
+        record, facts = bag_to_record(bag, args.duration)
         csv_path = write_csv(record, args.out / "record.csv")
-        title = f"simulated plant, {command}, effects {args.effects or 'none'}, {mode}"
+        title = f"simulated plant, {args.command}, effects {args.effects or 'none'}, {mode}"
         png_path = plot_channels(record, args.out / "channels.png", title)
     except BenchError as error:
         print(f"sma bench: error: {error}", file=sys.stderr)
         return 1
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
-    print(f"sma bench: {facts['samples']} samples ({facts['duration']:.3f} s of record, "
-          f"{facts['lost']} lost) in {wall:.1f} s wall ({facts['duration'] / wall:.2f}x real "
-          f"time incl. start-up)", file=sys.stderr)
+    print(f"sma bench: {facts['recorded']} samples recorded in {bag} ({facts['lost']} lost), "
+          f"the run {facts['samples']} of them ({facts['duration']:.3f} s) in {wall:.1f} s wall "
+          f"({facts['duration'] / wall:.2f}x real time incl. start-up)", file=sys.stderr)
+    print(bag)
     print(csv_path)
     print(png_path)
     if args.no_diagnosis:
         return 0
-    return diagnose_record(csv_path, args)
+    return diagnose_record(bag, args)
 
 
-def _describe_command(args) -> str:
-    if args.profile == "random-steps":
-        return f"random steps (seed {args.profile_seed}, |u| <= {args.amplitude:g})"
-    return f"u = {args.offset:g} + {args.amplitude:g} sin(2 pi {args.frequency:g} t)"
-
-
-def diagnose_record(csv_path: Path, args) -> int:
-    """Diagnose the record into DIR/diagnosis and print the story in a few lines."""
+def diagnose_record(bag: Path, args) -> int:
+    """Diagnose the bag into DIR/diagnosis, as ``sma-identify diagnose DIR/bag`` does (the rig:
+    the one the plant announced, recorded in the bag), and print the story in a few lines."""
     from ..identify.api import diagnose
     out = args.out / "diagnosis"
-    print(f"sma bench: diagnosing {csv_path.name} (the fitter is not told the plant's effects)",
+    print(f"sma bench: diagnosing {bag} (the fitter is not told the plant's effects)",
           file=sys.stderr)
-    report = diagnose(csv_path, out, rig=args.rig,
+    report = diagnose(bag, out,
                       progress=lambda line: print(f"sma bench: {line}", file=sys.stderr))
     for step in report.get("ladder", []):
         fits = ", ".join(f"{c} {v:.1f} %" for c, v in (step.get("fit_percent") or {}).items()
