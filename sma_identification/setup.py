@@ -16,7 +16,8 @@ setup(
         # One parameter file per node (ros__parameters, every default): --params-file.
         ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
     ],
-    install_requires=['setuptools'],
+    # Its Python libraries (the ROS ones, rclpy and the messages, come with ROS: package.xml).
+    install_requires=['sma_core', 'sma_ros'],
     zip_safe=True,
     author='SMA suite maintainers',
     author_email='maintainers@sma-suite.org',

@@ -10,15 +10,13 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>lifecycle_msgs</exec_depend>
-  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>sma_msgs</exec_depend>
   <exec_depend>sma_core</exec_depend>
   <exec_depend>sma_ros</exec_depend>
+  <exec_depend>launch</exec_depend>  <!-- launch/bench.launch.py -->
+  <exec_depend>launch_ros</exec_depend>  <!-- launch/bench.launch.py -->
+  <exec_depend>ament_index_python</exec_depend>  <!-- launch/bench.launch.py -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -17,7 +17,8 @@ setup(
         ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
         ('share/' + package_name + '/launch', ['launch/bench.launch.py']),
     ],
-    install_requires=['setuptools'],
+    # Its Python libraries (the ROS ones, rclpy and the messages, come with ROS: package.xml).
+    install_requires=['sma_core', 'sma_ros'],
     zip_safe=True,
     author='SMA suite maintainers',
     author_email='maintainers@sma-suite.org',

@@ -22,15 +22,14 @@ from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from sma_core.safety import SAFETY_BOUNDS
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 #: The plant's live parameters (docs/driver-contract.md): name -> (type, lower, upper).
 REL_TOL = Node.PARAM_REL_TOL
 PLANT_LIVE = {
-    'command_timeout': ('double', 1e-3, 3600.0),
-    'temperature_limit': ('double', 0.0, 300.0),
-    'temperature_hysteresis': ('double', 0.0, 100.0),
+    **{n: ('double', b.lower, b.upper) for n, b in SAFETY_BOUNDS.items()},  # sma_core.safety
     'time_scale': ('double', 0.0, 1000.0),
     'lockstep_timeout': ('double', 1e-3, 60.0),
     'noise': ('bool', None, None),

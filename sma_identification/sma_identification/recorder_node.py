@@ -3,10 +3,8 @@
 Executable ``recorder`` of sma_identification. Subscriptions are raw
 (``raw=True``: the serialized bytes as they came off the wire), under the node's
 namespace (``sma/sample`` in ``/left`` is ``/left/sma/sample``); a writer thread
-stores them (``sma_core.recording.Recording``: MCAP, rosbag2 metadata version 9).
-A callback only queues the bytes; when the queue is full the message is counted as
-dropped, never waited for. Counts are logged every ``stats_period`` s and
-returned by ``~/stop``.
+stores them (``sma_core.recording.Recording``: MCAP, rosbag2 metadata version 9); a
+callback only queues the bytes (a full queue drops and counts, never waits).
 
 Services (sma_msgs/srv): ``~/start`` (StartRecording: a bag at ``path``, "" = a new
 directory in ``output_dir``); ``~/stop`` (StopRecording: drain, finalise, optionally
@@ -22,6 +20,7 @@ chunks closed before it (one per ``chunk_seconds``) stay readable (``read_bag``)
 """
 
 import datetime
+import importlib
 import sys
 import threading
 from pathlib import Path
@@ -54,7 +53,6 @@ LATCHED = (contract.SAMPLE_TOPIC, contract.RIG_TOPIC)
 
 
 def _message_class(msgtype):
-    import importlib
     pkg, kind, name = msgtype.split('/')
     return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
 
@@ -223,9 +221,7 @@ class RecorderNode(Node):
         return response
 
     def _srv_stop(self, request, response):
-        for k, v in self.stop().items():
-            setattr(response, k, v)
-        return response
+        return StopRecording.Response(**self.stop())
 
 
 def _make(stop):

@@ -2,6 +2,7 @@
 read-only, and the core's checks; the shipped parameter files ``config/<node>.yaml`` hold
 their defaults (docs/driver-contract.md lists them)."""
 
+import functools
 import math
 
 from sma_core.bench import DEFAULT_RIG
@@ -9,6 +10,8 @@ from sma_core.rig import shipped_rigs
 from sma_core.safety import DEFAULT_COMMAND_TIMEOUT
 from sma_core.safety import DEFAULT_TEMPERATURE_HYSTERESIS
 from sma_core.safety import DEFAULT_TEMPERATURE_LIMIT
+from sma_core.safety import SAFETY_BOUNDS
+from sma_core.safety import check_limit
 from sma_core.simulate import DEFAULT_DT_MAX
 from sma_ros.parameters import Param
 from sma_ros.parameters import STRING_ARRAY
@@ -16,6 +19,12 @@ from sma_ros.parameters import STRING_ARRAY
 LIVE = ' May change live.'
 #: The safety thresholds, checked together (sma_core.safety.SafetyLimits).
 LIMITS = ('command_timeout', 'temperature_limit', 'temperature_hysteresis')
+
+
+def _bound(name):
+    """The range of a safety threshold and its check: sma_core.safety.SAFETY_BOUNDS."""
+    b = SAFETY_BOUNDS[name]
+    return {'range': (b.lower, b.upper), 'check': functools.partial(check_limit, name)}
 
 PLANT = (
     Param('rig', DEFAULT_RIG, f'The bench: a shipped rig by name ({", ".join(shipped_rigs())}) '
@@ -39,11 +48,11 @@ PLANT = (
     Param('dt_max', DEFAULT_DT_MAX, 'Largest internal integration step, s (RK4; 1e-3 = 1 kHz).',
           range=(1e-5, 1e-3), read_only=True),
     Param('command_timeout', DEFAULT_COMMAND_TIMEOUT, 'Watchdog, s: no valid command for this '
-          'long cuts both currents (SAFETY_STALE_COMMAND).' + LIVE, range=(1e-3, 3600.0)),
+          'long cuts both currents (SAFETY_STALE_COMMAND).' + LIVE, **_bound('command_timeout')),
     Param('temperature_limit', DEFAULT_TEMPERATURE_LIMIT, 'Wire over-temperature cut-off, degC '
-          '(SAFETY_OVER_TEMPERATURE).' + LIVE, range=(0.0, 300.0)),
+          '(SAFETY_OVER_TEMPERATURE).' + LIVE, **_bound('temperature_limit')),
     Param('temperature_hysteresis', DEFAULT_TEMPERATURE_HYSTERESIS, 'Re-enable below '
-          'temperature_limit - this, degC.' + LIVE, range=(0.0, 100.0)),
+          'temperature_limit - this, degC.' + LIVE, **_bound('temperature_hysteresis')),
     Param('initial_angle', 0.0, 'Shaft angle at start, rad.', range=(-math.pi, math.pi),
           read_only=True),
     Param('real_time', True, 'true: paced on the steady clock, stamps on the system clock. '
@@ -73,11 +82,11 @@ DAQ_DRIVER = (
           'one Sample per device sample. An ADAM-6024 converts about 10 samples/s.',
           range=(0.1, 5000.0)),
     Param('command_timeout', DEFAULT_COMMAND_TIMEOUT, 'Watchdog, s: no valid command for this '
-          'long cuts both currents (SAFETY_STALE_COMMAND).' + LIVE, range=(1e-3, 3600.0)),
+          'long cuts both currents (SAFETY_STALE_COMMAND).' + LIVE, **_bound('command_timeout')),
     Param('temperature_limit', DEFAULT_TEMPERATURE_LIMIT, 'Wire over-temperature cut-off, degC '
-          '(SAFETY_OVER_TEMPERATURE).' + LIVE, range=(0.0, 300.0)),
+          '(SAFETY_OVER_TEMPERATURE).' + LIVE, **_bound('temperature_limit')),
     Param('temperature_hysteresis', DEFAULT_TEMPERATURE_HYSTERESIS, 'Re-enable hysteresis, '
-          'degC.' + LIVE, range=(0.0, 100.0)),
+          'degC.' + LIVE, **_bound('temperature_hysteresis')),
     Param('recovery_samples', 50, 'Good samples in a row after a device fault before the drive '
           'is enabled again.', range=(1, 1_000_000)),
     Param('reconnect_after', 0.5, 'Seconds without a good sample (bad frames, faulty readings) '

@@ -49,7 +49,7 @@ class CommandProfile:
         return float(self.u[max(k, 0)])
 
     def describe(self) -> str:
-        return f"{self.source} ({self.duration:g} s, |u| <= {float(np.max(np.abs(self.u))):g})"
+        return f"{self.source} for {self.duration:g} s"
 
 
 def read_profile_csv(path: str | Path, u_max: float = 4.0) -> CommandProfile:

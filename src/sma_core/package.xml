@@ -12,12 +12,17 @@
   <maintainer email="maintainers@sma-suite.org">SMA suite maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Every Python library the core imports, by its rosdep key (rosdistro rosdep/python.yaml); no ROS package: the core imports none. -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-ruamel.yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-pymodbus</exec_depend>
+  <exec_depend>python3-serial</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>mcap-ros2-support</exec_depend>  <!-- the rosdep key that installs mcap, whose reader recovers a killed recorder's bag -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

@@ -32,8 +32,10 @@ setup(
         ('share/' + package_name + '/config/maps', sorted(glob('daq/maps/*.yaml'))),
     ],
     python_requires='>=3.10',
-    install_requires=['setuptools', 'numpy', 'scipy', 'numba', 'pyyaml', 'ruamel.yaml',
-                      'matplotlib'],
+    # Every library the core imports (their rosdep keys: package.xml); pinned versions:
+    # requirements/python.txt.
+    install_requires=['numpy', 'scipy', 'numba', 'pyyaml', 'ruamel.yaml', 'matplotlib',
+                      'pymodbus', 'pyserial', 'rosbags', 'mcap'],
     zip_safe=False,
     author='SMA suite maintainers',
     author_email='maintainers@sma-suite.org',

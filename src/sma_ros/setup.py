@@ -17,7 +17,8 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    install_requires=['setuptools'],
+    # Its Python libraries (the ROS ones, rclpy and the messages, come with ROS: package.xml).
+    install_requires=['sma_core', 'pyyaml'],
     zip_safe=True,
     author='SMA suite maintainers',
     author_email='maintainers@sma-suite.org',

@@ -117,8 +117,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="a model parameter of the plant, e.g. latent_heat.delta_H=20000 "
                         "(repeatable)")
     p.add_argument("--timeout", type=float, default=None,
-                   help="wall-clock limit of the run, s (default: duration + 60, or 60 + "
-                        "duration / 2 with --fast)")
+                   help="wall-clock limit of the run, s (default: 60 + 1.5 duration, or 60 + "
+                        "3 duration with --fast)")
     args = p.parse_args(argv)
     for name in ("amplitude", "frequency", "offset", "duration", "rate"):
         value = getattr(args, name)
@@ -143,7 +143,7 @@ def parse_args(argv=None) -> argparse.Namespace:
                                frequency=args.frequency, offset=args.offset)
     except ProfileError as error:
         p.error(f"--profile: {error}")
-    args.duration, args.command = profile.duration, profile.describe()
+    args.duration, args.command = profile.duration, profile.source
     if not args.no_diagnosis and (args.out / "diagnosis").exists() and not (
             args.out / "diagnosis" / "report.json").exists():
         p.error(f"{args.out / 'diagnosis'} exists and holds no report.json: refusing to replace it")
@@ -222,8 +222,10 @@ def run_processes(args, workdir: Path, bag: Path) -> float:
     """Recorder, plant and command source as processes, until the profile is played and the
     recorder holds all of it; then the bag finalised. Returns the wall time of the run, s."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
+    # A guard against a hang, not a speed test: lockstep ran 1.2x real time on a quiet
+    # machine and under 0.5x at load 13.
     timeout = args.timeout if args.timeout is not None else (
-        60.0 + args.duration / 2 if args.fast else args.duration + 60.0)
+        60.0 + 3.0 * args.duration if args.fast else 60.0 + 1.5 * args.duration)
     source = ["--ros-args", "-p", f"profile:={args.profile}", "-p", f"duration:={args.duration!r}",
               "-p", f"profile_seed:={args.profile_seed}",
               "-p", f"amplitude:={float(args.amplitude)!r}",

@@ -235,7 +235,9 @@ def step(args, law: str | None = None, mode: str | None = None, out: Path | None
     plot_step(run.t, run.output(mode, true=False), run.signals["reference"], run.signals["u"],
               result, out / "step.png")
     if not quiet:
-        print(f"{law} {mode} step: settling {m.settling_time_s} s, overshoot "
+        settled = ("not settled" if m.settling_time_s is None
+                   else f"{m.settling_time_s:.3f} s")
+        print(f"{law} {mode} step: settling {settled}, overshoot "
               f"{m.overshoot_percent:.2f} % -> {out / 'step.json'}", file=sys.stderr)
     return result
 
@@ -387,11 +389,16 @@ def _parser() -> argparse.ArgumentParser:
 
     def common(sp, law=True):
         if law:
-            sp.add_argument("--law", choices=("fl", "smc"), default="smc")
-        sp.add_argument("--mode", choices=("position", "torque"), default="position")
+            sp.add_argument("--law", choices=("fl", "smc"), default="smc",
+                            help="control law: fl (feedback linearisation) or smc (sliding mode); default smc")
+        sp.add_argument("--mode", choices=("position", "torque"), default="position",
+                        help="controlled output: position (theta) or torque (T_l = k_load theta, needs a rig with k_load > 0, e.g. --rig torque); default position")
         sp.add_argument("--amplitude", type=float, default=None,
                         help="deg (position) or N*m (torque); default 10 deg / 0.0035 N*m")
-        sp.add_argument("--rig", default=None, help="rig YAML (shared/spec/data-format.md)")
+        sp.add_argument("--rig", default=None,
+                        help="a shipped rig by name (default, torque) or a rig YAML "
+                             "(shared/spec/data-format.md); default: the documented defaults, "
+                             "with the elastic load for torque mode")
         sp.add_argument("--effects", nargs="*", default=[],
                         help="effects of the simulated plant (the controller keeps the baseline)")
         sp.add_argument("--gain", action="append", metavar="NAME=VALUE",
@@ -409,8 +416,11 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--refine", type=int, default=2, help="bisections around the cut-off")
     s = sub.add_parser("step", help="step response: settling time and overshoot")
     common(s)
-    s.add_argument("--duration", type=float, default=4.0, help="s after the step")
-    s.add_argument("--band", type=float, default=0.02, help="settling band, fraction of the step")
+    s.add_argument("--duration", type=float, default=4.0,
+                   help="how long the response is recorded after the step, s (default 4)")
+    s.add_argument("--band", type=float, default=0.02,
+                   help="settling band: the output stays within this fraction of the step size "
+                        "around the final value (default 0.02: 2 %%)")
     r = sub.add_parser("robustness", help="controller model off by +-fraction against the true plant")
     common(r, law=False)
     r.add_argument("--laws", default="fl,smc")
@@ -433,8 +443,10 @@ def _parser() -> argparse.ArgumentParser:
     t = sub.add_parser("loop-timing", help="the controller node's 500 Hz loop over ROS")
     t.add_argument("--duration", type=float, required=True, help="measured seconds")
     t.add_argument("--executor", choices=("single", "events", "both"), default="both")
-    t.add_argument("--law", choices=("fl", "smc"), default="smc")
-    t.add_argument("--mode", choices=("position", "torque"), default="position")
+    t.add_argument("--law", choices=("fl", "smc"), default="smc",
+                   help="control law: fl (feedback linearisation) or smc (sliding mode); default smc")
+    t.add_argument("--mode", choices=("position", "torque"), default="position",
+                   help="controlled output: position (theta) or torque (T_l = k_load theta, needs a rig with k_load > 0, e.g. --rig torque); default position")
     t.add_argument("--frequency", type=float, default=0.5, help="reference sine, Hz")
     t.add_argument("--no-plant", action="store_true", help="controller alone (safe state)")
     t.add_argument("--out", required=True)

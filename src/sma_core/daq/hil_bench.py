@@ -62,7 +62,7 @@ from ..model import Model
 from ..rig import Rig, load_rig
 from ..sensors import Sensors
 from . import serial_protocol as sp
-from .channels import RAW_TYPES, ChannelMap, default_map_path, load_channel_map, register_code
+from .channels import RAW_TYPES, ChannelMap, register_code
 from .trip import TripLatch
 
 #: SCHED_FIFO priority of the bench's threads (0: normal), see :func:`realtime`.
@@ -985,10 +985,11 @@ class BenchProcess:
 
 
 def _map_arg(value: str | None) -> ChannelMap | None:
+    """A channel map by file or shipped name (as the DAQ driver's ``channel_map``), or None."""
     if value is None:
         return None
-    p = Path(value)
-    return load_channel_map(p if p.suffix in (".yaml", ".yml") or p.exists() else default_map_path(value))
+    from .driver import channel_map_for
+    return channel_map_for(value)
 
 
 def main(argv=None) -> int:
@@ -1017,9 +1018,25 @@ def main(argv=None) -> int:
     REALTIME_PRIORITY = args.realtime_priority
     if args.modbus_map is None and args.serial_map is None:
         ap.error("give --modbus-map and/or --serial-map")
-    rig = load_rig(args.rig)
-    model = Model(rig, effects=[e for e in args.effects.split(",") if e])
-    with HilBench(_map_arg(args.modbus_map), _map_arg(args.serial_map), model=model,
+    try:   # every input checked before anything is served: a bad one is named, exit 2
+        maps = {"--modbus-map": None, "--serial-map": None}
+        for flag, value in (("--modbus-map", args.modbus_map), ("--serial-map", args.serial_map)):
+            try:
+                maps[flag] = _map_arg(value)
+            except ValueError as error:
+                raise ValueError(f"{flag}: {error}") from None
+        try:
+            rig = load_rig(args.rig)
+        except ValueError as error:
+            raise ValueError(f"--rig: {error}") from None
+        try:
+            model = Model(rig, effects=[e for e in args.effects.split(",") if e])
+        except (ValueError, TypeError) as error:
+            raise ValueError(f"--effects: {error}") from None
+    except ValueError as error:
+        print(f"sma-hil-bench: error: {error}", file=sys.stderr)
+        return 2
+    with HilBench(maps["--modbus-map"], maps["--serial-map"], model=model,
                   seed=args.seed, port=args.port, serial_path=args.serial_path,
                   watchdog=args.watchdog) as bench:
         print(json.dumps(bench.describe()), flush=True)
