@@ -39,7 +39,7 @@ HEATING = 1.0
 COOLING = -1.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def sigmoid(x: float) -> float:
     """sigma(x) = 1 / (1 + exp(x)); decreasing, sigma(0) = 1/2."""
     if x > 700.0:
@@ -59,24 +59,30 @@ def cooling_curve(T: float, M_s: float, M_f: float) -> float:
     return sigmoid(BAND_SLOPE / (M_s - M_f) * (T - 0.5 * (M_s + M_f)))
 
 
-@numba.njit(cache=True)
-def branch_fraction(T, direction, xi_M, xi_A, A_s, A_f, M_s, M_f):
-    """xi on the current branch and its slope dxi/dT (1/degC), eq. 4."""
+@numba.njit(cache=True, inline="always")
+def branch_fraction_k(T, direction, xi_M, xi_A, k_A, mid_A, k_M, mid_M):
+    """:func:`branch_fraction` with each band given as ``k = 6.2 / width`` (1/degC) and its
+    middle (degC), as the simulation kernel computes them once per run."""
     if direction > 0.0:
-        k = BAND_SLOPE / (A_f - A_s)
-        s = sigmoid(k * (T - 0.5 * (A_s + A_f)))
+        s = sigmoid(k_A * (T - mid_A))
         xi = xi_M * s
-        slope = -xi_M * k * s * (1.0 - s)
+        slope = -xi_M * k_A * s * (1.0 - s)
     else:
-        k = BAND_SLOPE / (M_s - M_f)
-        s = sigmoid(k * (T - 0.5 * (M_s + M_f)))
+        s = sigmoid(k_M * (T - mid_M))
         xi = (1.0 - xi_A) * s + xi_A
-        slope = -(1.0 - xi_A) * k * s * (1.0 - s)
+        slope = -(1.0 - xi_A) * k_M * s * (1.0 - s)
     if xi > 1.0:
         return 1.0, 0.0
     if xi < 0.0:
         return 0.0, 0.0
     return xi, slope
+
+
+@numba.njit(cache=True)
+def branch_fraction(T, direction, xi_M, xi_A, A_s, A_f, M_s, M_f):
+    """xi on the current branch and its slope dxi/dT (1/degC), eq. 4."""
+    return branch_fraction_k(T, direction, xi_M, xi_A, BAND_SLOPE / (A_f - A_s), 0.5 * (A_s + A_f),
+                             BAND_SLOPE / (M_s - M_f), 0.5 * (M_s + M_f))
 
 
 @numba.njit(cache=True)

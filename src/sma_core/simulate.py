@@ -35,7 +35,7 @@ import numpy as np
 from . import phase as _phase
 from .drive import currents as drive_currents
 from .effects.base import HOOKS
-from .model import N_BASELINE, Model
+from .model import Model
 
 #: Output channels of a simulation, in column order.
 CHANNELS: tuple[str, ...] = (
@@ -45,14 +45,26 @@ CHANNELS: tuple[str, ...] = (
 _COL = {c: i for i, c in enumerate(CHANNELS)}
 PH_PER_WIRE = 5
 DEFAULT_DT_MAX = 1e-3
-_KERNEL_VERSION = "1"
+_KERNEL_VERSION = "2"
 
-# Indices of the baseline parameters in the vector (see sma_core.model).
-_P = {name: i for i, name in enumerate(
-    ["A_s", "A_f", "M_s", "M_f", "C", "J", "c", "r", "beam_length", "mass", "g",
-     "wire_length", "wire_diameter", "prestrain", "E_a", "rho", "c_p", "R", "h",
-     "T_amb", "T_tablet", "i_bias", "i_gain", "u_max", "k_load"])}
-assert len(_P) == N_BASELINE
+#: The baseline parameters the kernel reads, by name; their indices in the parameter vector
+#: come from the model's own names (``Model.index``), never from a fixed layout.
+BASELINE_PARAMETERS: tuple[str, ...] = (
+    "A_s", "A_f", "M_s", "M_f", "C", "J", "c", "r", "beam_length", "mass", "g", "wire_length",
+    "wire_diameter", "prestrain", "E_a", "rho", "c_p", "R", "h", "T_amb", "T_tablet", "k_load")
+#: Quantities derived from the parameters once per run (the kernel's ``constants``), by name.
+DERIVED: tuple[str, ...] = (
+    "area",        # wire cross-section pi d^2 / 4, m^2
+    "m_w",         # wire mass per length rho area, kg/m
+    "A_surf",      # wire surface per length pi d, m
+    "K0",          # E_a area / l0, N/m (eqs. 2-3)
+    "stress_ref",  # E_a eps0, Pa: the stress of a pre-strained austenite wire
+    "e_pre",       # eps0 l0, m: the pre-stretch
+    "inertia",     # J + m l^2, kg m^2 (eq. 1)
+    "mgl",         # m g l, N m (eq. 1)
+    "k_A", "mid_A", "k_M", "mid_M",  # 6.2 / band width (1/degC) and band middle (degC), eq. 4
+)
+_Q = {name: i for i, name in enumerate(DERIVED)}
 
 
 def _cache_dir() -> Path:
@@ -79,50 +91,64 @@ def _chain(hook: str, var: str, args: str, entries, state_expr) -> list[str]:
 
 
 def _generate_source(model: Model) -> tuple[str, dict[str, object]]:
+    """The kernel module's Python source for the model's effects, and the hooks it calls.
+
+    Every parameter is read as ``p[i]`` with ``i = model.index(name)``, so the
+    vector's layout is the model's and nothing else; the quantities that depend
+    on parameters only are computed once per run into ``q`` (:data:`DERIVED`).
+    Effect states of wire ``w`` (0: a, 1: b) sit at ``x[4 + 2 k + w]``.
+    """
+    P = {name: f"p[{model.index(name)}]" for name in BASELINE_PARAMETERS}
+    Q = {name: f"q[{i}]" for name, i in _Q.items()}
     entries = []
     hooks: dict[str, object] = {}
-    off = N_BASELINE
     si = 0
     for j, effect in enumerate(model.effects):
         cls = type(effect)
-        n = len(cls.parameters)
+        sl = model.effect_slice(effect.name)
         state_index = None
         if cls.has_state:
             state_index = si
             si += 1
-        entries.append((effect, off, n, state_index))
+        entries.append((effect, sl.start, sl.stop - sl.start, state_index))
         for hook, fn in cls.hooks().items():
             hooks[f"_h{j}_{hook}"] = fn
-        off += n
     n_state = si
-    S = lambda i: f"S[{i}]"  # noqa: E731
+    S = lambda i: f"x[s0 + {2 * i}]"  # noqa: E731
+    phase_hooks = _chain("phase_temperature", "Tp", "stress, stress_ref, {s}, ", entries, S)
 
     wire = [
+        "stress_ref = " + Q["stress_ref"],
         "Tp = T",
-        *_chain("phase_temperature", "Tp", "stress, stress_ref, {s}, ", entries, S),
-        "xi, dxi = branch_fraction(Tp, direction, xi_M, xi_A, p[0], p[1], p[2], p[3])",
-        "Rw = p[17]",
+        *phase_hooks,
+        f"xi, dxi = branch_fraction_k(Tp, direction, xi_M, xi_A, {Q['k_A']}, {Q['mid_A']}, "
+        f"{Q['k_M']}, {Q['mid_M']})",
+        f"Rw = {P['R']}",
         *_chain("resistance", "Rw", "xi, T, {s}, ", entries, S),
-        "hw = p[18]",
-        *_chain("convection", "hw", "T, p[19], {s}, ", entries, S),
-        "Tt = p[20]",
+        f"hw = {P['h']}",
+        *_chain("convection", "hw", f"T, {P['T_amb']}, {{s}}, ", entries, S),
+        f"Tt = {P['T_tablet']}",
         *_chain("tablet_temperature", "Tt", "{s}, ", entries, S),
-        "mc = m_w * p[16]",
+        f"m_w = {Q['m_w']}",
+        f"mc = m_w * {P['c_p']}",
         *_chain("heat_capacity", "mc", "dxi, m_w, {s}, ", entries, S),
         "# eq. 5: m_w c_p dT/dt = i^2 R - h A (T - T_amb) - C (T - T_tablet), W/m",
-        "dT = (i * i * Rw - hw * A_surf * (T - p[19]) - p[4] * (T - Tt)) / mc",
+        f"dT = (i * i * Rw - hw * {Q['A_surf']} * (T - {P['T_amb']}) - {P['C']} * (T - Tt)) / mc",
     ]
     for j, (effect, o, n, sidx) in enumerate(entries):
         if sidx is not None:
-            wire.append(f"dS[{sidx}] = _h{j}_state_rate(S[{sidx}], T, p[20], p[4], p[{o}:{o + n}])")
+            wire.append(f"dx[s0 + {2 * sidx}] = _h{j}_state_rate(x[s0 + {2 * sidx}], T, "
+                        f"{P['T_tablet']}, {P['C']}, p[{o}:{o + n}])")
     wire += [
         "e = e0",
-        *_chain("elongation", "e", "T, xi, p[11], p[19], {s}, ", entries, S),
+        *_chain("elongation", "e", f"T, xi, {P['wire_length']}, {P['T_amb']}, {{s}}, ",
+                entries, S),
         "# eqs. 2-3: T_w = K0 (1 - xi) e",
+        f"K0 = {Q['K0']}",
         "K = K0 * (1.0 - xi)",
         *_chain("stiffness", "K", "xi, K0, {s}, ", entries, S),
         "F = K * e",
-        *_chain("tension", "F", "xi, area, {s}, ", entries, S),
+        *_chain("tension", "F", f"xi, {Q['area']}, {{s}}, ", entries, S),
         "return dT, F, xi, Tp",
     ]
     torque = _chain("shaft_torque", "tau", "theta, omega, ", entries, S)
@@ -134,55 +160,109 @@ def _generate_source(model: Model) -> tuple[str, dict[str, object]]:
     for j, (effect, o, n, sidx) in enumerate(entries):
         if sidx is not None:
             for w in (0, 1):
-                init.append(f"x[{4 + 2 * sidx + w}] = _h{j}_state_initial(x[{2 + w}], p[20], "
-                            f"p[{o}:{o + n}])")
+                init.append(f"x[{4 + 2 * sidx + w}] = _h{j}_state_initial(x[{2 + w}], "
+                            f"{P['T_tablet']}, p[{o}:{o + n}])")
+    if phase_hooks:
+        # the phase temperature depends on the stress: the branch is decided on it, and the
+        # stress the next step's phase law sees is the tension after the update
+        prepare_wire = [
+            "stress_ref = " + Q["stress_ref"],
+            "Tp = T",
+            *phase_hooks,
+            f"direction, xi_M, xi_A = advance_branch(ph[b + 3], Tp, ph[b], ph[b + 1], ph[b + 2], "
+            f"{P['A_s']}, {P['A_f']}, {P['M_s']}, {P['M_f']})",
+            "ph[b] = direction",
+            "ph[b + 1] = xi_M",
+            "ph[b + 2] = xi_A",
+            "ph[b + 3] = Tp",
+            "_, F, _, _ = wire(T, 0.0, e0, direction, xi_M, xi_A, stress, x, scratch, s0, p, q)",
+            f"ph[b + 4] = F / {Q['area']}",
+        ]
+    else:
+        # no phase_temperature hook: the phase temperature is the wire's, and no stress is needed
+        prepare_wire = [
+            f"direction, xi_M, xi_A = advance_branch(ph[b + 3], T, ph[b], ph[b + 1], ph[b + 2], "
+            f"{P['A_s']}, {P['A_f']}, {P['M_s']}, {P['M_f']})",
+            "ph[b] = direction",
+            "ph[b + 1] = xi_M",
+            "ph[b + 2] = xi_A",
+            "ph[b + 3] = T",
+        ]
 
     def block(lines, indent=4):
         return textwrap.indent("\n".join(lines) if lines else "pass", " " * indent)
 
+    hook_defs = "\n".join(f"{name} = numba.njit(cache=True)(_HOOKS[{name!r}])"
+                          for name in hooks)
     src = f'''\
 # Generated by sma_core.simulate for effects {list(model.effect_names)}; do not edit.
+# Parameter layout: {", ".join(f"{n}={model.index(n)}" for n in BASELINE_PARAMETERS)}
 import math
 import numba
 import numpy as np
-from sma_core.phase import branch_fraction, advance_branch, heating_curve, cooling_curve
+from sma_core.phase import branch_fraction_k, advance_branch, heating_curve, cooling_curve
 
 N_STATE = {n_state}
 NX = {4 + 2 * n_state}
+NQ = {len(DERIVED)}
 PI = math.pi
+INLINE = dict(cache=True)
 
-{chr(10).join(f"{name} = numba.njit(cache=True)(_HOOKS[{name!r}])" for name in hooks)}
+{hook_defs}
 
 
 @numba.njit(cache=True)
-def wire_terms(T, i, e0, direction, xi_M, xi_A, stress, S, p, dS):
-    """One wire: dT/dt (degC/s, eq. 5), tension (N, eqs. 2-3), xi and the phase temperature."""
-    d = p[12]
+def constants(p, q):
+    """The parameter-only quantities of sma_core.simulate.DERIVED, once per run."""
+    d = {P["wire_diameter"]}
     area = PI * d * d / 4.0
-    m_w = p[15] * area
-    A_surf = PI * d
-    K0 = p[14] * area / p[11]
-    stress_ref = p[14] * p[13]
+    {Q["area"]} = area
+    {Q["m_w"]} = {P["rho"]} * area
+    {Q["A_surf"]} = PI * d
+    {Q["K0"]} = {P["E_a"]} * area / {P["wire_length"]}
+    {Q["stress_ref"]} = {P["E_a"]} * {P["prestrain"]}
+    {Q["e_pre"]} = {P["prestrain"]} * {P["wire_length"]}
+    {Q["inertia"]} = {P["J"]} + {P["mass"]} * {P["beam_length"]} * {P["beam_length"]}
+    {Q["mgl"]} = {P["mass"]} * {P["g"]} * {P["beam_length"]}
+    # eq. 4: sigma(k (T - mid)) with k = 6.2 / (upper - lower end), mid = the band's middle
+    {Q["k_A"]} = 6.2 / ({P["A_f"]} - {P["A_s"]})
+    {Q["mid_A"]} = 0.5 * ({P["A_s"]} + {P["A_f"]})
+    {Q["k_M"]} = 6.2 / ({P["M_s"]} - {P["M_f"]})
+    {Q["mid_M"]} = 0.5 * ({P["M_s"]} + {P["M_f"]})
+
+
+def derived(p):
+    """``q`` of a parameter vector (a new array)."""
+    q = np.empty(NQ)
+    constants(p, q)
+    return q
+
+
+@numba.njit(**INLINE)
+def wire(T, i, e0, direction, xi_M, xi_A, stress, x, dx, s0, p, q):
+    """One wire: dT/dt (degC/s, eq. 5), tension (N, eqs. 2-3), xi and the phase temperature.
+
+    Its effect states are x[s0], x[s0 + 2], ...; their rates go to dx at the same places."""
 {block(wire)}
 
 
-@numba.njit(cache=True)
-def rhs(x, ph, i_a, i_b, p, forced, slope_a, slope_b, dx):
+@numba.njit(**INLINE)
+def rhs_q(x, ph, i_a, i_b, p, q, forced, slope_a, slope_b, dx):
     """dx/dt of the whole state; ``forced`` replaces dT/dt by the given slopes."""
     theta = x[0]
     omega = x[1]
-    r = p[7]
-    e_pre = p[13] * p[11]
-    dTa, Fa, xa, ta = wire_terms(x[2], i_a, e_pre - r * theta, ph[0], ph[1], ph[2], ph[4],
-                                 x[4::2], p, dx[4::2])
-    dTb, Fb, xb, tb = wire_terms(x[3], i_b, e_pre + r * theta, ph[5], ph[6], ph[7], ph[9],
-                                 x[5::2], p, dx[5::2])
-    inertia = p[5] + p[9] * p[8] * p[8]
+    r = {P["r"]}
+    e_pre = {Q["e_pre"]}
+    dTa, Fa, xa, ta = wire(x[2], i_a, e_pre - r * theta, ph[0], ph[1], ph[2], ph[4], x, dx, 4,
+                           p, q)
+    dTb, Fb, xb, tb = wire(x[3], i_b, e_pre + r * theta, ph[5], ph[6], ph[7], ph[9], x, dx, 5,
+                           p, q)
     # eq. 1: (J + m l^2) theta'' = r (T_a - T_b) - c theta' - m g l sin(theta) - k_load theta
-    tau = r * (Fa - Fb) - p[6] * omega - p[9] * p[10] * p[8] * math.sin(theta) - p[24] * theta
+    tau = (r * (Fa - Fb) - {P["c"]} * omega - {Q["mgl"]} * math.sin(theta)
+           - {P["k_load"]} * theta)
 {block(torque)}
     dx[0] = omega
-    dx[1] = tau / inertia
+    dx[1] = tau / {Q["inertia"]}
     if forced:
         dx[2] = slope_a
         dx[3] = slope_b
@@ -192,93 +272,96 @@ def rhs(x, ph, i_a, i_b, p, forced, slope_a, slope_b, dx):
 
 
 @numba.njit(cache=True)
-def prepare(x, ph, p, scratch):
-    """Branch memory and frozen stress at the start of an internal step (eq. 4)."""
-    r = p[7]
-    e_pre = p[13] * p[11]
-    area = PI * p[12] * p[12] / 4.0
+def rhs(x, ph, i_a, i_b, p, forced, slope_a, slope_b, dx):
+    """dx/dt of the whole state (the derived constants computed here)."""
+    q = np.empty(NQ)
+    constants(p, q)
+    rhs_q(x, ph, i_a, i_b, p, q, forced, slope_a, slope_b, dx)
+
+
+@numba.njit(**INLINE)
+def prepare(x, ph, p, q, scratch):
+    """Branch memory and the stress the phase law sees, at the start of an internal step (eq. 4)."""
+    r = {P["r"]}
     for w in range(2):
         b = 5 * w
-        sign = -1.0 if w == 0 else 1.0
-        _, _, _, Tp = wire_terms(x[2 + w], 0.0, e_pre + sign * r * x[0], ph[b], ph[b + 1],
-                                 ph[b + 2], ph[b + 4], x[4 + w::2], p, scratch)
-        direction, xi_M, xi_A = advance_branch(ph[b + 3], Tp, ph[b], ph[b + 1], ph[b + 2],
-                                               p[0], p[1], p[2], p[3])
-        ph[b] = direction
-        ph[b + 1] = xi_M
-        ph[b + 2] = xi_A
-        ph[b + 3] = Tp
-        _, F, _, _ = wire_terms(x[2 + w], 0.0, e_pre + sign * r * x[0], direction, xi_M, xi_A,
-                                ph[b + 4], x[4 + w::2], p, scratch)
-        ph[b + 4] = F / area
+        s0 = 4 + w
+        T = x[2 + w]
+        e0 = {Q["e_pre"]} + (-1.0 if w == 0 else 1.0) * r * x[0]
+        stress = ph[b + 4]
+{block(prepare_wire, 8)}
 
 
 @numba.njit(cache=True)
 def init_state(x, ph, p, xi0_a, xi0_b, scratch):
     """Effect states at their initial values; branch placed so that xi(T0) = xi0 (NaN: from cold)."""
+    q = np.empty(NQ)
+    constants(p, q)
 {block(init)}
-    r = p[7]
-    e_pre = p[13] * p[11]
-    area = PI * p[12] * p[12] / 4.0
+    r = {P["r"]}
+    e_pre = {Q["e_pre"]}
+    area = {Q["area"]}
+    stress_ref = {Q["stress_ref"]}
     for w in range(2):
         b = 5 * w
+        s0 = 4 + w
         sign = -1.0 if w == 0 else 1.0
         xi0 = xi0_a if w == 0 else xi0_b
-        ph[b + 4] = p[14] * p[13]
+        ph[b + 4] = stress_ref
         for _ in range(3):
-            _, _, _, Tp = wire_terms(x[2 + w], 0.0, e_pre + sign * r * x[0], 1.0, 1.0, 0.0,
-                                     ph[b + 4], x[4 + w::2], p, scratch)
+            _, _, _, Tp = wire(x[2 + w], 0.0, e_pre + sign * r * x[0], 1.0, 1.0, 0.0,
+                               ph[b + 4], x, scratch, s0, p, q)
             ph[b] = 1.0
             ph[b + 1] = 1.0
             ph[b + 2] = 0.0
             if not math.isnan(xi0):
-                s_a = heating_curve(Tp, p[0], p[1])
+                s_a = heating_curve(Tp, {P["A_s"]}, {P["A_f"]})
                 if xi0 <= s_a:
                     ph[b + 1] = xi0 / s_a if s_a > 0.0 else 1.0
                 else:
-                    s_m = cooling_curve(Tp, p[2], p[3])
+                    s_m = cooling_curve(Tp, {P["M_s"]}, {P["M_f"]})
                     ph[b] = -1.0
                     ph[b + 2] = (xi0 - s_m) / (1.0 - s_m) if s_m < 1.0 else 0.0
             ph[b + 3] = Tp
-            _, F, _, _ = wire_terms(x[2 + w], 0.0, e_pre + sign * r * x[0], ph[b], ph[b + 1],
-                                    ph[b + 2], ph[b + 4], x[4 + w::2], p, scratch)
+            _, F, _, _ = wire(x[2 + w], 0.0, e_pre + sign * r * x[0], ph[b], ph[b + 1],
+                              ph[b + 2], ph[b + 4], x, scratch, s0, p, q)
             ph[b + 4] = F / area
 
 
-@numba.njit(cache=True)
-def rk4(x, ph, i_a, i_b, p, dt, forced, slope_a, slope_b, work):
+@numba.njit(**INLINE)
+def rk4(x, ph, i_a, i_b, p, q, dt, forced, slope_a, slope_b, work):
     """One classical Runge-Kutta step of length dt (s)."""
     k1 = work[0]
     k2 = work[1]
     k3 = work[2]
     k4 = work[3]
     xt = work[4]
-    rhs(x, ph, i_a, i_b, p, forced, slope_a, slope_b, k1)
+    rhs_q(x, ph, i_a, i_b, p, q, forced, slope_a, slope_b, k1)
     for j in range(NX):
         xt[j] = x[j] + 0.5 * dt * k1[j]
-    rhs(xt, ph, i_a, i_b, p, forced, slope_a, slope_b, k2)
+    rhs_q(xt, ph, i_a, i_b, p, q, forced, slope_a, slope_b, k2)
     for j in range(NX):
         xt[j] = x[j] + 0.5 * dt * k2[j]
-    rhs(xt, ph, i_a, i_b, p, forced, slope_a, slope_b, k3)
+    rhs_q(xt, ph, i_a, i_b, p, q, forced, slope_a, slope_b, k3)
     for j in range(NX):
         xt[j] = x[j] + dt * k3[j]
-    rhs(xt, ph, i_a, i_b, p, forced, slope_a, slope_b, k4)
+    rhs_q(xt, ph, i_a, i_b, p, q, forced, slope_a, slope_b, k4)
     for j in range(NX):
         x[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
 
-@numba.njit(cache=True)
-def observe(x, ph, p, i_a, i_b, out, scratch):
+@numba.njit(**INLINE)
+def observe_q(x, ph, p, q, i_a, i_b, out, scratch):
     """The output channels of sma_core.simulate.CHANNELS at the current state."""
-    r = p[7]
-    e_pre = p[13] * p[11]
-    _, Fa, xa, _ = wire_terms(x[2], i_a, e_pre - r * x[0], ph[0], ph[1], ph[2], ph[4],
-                              x[4::2], p, scratch)
-    _, Fb, xb, _ = wire_terms(x[3], i_b, e_pre + r * x[0], ph[5], ph[6], ph[7], ph[9],
-                              x[5::2], p, scratch)
+    r = {P["r"]}
+    e_pre = {Q["e_pre"]}
+    _, Fa, xa, _ = wire(x[2], i_a, e_pre - r * x[0], ph[0], ph[1], ph[2], ph[4], x, scratch, 4,
+                        p, q)
+    _, Fb, xb, _ = wire(x[3], i_b, e_pre + r * x[0], ph[5], ph[6], ph[7], ph[9], x, scratch, 5,
+                        p, q)
     th = x[0]
 {block(theta_r)}
-    tl = p[24] * x[0]
+    tl = {P["k_load"]} * x[0]
 {block(torque_r)}
     ta = x[2]
 {block(ta_r)}
@@ -301,26 +384,36 @@ def observe(x, ph, p, i_a, i_b, out, scratch):
 
 
 @numba.njit(cache=True)
-def advance(x, ph, i_a, i_b, p, dt, n_sub, work, scratch):
-    """n_sub internal steps of dt with constant currents (the one-step API)."""
-    for _ in range(n_sub):
-        prepare(x, ph, p, scratch)
-        rk4(x, ph, i_a, i_b, p, dt, False, 0.0, 0.0, work)
-    prepare(x, ph, p, scratch)
+def observe(x, ph, p, q, i_a, i_b, out, scratch):
+    """The output channels of sma_core.simulate.CHANNELS at the current state (one-step API)."""
+    observe_q(x, ph, p, q, i_a, i_b, out, scratch)
 
 
 @numba.njit(cache=True)
-def run(t, i_a, i_b, x, ph, p, dt_max, forced, T_a, T_b, out):
-    """Whole record: outputs at each t[k]; inputs held over [t[k], t[k+1])."""
+def advance(x, ph, i_a, i_b, p, q, dt, n_sub, work, scratch):
+    """n_sub internal steps of dt with constant currents (the one-step API)."""
+    for _ in range(n_sub):
+        prepare(x, ph, p, q, scratch)
+        rk4(x, ph, i_a, i_b, p, q, dt, False, 0.0, 0.0, work)
+    prepare(x, ph, p, q, scratch)
+
+
+@numba.njit(cache=True)
+def run(t, i_a, i_b, x, ph, p, dt_max, forced, T_a, T_b, out, stride):
+    """Whole record: outputs at every ``stride``-th t[k] (row k // stride); inputs held over
+    [t[k], t[k+1])."""
+    q = np.empty(NQ)
+    constants(p, q)
     work = np.empty((5, NX))
-    scratch = np.empty(max(N_STATE, 1))
+    scratch = np.empty(NX)
     n = t.shape[0]
     for k in range(n):
         if forced:
             x[2] = T_a[k]
             x[3] = T_b[k]
-        prepare(x, ph, p, scratch)
-        observe(x, ph, p, i_a[k], i_b[k], out[k], scratch)
+        prepare(x, ph, p, q, scratch)
+        if k % stride == 0:
+            observe_q(x, ph, p, q, i_a[k], i_b[k], out[k // stride], scratch)
         if k == n - 1:
             break
         h = t[k + 1] - t[k]
@@ -335,8 +428,8 @@ def run(t, i_a, i_b, x, ph, p, dt_max, forced, T_a, T_b, out):
             sb = (T_b[k + 1] - T_b[k]) / h
         for j in range(n_sub):
             if j > 0:
-                prepare(x, ph, p, scratch)
-            rk4(x, ph, i_a[k], i_b[k], p, dt, forced, sa, sb, work)
+                prepare(x, ph, p, q, scratch)
+            rk4(x, ph, i_a[k], i_b[k], p, q, dt, forced, sa, sb, work)
 '''
     return src, hooks
 
@@ -357,7 +450,8 @@ def _hook_key(model: Model) -> str:
 
 def kernel(model: Model):
     """The compiled kernel module for the model's effect set (cached per process and on disk)."""
-    key = "_".join([*model.effect_names, _hook_key(model)]) if model.effects else _hook_key(model)
+    layout = hashlib.sha256(",".join(model.names).encode()).hexdigest()[:8]
+    key = "_".join([*model.effect_names, _hook_key(model), layout])
     with _LOCK:
         mod = _KERNELS.get(key)
         if mod is not None:
@@ -448,7 +542,8 @@ def _check_series(name: str, a, n: int, finite: bool = True) -> np.ndarray:
 
 def simulate(model: Model, t, u=None, *, currents=None, temperatures=None,
              theta0: float = 0.0, T0: tuple[float, float] | None = None,
-             xi0: tuple[float, float] | None = None, dt_max: float = DEFAULT_DT_MAX) -> Trajectory:
+             xi0: tuple[float, float] | None = None, dt_max: float = DEFAULT_DT_MAX,
+             every: int = 1) -> Trajectory:
     """Free-run simulation of a record.
 
     Parameters
@@ -467,6 +562,8 @@ def simulate(model: Model, t, u=None, *, currents=None, temperatures=None,
         the steady state of the first input.
     xi0 : initial martensite fractions; default: both wires come from cold (xi_M = 1).
     dt_max : largest internal step, s (default 1 ms).
+    every : keep every ``every``-th sample of the output (``t[::every]``); the integration is
+        the same (the fitter's residuals use every 10th sample at 500 Hz).
     """
     t = np.ascontiguousarray(t, dtype=float)
     if t.ndim != 1 or t.size < 1:
@@ -478,6 +575,9 @@ def simulate(model: Model, t, u=None, *, currents=None, temperatures=None,
         raise ValueError(f"t must be strictly increasing; t[{k}]={t[k]} <= t[{k - 1}]={t[k - 1]}")
     if not (dt_max > 0 and math.isfinite(dt_max)):
         raise ValueError(f"dt_max must be a positive number of seconds, got {dt_max}")
+    if not (isinstance(every, (int, np.integer)) and every >= 1):
+        raise ValueError(f"every must be a positive integer, got {every!r}")
+    every = int(every)
     n = t.size
     if (u is None) == (currents is None):
         raise ValueError("give exactly one of u (drive command) or currents=(i_a, i_b)")
@@ -499,11 +599,11 @@ def simulate(model: Model, t, u=None, *, currents=None, temperatures=None,
     p = model.values
     ph = np.zeros(2 * PH_PER_WIRE)
     xa, xb = (np.nan, np.nan) if xi0 is None else xi0
-    k.init_state(x, ph, p, float(xa), float(xb), np.empty(max(k.N_STATE, 1)))
-    out = np.empty((n, len(CHANNELS)))
+    k.init_state(x, ph, p, float(xa), float(xb), np.empty(k.NX))
+    out = np.empty(((n + every - 1) // every, len(CHANNELS)))
     k.run(t, np.ascontiguousarray(i_a), np.ascontiguousarray(i_b), x, ph, p, float(dt_max),
-          forced, Ta, Tb, out)
-    return Trajectory(t=t, data=out, u=u)
+          forced, Ta, Tb, out, every)
+    return Trajectory(t=t[::every], data=out, u=None if u is None else u[::every])
 
 
 class Stepper:
@@ -524,13 +624,15 @@ class Stepper:
         self.dt_max = float(dt_max)
         self._k = kernel(model)
         self._p = model.values
+        self._q = self._k.derived(self._p)
         self._work = np.empty((5, self._k.NX))
-        self._scratch = np.empty(max(self._k.N_STATE, 1))
+        self._scratch = np.empty(self._k.NX)
         self.x = initial_state(model, theta0, T0)
         self.ph = np.zeros(2 * PH_PER_WIRE)
         xa, xb = (np.nan, np.nan) if xi0 is None else xi0
         self._k.init_state(self.x, self.ph, self._p, float(xa), float(xb), self._scratch)
-        self._k.prepare(self.x, self.ph, self._p, self._scratch)
+        self._k.advance(self.x, self.ph, 0.0, 0.0, self._p, self._q, 0.0, 0, self._work,
+                        self._scratch)
         self.time = 0.0
         self.currents = (self.rig.i_bias, self.rig.i_bias)
         self._out = np.empty(len(CHANNELS))
@@ -550,13 +652,13 @@ class Stepper:
                 raise ValueError(f"currents must be finite, got {currents}")
         self.currents = (i_a, i_b)
         n_sub = max(1, int(math.ceil(duration / self.dt_max - 1e-9)))
-        self._k.advance(self.x, self.ph, i_a, i_b, self._p, duration / n_sub, n_sub,
+        self._k.advance(self.x, self.ph, i_a, i_b, self._p, self._q, duration / n_sub, n_sub,
                         self._work, self._scratch)
         self.time += duration
 
     def observe(self) -> dict[str, float]:
         """Every channel of :data:`CHANNELS` now."""
-        self._k.observe(self.x, self.ph, self._p, self.currents[0], self.currents[1],
+        self._k.observe(self.x, self.ph, self._p, self._q, self.currents[0], self.currents[1],
                         self._out, self._scratch)
         return dict(zip(CHANNELS, self._out.tolist()))
 

@@ -198,3 +198,28 @@ def test_kernel_matches_the_reference():
         for j, ch in enumerate(CHANNELS):
             np.testing.assert_allclose(data[::gen.KEEP, j], ref[case][:, j], rtol=1e-9,
                                        atol=REFERENCE_TOLERANCE[ch], err_msg=f"{case} {ch}")
+
+
+def test_reordering_the_parameter_vector_does_not_rewire_the_physics(monkeypatch):
+    """The kernel reads each parameter at the index the model gives its name: with the rig
+    constants (and so the whole vector after the paper's seven) in another order, the same
+    model simulates to the same numbers. With a fixed layout (R read as p[17]) the reordered
+    vector would feed another constant's value into eq. 5 and this would fail."""
+    import sma_core.model as model_module
+    from sma_core.simulate import BASELINE_PARAMETERS, _generate_source
+    t = uniform_time(5.0, 500.0)
+    u = 3 * np.sin(2 * np.pi * 0.5 * t)
+    effects = ["latent_heat", "tablet_dynamics", "stress_dependent_transformation"]
+    values = {"R": 31.0, "h": 9.0, "k_load": 0.01, "stress_dependent_transformation.shift": 0.01}
+    normal = Model(effects=effects, parameters=values)
+    expected = simulate(normal, t, u).data
+    reordered = tuple(reversed(model_module.RIG_CONSTANTS))
+    monkeypatch.setattr(model_module, "RIG_CONSTANTS", reordered)
+    monkeypatch.setattr(model_module, "RIG_KEYS", tuple(c.name for c in reordered))
+    moved = Model(effects=effects, parameters=values)
+    assert moved.names != normal.names and moved.index("R") != normal.index("R")
+    assert moved.parameters() == normal.parameters()
+    src, _ = _generate_source(moved)
+    for name in BASELINE_PARAMETERS:
+        assert f"{name}={moved.index(name)}" in src.splitlines()[1]
+    np.testing.assert_array_equal(simulate(moved, t, u).data, expected)
