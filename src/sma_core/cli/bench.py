@@ -340,11 +340,15 @@ def _describe_command(args) -> str:
 def diagnose_record(csv_path: Path, args) -> int:
     """Diagnose the record into DIR/diagnosis and print the story in a few lines."""
     from ..identify.api import diagnose
+    from ..identify.progress import Display
     out = args.out / "diagnosis"
     print(f"sma bench: diagnosing {csv_path.name} (the fitter is not told the plant's effects)",
           file=sys.stderr)
-    report = diagnose(csv_path, out, rig=args.rig,
-                      progress=lambda line: print(f"sma bench: {line}", file=sys.stderr))
+    display = Display(sys.stderr, prefix="sma bench: ")
+    try:
+        report = diagnose(csv_path, out, rig=args.rig, progress=display)
+    finally:
+        display.close()
     for step in report.get("ladder", []):
         fits = ", ".join(f"{c} {v:.1f} %" for c, v in (step.get("fit_percent") or {}).items()
                          if v is not None)

@@ -6,6 +6,9 @@
 A RECORD is one CSV (shared/spec/data-format.md), a rosbag2 directory, or
 several files that form one experiment (wire test files included). Writes
 DIR/report.json, PNG plots and DIR/report.html; progress lines go to stderr.
+Progress goes to stderr: in a terminal a progress bar per batch of
+candidates (counts and time left), plain lines otherwise, each candidate's
+result as soon as its refit is done.
 Before the fit each record is checked for what a loader cannot see
 (sma_core.record_checks): a file too large for the memory available, values in
 the wrong units, a stuck sensor (--on-stuck refuse|split|ignore) and
@@ -82,9 +85,13 @@ def main(argv: list[str] | None = None) -> int:
     from ..rig import load_rig
     from ..identify import api
 
+    from ..identify.parallel import Cancelled
+    from ..identify.progress import Display
+    display = Display(sys.stderr)
+
     def progress(msg: str) -> None:
         if not args.quiet:
-            print(msg, file=sys.stderr, flush=True)
+            display(msg)
 
     try:
         rig = load_rig(args.rig) if args.rig else None
@@ -106,9 +113,12 @@ def main(argv: list[str] | None = None) -> int:
             msg = name_repairs(str(msg), lambda key, value: f"--{key.replace('_', '-')} {value}")
         print(f"sma-identify: error: {msg}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Cancelled):
+        display.close()
         print("sma-identify: interrupted; nothing written", file=sys.stderr)
         return 130
+    finally:
+        display.close()
     v = report.get("verdict", {})
     fits = report["baseline"]["fit_percent"]
     print("held-out fit %: " + ", ".join(f"{c} {x:.2f}" for c, x in fits.items() if x is not None))

@@ -39,6 +39,7 @@ from ..rig import Rig, load_rig
 from .ladder import climb
 from .parallel import Pool
 from .problem import Data
+from .progress import timed
 from .report import build_report, write_report
 
 Progress = Callable[[str], None]
@@ -78,15 +79,6 @@ def _name(record) -> str:
     return names[0] if len(names) == 1 else f"{names[0]} (+{len(names) - 1} more)"
 
 
-def _timed(progress: Progress | None) -> Progress:
-    t0 = time.perf_counter()
-
-    def say(msg: str) -> None:
-        if progress is not None:
-            progress(f"[{time.perf_counter() - t0:7.1f} s] {msg}")
-    return say
-
-
 def _check_out(out_dir) -> Path:
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -101,7 +93,7 @@ def run(record, out_dir, rig=None, progress: Progress | None = None, *,
         effects: Sequence[EffectLike] = (), extra_candidates: Sequence[EffectLike] = (),
         free: Sequence[str] | None = None, max_steps: int = 2, fraction: float = 0.7,
         workers: int | None = None, on_stuck: str | None = None, on_jump: str | None = None,
-        mode: str = "diagnose") -> dict:
+        mode: str = "diagnose", cancel=None) -> dict:
     """Fit, diagnose and climb (``max_steps`` additions; 0: diagnose the given model only);
     ``max_steps < 0``: fit only, no diagnosis. Writes the report; returns it.
 
@@ -109,9 +101,15 @@ def run(record, out_dir, rig=None, progress: Progress | None = None, *,
     ``record_checks.ON_JUMP``) is given, a measurement record is first checked by
     :func:`~sma_core.record_checks.check_for_fit` (the one not given: its default,
     ``"refuse"``); a refusal is a :class:`~sma_core.record.RecordError`, raised
-    before anything is written. Neither given (default): no record checks."""
+    before anything is written. Neither given (default): no record checks.
+
+    ``progress`` is called with :class:`~sma_core.identify.progress.Progress` lines (str,
+    with stage, candidate k of N, elapsed and estimated time left as fields). ``cancel``
+    (a :class:`threading.Event` or a callable returning True) stops the work: the worker
+    pool is terminated and :class:`~sma_core.identify.parallel.Cancelled` raised; nothing
+    is written."""
     t0 = time.perf_counter()
-    say = _timed(progress)
+    say = timed(progress)
     out = _check_out(out_dir)
     rig_obj = _rig(rig, record if isinstance(record, (Record, WireExperiment)) else None)
     rec = _record(record, rig_obj)
@@ -134,7 +132,7 @@ def run(record, out_dir, rig=None, progress: Progress | None = None, *,
     data = Data(rec, fraction)
     say(f"record {_name(rec)}: {len(rec)} samples, {len(data.pieces)} segment(s), channels "
         f"{', '.join(data.channels)}" + (f" (not used: {', '.join(data.skipped)})" if data.skipped else ""))
-    with Pool(rec, fraction, data.channels, workers=workers) as pool:
+    with Pool(rec, fraction, data.channels, workers=workers, cancel=cancel) as pool:
         if max_steps < 0:
             from .fit import fit as fit_model
             from .compare import compare
@@ -162,7 +160,8 @@ def diagnose(record, out_dir, rig=None, progress: Progress | None = None, **kw) 
     called with one line at a time. Keywords: ``effects`` (start model),
     ``extra_candidates`` (user effects to try), ``free``, ``max_steps``
     (default 2), ``fraction`` (fit share, default 0.7), ``workers``,
-    ``on_stuck`` / ``on_jump`` (the record checks' choices; default: no checks).
+    ``on_stuck`` / ``on_jump`` (the record checks' choices; default: no checks), ``cancel``
+    (see :func:`run`).
     Returns the report dict (also written to ``out_dir/report.json``).
     """
     return run(record, out_dir, rig, progress, **kw)

@@ -52,10 +52,12 @@ import numpy as np
 from ..effects import CANDIDATES, Effect, EffectLike, resolve_effect
 from ..model import Model
 from .compare import Comparison, compare
-from .fit import PHASE_BASE, FitResult, _Objective, _staged_task, _transform, fit as staged_fit
+from .fit import (PHASE_BASE, FitResult, _Objective, _staged_task, _stages_solver, _transform,
+                  fit as staged_fit)
 from .localise import Localisation, where_it_fails
 from .parallel import Pool, model_spec, worker_data
 from .problem import Data
+from .progress import Batch, Progress
 from .scoring import Scorer
 from .transform import Transform
 
@@ -96,6 +98,8 @@ class Candidate:
     rank: int = 0
     seconds: float = 0.0
     refit: str = ""
+    #: the refit's solver outcome (status, converged, message; least_squares.Solution.summary)
+    solver: dict = dataclasses.field(default_factory=dict)
 
     @property
     def mean_gain(self) -> float:
@@ -129,10 +133,18 @@ def _refit_task(spec, free, anchor, channels, z0, max_nfev):
     tf = _transform(spec, free, anchor)
     if not free:
         r = worker_data().residuals(tf.model, channels)
-        return z0, 0.5 * float(r @ r), 1
+        return z0, 0.5 * float(r @ r), 1, {"status": 1, "converged": True,
+                                           "message": "nothing to fit"}
     obj = _Objective(worker_data(), tf, channels, False, None)
     res = obj.solve(z0, max_nfev)
-    return res.x, float(res.cost), int(obj.nfev)
+    return res.x, float(res.cost), int(obj.nfev), res.summary()
+
+
+def _weight(job, staged: bool) -> float:
+    """Expected simulations of a refit, to start the longest first (a staged multi-start fit
+    runs several stages and a profile: about a dozen of its budget)."""
+    _, free, n = job
+    return 12.0 * n * (len(free) + 1) if staged else float(n * (len(free) + 1))
 
 
 class _Runner:
@@ -141,43 +153,57 @@ class _Runner:
     def __init__(self, data: Data, channels, pool: Pool | None, anchor: float | None):
         self.data, self.channels, self.pool, self.anchor = data, channels, pool, anchor
 
-    def run(self, jobs, staged: Sequence[bool] | None = None) -> list[tuple[Model, float, float]]:
-        """Refit every job; a job marked ``staged`` runs a whole staged multi-start fit."""
+    def run(self, jobs, staged: Sequence[bool] | None = None, on_done=None,
+            first: int | None = None) -> list[tuple[Model, float, float, dict]]:
+        """Refit every job; a job marked ``staged`` runs a whole staged multi-start fit.
+
+        Returns ``(model, cost, seconds, solver)`` per job, in job order; ``on_done(k, result)``
+        is called as each job finishes. In the pool the longest jobs start first (job
+        ``first``, if given, before all: its result is needed to score the others)."""
         staged = list(staged) if staged is not None else [False] * len(jobs)
         specs = [model_spec(m) for m, _, _ in jobs]
         tfs = [Transform(m, free, self.anchor) for m, free, _ in jobs]
-        t0 = time.perf_counter()
+        out: list = [None] * len(jobs)
         if self.pool is not None and self.pool.parallel and all(s is not None for s in specs):
+            order = sorted(range(len(jobs)), key=lambda k: (k != first, -_weight(jobs[k], staged[k])))
             calls = []
-            for spec, tf, (m, free, n), st in zip(specs, tfs, jobs, staged):
+            for k in order:
+                spec, tf, (m, free, n), st = specs[k], tfs[k], jobs[k], staged[k]
                 if st:
                     calls.append((_staged_task, (spec, tuple(free), n)))
                 else:
                     calls.append((_refit_task, (spec, tuple(free), tf.anchor, self.channels,
                                                 tf.coordinates(), n)))
-            outs = self.pool.map_calls(calls)
-            per = (time.perf_counter() - t0) / max(len(jobs), 1)
-            result = []
-            for tf, (m, free, n), st, o in zip(tfs, jobs, staged, outs):
-                if st:
-                    result.append((m.with_vector(o[0]), o[1], per))
+            t0 = time.perf_counter()
+            for i, o in self.pool.imap_calls(calls):
+                k = order[i]
+                m, free, n = jobs[k]
+                secs = time.perf_counter() - t0
+                if staged[k]:
+                    out[k] = (m.with_vector(o[0]), o[1], secs, o[2])
                 else:
-                    result.append((tf.to_model(o[0]), o[1], per))
-            return result
-        out = []
-        for tf, (m, free, n), st in zip(tfs, jobs, staged):
+                    out[k] = (tfs[k].to_model(o[0]), o[1], secs, o[3])
+                if on_done is not None:
+                    on_done(k, out[k])
+            return out
+        for k, (tf, (m, free, n), st) in enumerate(zip(tfs, jobs, staged)):
+            if self.pool is not None:
+                self.pool.check()
             ts = time.perf_counter()
             if st:
                 res = staged_fit(self.data, m, free, pool=None, max_nfev=n, uncertainty=False)
-                out.append((res.model, float(res.cost), time.perf_counter() - ts))
-                continue
-            if not free:
+                out[k] = (res.model, float(res.cost), time.perf_counter() - ts, _stages_solver(res))
+            elif not free:
                 r = self.data.residuals(m, self.channels)
-                out.append((m, 0.5 * float(r @ r), time.perf_counter() - ts))
-                continue
-            obj = _Objective(self.data, tf, self.channels, False, None)
-            res = obj.solve(tf.coordinates(), n)
-            out.append((tf.to_model(res.x), float(res.cost), time.perf_counter() - ts))
+                out[k] = (m, 0.5 * float(r @ r), time.perf_counter() - ts,
+                          {"status": 1, "converged": True, "message": "nothing to fit"})
+            else:
+                obj = _Objective(self.data, tf, self.channels, False, None)
+                res = obj.solve(tf.coordinates(), n)
+                out[k] = (tf.to_model(res.x), float(res.cost), time.perf_counter() - ts,
+                          res.summary())
+            if on_done is not None:
+                on_done(k, out[k])
         return out
 
 
@@ -331,60 +357,96 @@ def diagnose(data: Data, baseline: FitResult, *, candidates: Sequence[EffectLike
             m = base.with_effects([e]).with_parameters(vals)
             own = tuple(n for n in m.names if n.startswith(e.name + "."))
             screen.append((e, label, m, own))
-    say(f"diagnosis: screening {len(effects)} candidate(s) (their own parameters, baseline held)")
-    outs = runner.run([(m, own, SCREEN_NFEV) for e, label, m, own in screen])
+    say(Progress(f"diagnosis: screening {len(effects)} candidate(s) (their own parameters, "
+                 "baseline held)", stage="screening", done=0, total=len(screen)))
+    screening = Batch("screening", len(screen), say)
+    outs = runner.run([(m, own, SCREEN_NFEV) for e, label, m, own in screen],
+                      on_done=lambda k, o: screening.step(
+                          f"  screened {screen[k][0].name} from its {screen[k][1]}: cost "
+                          f"{o[1]:.4g}", screen[k][0].name))
     screened = {}
-    for (e, label, m, own), (m_fit, cost, secs) in zip(screen, outs):
+    for (e, label, m, own), (m_fit, cost, secs, solver) in zip(screen, outs):
         prev = screened.get(e.name)
         if prev is None or cost < prev[4]:
             screened[e.name] = (e, label, m_fit, own, cost, secs + (prev[5] if prev else 0.0),
-                                "own parameters, baseline held")
+                                "own parameters, baseline held", solver)
     # 2. joint refit of every candidate from its best start, and of the baseline alone (control)
     order = sorted(screened, key=lambda n: screened[n][4])[:FULL_REFITS]
-    say(f"diagnosis: joint refit of {', '.join(order)} and of the baseline alone (control)")
+    say(Progress(f"diagnosis: joint refit of {', '.join(order)} and of the baseline alone "
+                 "(control)", stage="candidates", done=0, total=len(order) + 1))
     # the control gets the staged refits' budget, so that no candidate is credited with a
     # better convergence of the baseline's own parameters (e.g. C on the temperatures)
     jobs = [(base, free0, STAGED_NFEV)]
     for name in order:
-        e, label, m_fit, own, cost, secs, _ = screened[name]
+        e, label, m_fit, own, cost, secs, _, _ = screened[name]
         staged_job = _needs_staged_fit(e)
         jobs.append((m_fit, (tuple(baseline.free) if staged_job else free0) + own,
                      STAGED_NFEV if staged_job else max_nfev))
     staged = [False] + [_needs_staged_fit(screened[name][0]) for name in order]
-    outs = runner.run(jobs, staged)
-    control_model, control_cost, _ = outs[0]
     results = dict(screened)
-    for name, (m_fit, cost, secs) in zip(order, outs[1:]):
-        e, label, _, own, cost0, secs0, _ = screened[name]
+    refits = Batch("candidates", len(jobs), say)
+    ref: dict = {}              # the control's comparison, localisation and scorer, once done
+    waiting: dict = {}          # candidates refitted before the control
+    scored: dict[str, Candidate] = {}
+
+    def score(name: str) -> Candidate:
+        e, label, m, free, cost, secs, how, solver = results[name]
+        comp = compare(data, m)
+        fp = comp.fit_percent
+        k = ref["k0"] + len(type(e).parameters)
+        b = ref["scorer"].bic(comp, k)
+        sig = signature_check(e, ref["loc"], ref["control"], comp)
+        control_fit = ref["control"].fit_percent
+        cand = Candidate(effect=name, model=m, start=label, fit_percent=fp,
+                         fit_gain={c: fp[c] - control_fit[c] for c in fp}, bic=b,
+                         delta_bic=b - ref["bic0"], k=k, cost=cost, signature=sig, evidence="",
+                         seconds=secs, refit=how, solver=solver)
+        cand.evidence = _evidence(name, cand, control_fit)
+        scored[name] = cand
+        return cand
+
+    def refitted(name: str, out) -> None:
+        m_fit, cost, secs, solver = out
+        e, label, _, own, cost0, secs0, _, _ = screened[name]
         if cost <= cost0:
             how = ("staged multi-start: thermal, phase (temperature-driven), mechanics, joint"
                    if _needs_staged_fit(e) else "joint: baseline and own parameters")
-            results[name] = (e, label, m_fit, free0 + own, cost, secs0 + secs, how)
-    if control_cost > baseline.cost:
-        control_model = base
-        control = start_comp
-    else:
-        control = compare(data, control_model)
-    loc = where_it_fails(data, control_model, control)
-    scorer = Scorer(control)
-    k0 = len(baseline.free)
-    bic0 = scorer.bic(control, k0)
-    control_fit = control.fit_percent
+            results[name] = (e, label, m_fit, free0 + own, cost, secs0 + secs, how, solver)
+        cand = score(name)
+        refits.step(f"  {name}: delta BIC {cand.delta_bic:+.1f}, mean fit gain "
+                    f"{cand.mean_gain:+.2f} %", name)
 
-    cands: list[Candidate] = []
-    for name, (e, label, m, free, cost, secs, how) in results.items():
-        comp = compare(data, m)
-        fp = comp.fit_percent
-        k = k0 + len(type(e).parameters)
-        b = scorer.bic(comp, k)
-        sig = signature_check(e, loc, control, comp)
-        cand = Candidate(effect=name, model=m, start=label, fit_percent=fp,
-                         fit_gain={c: fp[c] - control_fit[c] for c in fp}, bic=b,
-                         delta_bic=b - bic0, k=k, cost=cost, signature=sig, evidence="",
-                         seconds=secs, refit=how)
-        cand.evidence = _evidence(name, cand, control_fit)
-        cands.append(cand)
-        say(f"  {name}: delta BIC {cand.delta_bic:+.1f}, mean fit gain {cand.mean_gain:+.2f} %")
+    def done(k: int, out) -> None:
+        if k > 0:
+            if ref:
+                refitted(order[k - 1], out)
+            else:
+                waiting[order[k - 1]] = out
+            return
+        control_model, control_cost, _, _ = out
+        if control_cost > baseline.cost:
+            control_model = base
+            control = start_comp
+        else:
+            control = compare(data, control_model)
+        loc = where_it_fails(data, control_model, control)
+        scorer = Scorer(control)
+        k0 = len(baseline.free)
+        ref.update(model=control_model, control=control, loc=loc, scorer=scorer, k0=k0,
+                   bic0=scorer.bic(control, k0))
+        refits.step(f"  control (the baseline alone) refitted: held-out fit % "
+                    + ", ".join(f"{c} {v:.2f}" for c, v in control.fit_percent.items()), "control")
+        for name, o in list(waiting.items()):
+            refitted(name, o)
+        waiting.clear()
+
+    runner.run(jobs, staged, on_done=done, first=0)
+    for name in results:
+        if name not in scored:
+            score(name)
+    control_model, control, loc, scorer = ref["model"], ref["control"], ref["loc"], ref["scorer"]
+    bic0, k0 = ref["bic0"], ref["k0"]
+    cands: list[Candidate] = [scored[name] for name in results]
     cands.sort(key=lambda c: c.delta_bic)
     for i, c in enumerate(cands, start=1):
         c.rank = i

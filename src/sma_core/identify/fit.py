@@ -45,14 +45,12 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-import warnings
 from typing import Callable, Sequence
 
 import numpy as np
-from scipy import optimize
-
 from ..model import DEFAULT_FREE, Model
 from ..rig import RIG_KEYS
+from .least_squares import Prior, Solution, forward_difference, solve
 from .parallel import Pool, model_spec, worker_data, worker_model
 from .problem import Data
 from .statistics import integrated_time
@@ -62,8 +60,6 @@ from .transform import Transform
 UNIDENTIFIABLE_REL_STD = 0.5
 #: Singular values below this share of the largest mark near-null directions of the Jacobian.
 NULL_DIRECTION = 1e-4
-#: Relative forward-difference step in the fit coordinates.
-DIFF_STEP = 1e-3
 #: Rig constants that set the heat balance (stage "thermal").
 THERMAL_RIG = frozenset({"C", "R", "h", "c_p", "rho", "T_amb", "T_tablet", "i_bias", "i_gain",
                          "wire_diameter", "u_max"})
@@ -120,8 +116,9 @@ class FitResult:
     ``model``: the fitted model; ``free``: the fitted parameters; ``std``:
     their standard deviations (same units); ``correlation``: their correlation
     matrix; ``identifiable``: name -> bool; ``warnings``: sentences naming
-    every parameter the record does not determine; ``stages``: per stage, its
-    free parameters, cost before and after, evaluations and seconds; ``cost``:
+    every parameter the record does not determine, and every stage that stopped at its
+    evaluation budget; ``stages``: per stage, its free parameters, cost before and after,
+    evaluations, seconds and the solver's ``status``, ``converged`` and ``message``; ``cost``:
     1/2 the sum of squared scaled fit-segment residuals; ``n_residuals``.
     """
 
@@ -137,6 +134,11 @@ class FitResult:
     seconds: float
     nfev: int
     tau: float = 1.0
+
+    @property
+    def converged(self) -> bool:
+        """True when every stage stopped on a tolerance, none at its evaluation budget."""
+        return all(s.get("converged", True) for s in self.stages)
 
     def parameters(self) -> dict[str, float]:
         return {n: self.model[n] for n in self.free}
@@ -180,23 +182,39 @@ def _local_fit_task(spec, free, anchor, channels, forced, z0, max_nfev):
     return res.x, float(res.cost), int(obj.nfev)
 
 
+def _stages_solver(res: "FitResult") -> dict:
+    """One solver summary for a staged fit: converged when every stage converged."""
+    bad = [s for s in res.stages if not s.get("converged", True)]
+    return {"status": bad[0]["status"] if bad else 1, "converged": not bad,
+            "message": ("; ".join(f"{s['stage']}: {s['message']}" for s in bad) if bad
+                        else "every stage converged"),
+            "stages": {s["stage"]: s.get("status") for s in res.stages}}
+
+
 def _staged_task(spec, free, max_nfev):
-    """A whole staged, multi-start fit in a worker (no pool inside); returns (values, cost)."""
+    """A whole staged, multi-start fit in a worker (no pool inside); returns (values, cost,
+    solver summary)."""
     res = fit(worker_data(), worker_model(spec), free, pool=None, max_nfev=max_nfev,
               uncertainty=False)
-    return res.model.values, float(res.cost)
+    return res.model.values, float(res.cost), _stages_solver(res)
 
 
 # ---------------------------------------------------------------------------
 
 class _Objective:
-    """Residual function and parallel finite-difference Jacobian of one stage."""
+    """Residual function of one stage and the parallel columns of its Jacobian, solved by the
+    suite's one least-squares core (:func:`sma_core.identify.least_squares.solve`).
 
-    def __init__(self, data: Data, tf: Transform, channels, forced: bool, pool: Pool | None):
+    ``prior``: an extra residual block on ``z`` (:data:`~sma_core.identify.least_squares.Prior`),
+    e.g. a rig constant known to a tolerance; it enters the cost and the Jacobian."""
+
+    def __init__(self, data: Data, tf: Transform, channels, forced: bool, pool: Pool | None,
+                 prior: Prior | None = None):
         self.data = data
         self.tf = tf
         self.channels = tuple(channels)
         self.forced = forced
+        self.prior = prior
         self.pool = pool if pool is not None and pool.parallel else None
         self.spec = model_spec(tf.model) if self.pool is not None else None
         if self.spec is None:
@@ -212,33 +230,21 @@ class _Objective:
         self._last = (np.array(z, copy=True), r)
         return r
 
-    def jac(self, z: np.ndarray) -> np.ndarray:
-        r0 = self.fun(z)
-        steps = DIFF_STEP * np.maximum(1.0, np.abs(z))
-        up = z + steps > self.tf.upper
-        steps = np.where(up, -steps, steps)
-        points = []
-        for j in range(z.size):
-            zj = np.array(z, copy=True)
-            zj[j] += steps[j]
-            points.append(zj)
-        if self.pool is not None:
-            free = self.tf.free
-            cols = self.pool.map(_residual_task, [(self.spec, free, self.tf.anchor, self.channels,
-                                                    self.forced, p) for p in points])
-        else:
-            cols = [self.data.residuals(self.tf.to_model(p), self.channels, forced=self.forced)
-                    for p in points]
+    def columns(self, points) -> list[np.ndarray]:
+        """The residual at each of ``points`` (in the pool when there is one)."""
         self.nfev += len(points)
-        return np.column_stack([(c - r0) / h for c, h in zip(cols, steps)])
+        if self.pool is not None:
+            return self.pool.map(_residual_task, [(self.spec, self.tf.free, self.tf.anchor,
+                                                   self.channels, self.forced, p) for p in points])
+        return [self.data.residuals(self.tf.to_model(p), self.channels, forced=self.forced)
+                for p in points]
 
-    def solve(self, z0: np.ndarray, max_nfev: int | None = None):
-        z0 = np.clip(z0, self.tf.lower, self.tf.upper)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            return optimize.least_squares(self.fun, z0, jac=self.jac, bounds=(self.tf.lower, self.tf.upper),
-                                          method="trf", x_scale=1.0, ftol=1e-6, xtol=1e-6, gtol=1e-8,
-                                          max_nfev=max_nfev)
+    def jac(self, z: np.ndarray) -> np.ndarray:
+        return forward_difference(self.fun, z, self.fun(z), self.tf.upper, columns=self.columns)
+
+    def solve(self, z0: np.ndarray, max_nfev: int | None = None) -> Solution:
+        return solve(self.fun, z0, self.tf.lower, self.tf.upper, max_nfev=max_nfev,
+                     columns=self.columns, prior=self.prior)
 
 
 def _uncertainty(tf: Transform, z: np.ndarray, J: np.ndarray, r: np.ndarray, data: Data,
@@ -414,9 +420,12 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
         stages.append({"stage": name, "free": list(names), "channels": list(chans),
                        "temperature_driven": forced, "cost_start": cost0, "cost": float(res.cost),
                        "evaluations": obj.nfev, "seconds": time.perf_counter() - t0,
-                       "starts": n_starts})
+                       "starts": n_starts, "status": res.status, "converged": res.converged,
+                       "message": res.message})
         say(f"  {name}: {len(names)} parameter(s), cost {cost0:.4g} -> {res.cost:.4g} "
-            f"({time.perf_counter() - t0:.1f} s)")
+            f"({time.perf_counter() - t0:.1f} s)"
+            + ("" if res.converged else f"; stopped at its budget of {max_nfev} evaluations, "
+               "not converged"))
 
     if staged:
         thermal = [n for n in free if stage_of(current, n) == "thermal"]
@@ -442,6 +451,11 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
     else:
         std, corr, ident, notes, tau = {}, np.eye(len(free)), {n: True for n in free}, [], 1.0
     nfev += obj.nfev
+    for st in stages:
+        if not st["converged"]:
+            notes.append(f"the {st['stage']} stage stopped at its budget of {max_nfev} residual "
+                         f"evaluations before converging (scipy status {st['status']}: "
+                         f"{st['message']}); its parameters are where the budget ended")
     return FitResult(model=current, free=free, std=std, correlation=corr, identifiable=ident,
                      warnings=notes, stages=stages, cost=0.5 * float(r @ r), n_residuals=r.size,
                      seconds=time.perf_counter() - t_start, nfev=nfev, tau=tau)

@@ -9,15 +9,23 @@ is inherited), so a worker is ready in about a second.
 
 Models cross the process boundary as :func:`model_spec` (rig, effect specs,
 parameter values): a user's effect class travels as ``"file.py:Class"``.
+
+Results come back as each task finishes (:meth:`Pool.imap_calls`), so a caller
+can report a candidate as soon as its refit is done. A pool given a ``cancel``
+(a :class:`threading.Event`, or any callable returning True to stop) checks it
+while it waits: once set, the worker processes are terminated at once
+(``multiprocessing.Pool.terminate``) and :class:`Cancelled` is raised, so the
+caller stops before writing anything.
 """
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import inspect
 import multiprocessing
 import os
-from typing import Any, Callable, Iterable, Sequence
+import queue
+import threading
+from typing import Any, Callable, Iterable, Iterator, Sequence
 
 from ..effects import EFFECTS
 from ..model import Model
@@ -77,66 +85,121 @@ def worker_model(spec: tuple) -> Model:
     return m
 
 
+class Cancelled(RuntimeError):
+    """The work was cancelled while it ran (the pool's cancel was set); nothing was written."""
+
+
+#: How often a waiting pool looks at its cancel, s.
+CANCEL_POLL = 0.05
+
+
 class Pool:
     """A pool of ``workers`` spawned processes holding one record.
 
-    ``Pool(record, fraction, channels, workers=None)``; ``workers=None`` uses
+    ``Pool(record, fraction, channels, workers=None, cancel=None)``; ``workers=None`` uses
     every core (``os.cpu_count()``); ``workers <= 1`` runs everything in this
-    process (``map`` then calls the function in a loop). Use as a context
-    manager, or call :meth:`close`.
+    process (``map`` then calls the function in a loop). ``cancel``: a
+    :class:`threading.Event` or a callable returning True when the work must
+    stop (see the module docstring). Use as a context manager, or call :meth:`close`.
     """
 
     def __init__(self, record, fraction: float = 0.7, channels: Sequence[str] | None = None,
-                 workers: int | None = None):
+                 workers: int | None = None, *, cancel: threading.Event | Callable[[], bool] | None = None):
         n = (os.cpu_count() or 1) if workers is None else int(workers)
         self.workers = max(1, n)
         self._args = (record, fraction, None if channels is None else tuple(channels))
-        self._executor: cf.ProcessPoolExecutor | None = None
+        self._pool = None
+        self._cancel = cancel
 
     @property
     def parallel(self) -> bool:
         return self.workers > 1
 
-    def _ensure(self) -> cf.ProcessPoolExecutor:
-        if self._executor is None:
-            ctx = multiprocessing.get_context("spawn")
-            self._executor = cf.ProcessPoolExecutor(self.workers, mp_context=ctx,
-                                                    initializer=_init_worker, initargs=self._args)
-        return self._executor
+    def cancelled(self) -> bool:
+        """True once the cancel is set."""
+        c = self._cancel
+        if c is None:
+            return False
+        return bool(c.is_set() if isinstance(c, threading.Event) else c())
 
-    def map(self, fn: Callable, items: Iterable) -> list:
-        """``[fn(*item) for item in items]``, in the pool (order kept)."""
-        items = list(items)
-        if not self.parallel or len(items) <= 1:
-            if "data" not in _WORKER or _WORKER.get("_args") is not self._args:
-                _init_worker(*self._args)
-                _WORKER["_args"] = self._args
-            return [fn(*it) for it in items]
-        ex = self._ensure()
-        futures = [ex.submit(fn, *it) for it in items]
-        return [f.result() for f in futures]
+    def check(self) -> None:
+        """Raise :class:`Cancelled` (after stopping the workers) when the cancel is set."""
+        if self.cancelled():
+            self.terminate()
+            raise Cancelled("cancelled: the worker pool was stopped; nothing was written")
+
+    def _ensure(self):
+        if self._pool is None:
+            ctx = multiprocessing.get_context("spawn")
+            self._pool = ctx.Pool(self.workers, initializer=_init_worker, initargs=self._args)
+        return self._pool
+
+    def _local(self) -> None:
+        if "data" not in _WORKER or _WORKER.get("_args") is not self._args:
+            _init_worker(*self._args)
+            _WORKER["_args"] = self._args
+
+    def imap_calls(self, calls: Sequence[tuple[Callable, tuple]]) -> Iterator[tuple[int, Any]]:
+        """``(k, fn(*args))`` for each ``calls[k] = (fn, args)``, in the order they finish."""
+        calls = list(calls)
+        if not self.parallel or len(calls) <= 1:
+            self._local()
+            for k, (fn, args) in enumerate(calls):
+                self.check()
+                yield k, fn(*args)
+            return
+        self.check()
+        pool = self._ensure()
+        done: queue.Queue = queue.Queue()
+        for k, (fn, args) in enumerate(calls):
+            pool.apply_async(fn, args, callback=lambda r, k=k: done.put((k, r, None)),
+                             error_callback=lambda e, k=k: done.put((k, None, e)))
+        for _ in range(len(calls)):
+            while True:
+                self.check()
+                try:
+                    k, result, error = done.get(timeout=CANCEL_POLL)
+                    break
+                except queue.Empty:
+                    continue
+            if error is not None:
+                raise error
+            yield k, result
 
     def map_calls(self, calls: Sequence[tuple[Callable, tuple]]) -> list:
         """``[fn(*args) for fn, args in calls]``, in the pool (order kept)."""
-        if not self.parallel or len(calls) <= 1:
-            if "data" not in _WORKER or _WORKER.get("_args") is not self._args:
-                _init_worker(*self._args)
-                _WORKER["_args"] = self._args
-            return [fn(*args) for fn, args in calls]
-        ex = self._ensure()
-        futures = [ex.submit(fn, *args) for fn, args in calls]
-        return [f.result() for f in futures]
+        calls = list(calls)
+        out: list = [None] * len(calls)
+        for k, result in self.imap_calls(calls):
+            out[k] = result
+        return out
+
+    def map(self, fn: Callable, items: Iterable) -> list:
+        """``[fn(*item) for item in items]``, in the pool (order kept)."""
+        return self.map_calls([(fn, tuple(it)) for it in items])
+
+    def terminate(self) -> None:
+        """Stop the worker processes now (running tasks are abandoned)."""
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+            self._pool = None
 
     def close(self) -> None:
-        if self._executor is not None:
-            self._executor.shutdown(wait=True, cancel_futures=True)
-            self._executor = None
+        if self._pool is not None:
+            self._pool.close()
+            self._pool.join()
+            self._pool = None
 
     def __enter__(self) -> "Pool":
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, exc_type, *exc) -> None:
+        if exc_type is not None:
+            self.terminate()
+        else:
+            self.close()
 
 
-__all__ = ["Pool", "effect_spec", "model_from_spec", "model_spec", "worker_data", "worker_model"]
+__all__ = ["Cancelled", "Pool", "effect_spec", "model_from_spec", "model_spec", "worker_data",
+           "worker_model"]

@@ -103,7 +103,7 @@ def build_report(ladder: Ladder, data: Data, record_name: str, *, seconds: float
             "effect": c.effect, "rank": c.rank, "fit_percent": _fit_dict(c.fit_percent),
             "fit_gain": c.fit_gain, "delta_bic": c.delta_bic, "bic": c.bic, "k": c.k,
             "evidence": c.evidence, "signature_present": c.signature["present"],
-            "signature": c.signature, "refit": c.refit, "start": c.start,
+            "signature": c.signature, "refit": c.refit, "start": c.start, "solver": c.solver,
             "parameters": {n: c.model[n] for n in c.model.names if n.startswith(c.effect + ".")},
         } for c in dg.candidates]
         rep["verdict"] = dict(dg.verdict)

@@ -37,19 +37,20 @@ import time
 from pathlib import Path
 from typing import Callable, Sequence
 
-import numpy as np
-from scipy import optimize
-
-from ..effects import CANDIDATES, Effect, EffectLike, resolve_effect, resolve_effects
 import numba
+import numpy as np
 
+from ..effects import CANDIDATES, Effect, EffectLike, Parameter, resolve_effect, resolve_effects
+from ..model import PAPER_PARAMETERS
 from ..phase import (COOLING, HEATING, branch_fraction, check_transformation_temperatures,
                      initial_branch, reversal_constants)
 from ..record import WireExperiment
 from ..rig import Rig
 from .compare import fit_percent
 from .diagnose import BIC_MARGIN, BIC_VERDICT
+from .least_squares import forward_difference, solve
 from .statistics import integrated_time
+from .transform import Transform
 
 #: Hooks the wire-test model uses.
 WIRE_HOOKS = ("phase_temperature", "elongation")
@@ -59,9 +60,17 @@ DEADBAND = 1.0
 T_REF = 24.0
 #: Band starts of the multi-start (A_s, A_f, M_s, M_f), degC, besides the data-driven one.
 STARTS = ((68.0, 78.0, 52.0, 42.0), (50.0, 100.0, 80.0, 30.0))
+#: The wire-test model's own parameters (eq. W1); the band's are the actuator model's.
+WIRE_PARAMETERS: tuple[Parameter, ...] = (
+    Parameter("eps_L", 0.01, 0.0, 0.1, "-", "recoverable transformation strain (a wire test "
+              "starts from the largest strain it shows)"),
+    Parameter("compliance", 0.0, -0.1, 0.1, "1/GPa",
+              "extra compliance of martensite over austenite, 1/E_m - 1/E_a (Flexinol: 0.02)"),
+)
+_SPECS = {p.name: p for p in PAPER_PARAMETERS if p.name in ("A_s", "A_f", "M_s", "M_f")}
+_SPECS.update({p.name: p for p in WIRE_PARAMETERS})
 BASE_NAMES = ("A_s", "A_f", "M_s", "M_f", "eps_L", "compliance")
-UNITS = {"A_s": "degC", "A_f": "degC", "M_s": "degC", "M_f": "degC", "eps_L": "-",
-         "compliance": "1/GPa"}
+UNITS = {n: _SPECS[n].unit for n in BASE_NAMES}
 
 Progress = Callable[[str], None]
 
@@ -112,7 +121,12 @@ def _call_hook(fn, *args):
 
 @dataclasses.dataclass
 class WireModel:
-    """Baseline wire-test parameters plus effects (values by name, effect params ``"<e>.<p>"``)."""
+    """Baseline wire-test parameters plus effects (values by name, effect params ``"<e>.<p>"``).
+
+    It answers what :class:`~sma_core.identify.transform.Transform` asks of a model (``names``,
+    ``index``, ``spec``, ``[name]``, ``effects``, ``with_parameters``), so a wire test is fitted
+    in the same coordinates and bounds as a record: the band's bounds are those of
+    :data:`sma_core.model.PAPER_PARAMETERS`."""
 
     effects: tuple[Effect, ...]
     values: dict[str, float]
@@ -122,6 +136,25 @@ class WireModel:
     def names(self) -> tuple[str, ...]:
         return BASE_NAMES + tuple(f"{e.name}.{p.name}" for e in self.effects
                                   for p in type(e).parameters)
+
+    def spec(self, name: str) -> Parameter:
+        if name in _SPECS:
+            return _SPECS[name]
+        for e in self.effects:
+            for p in type(e).parameters:
+                if name == f"{e.name}.{p.name}":
+                    return p
+        raise KeyError(f"unknown wire-test parameter {name!r}; the model has {', '.join(self.names)}")
+
+    def index(self, name: str) -> int:
+        self.spec(name)
+        return self.names.index(name)
+
+    def __getitem__(self, name: str) -> float:
+        return float(self.values[name])
+
+    def with_parameters(self, values: dict[str, float]) -> "WireModel":
+        return dataclasses.replace(self, values=dict(self.values, **values))
 
     def effect_vector(self, e: Effect) -> np.ndarray:
         return np.array([self.values[f"{e.name}.{p.name}"] for p in type(e).parameters])
@@ -145,45 +178,6 @@ class WireModel:
         return out
 
 
-class _Coords:
-    """Fit coordinates: A_s, log10 width_A, M_f, log10 width_M, eps_L, compliance, effect params."""
-
-    def __init__(self, model: WireModel):
-        self.model = model
-        lo = [0.0, math.log10(0.5), -20.0, math.log10(0.5), 0.0, -0.2]
-        hi = [200.0, math.log10(150.0), 200.0, math.log10(150.0), 0.1, 0.2]
-        self.scale = [10.0, 1.0, 10.0, 1.0, 0.01, 0.01]
-        self.eff = []
-        for e in model.effects:
-            for p in type(e).parameters:
-                s = max(abs(p.default), (p.upper - p.lower) / 20.0)
-                self.eff.append((f"{e.name}.{p.name}", s))
-                lo.append(p.lower)
-                hi.append(p.upper)
-                self.scale.append(s)
-        self.scale = np.array(self.scale)
-        self.lower = np.array(lo) / self.scale
-        self.upper = np.array(hi) / self.scale
-        fix = [1, 3]
-        self.lower[fix] = np.array(lo)[fix]
-        self.upper[fix] = np.array(hi)[fix]
-        self.scale[fix] = 1.0
-
-    def values(self, z) -> dict[str, float]:
-        x = np.clip(z, self.lower, self.upper) * self.scale
-        v = {"A_s": x[0], "A_f": x[0] + 10 ** x[1], "M_f": x[2], "M_s": x[2] + 10 ** x[3],
-             "eps_L": x[4], "compliance": x[5]}
-        for k, (name, _) in enumerate(self.eff):
-            v[name] = x[6 + k]
-        return {k: float(val) for k, val in v.items()}
-
-    def coordinates(self, v: dict) -> np.ndarray:
-        x = [v["A_s"], math.log10(max(v["A_f"] - v["A_s"], 0.5)), v["M_f"],
-             math.log10(max(v["M_s"] - v["M_f"], 0.5)), v["eps_L"], v["compliance"]]
-        x += [v[name] for name, _ in self.eff]
-        return np.clip(np.array(x) / self.scale, self.lower, self.upper)
-
-
 @dataclasses.dataclass
 class WireFit:
     model: WireModel
@@ -194,6 +188,8 @@ class WireFit:
     fit_percent: float                     # pooled held-out
     fit_percent_per_test: list[float]
     seconds: float
+    #: the solver's status of the fit to every file (:meth:`least_squares.Solution.summary`)
+    solver: dict = dataclasses.field(default_factory=dict)
 
     @property
     def k(self) -> int:
@@ -216,22 +212,23 @@ def _guess(exp: WireExperiment) -> dict:
             "eps_L": float(np.median(eps)), "compliance": 0.0}
 
 
-def _fit_tests(tests, model: WireModel, starts: Sequence[dict], scale: float) -> tuple[WireModel, float, np.ndarray]:
-    co = _Coords(model)
+def _fit_tests(tests, model: WireModel, starts: Sequence[dict], scale: float):
+    """Eq. W1 fitted to ``tests`` from each start (the suite's least-squares core, in the
+    coordinates of :class:`~sma_core.identify.transform.Transform`); the best fit, its cost,
+    the Transform and the solution."""
+    tf = Transform(model, model.names)
 
     def res(z):
-        m = dataclasses.replace(model, values=co.values(z))
+        m = tf.to_model(z)
         return np.concatenate([(m.strain(w.T, w.stress) - w.strain) / scale for w in tests])
 
     best = None
     for s in starts:
-        v = dict(model.values, **s)
-        r = optimize.least_squares(res, co.coordinates(v), bounds=(co.lower, co.upper),
-                                   method="trf", x_scale=1.0, diff_step=1e-3, max_nfev=200)
+        z0 = tf.coordinates(model.with_parameters(dict(model.values, **s)))
+        r = solve(res, z0, tf.lower, tf.upper, max_nfev=200)
         if best is None or r.cost < best.cost:
             best = r
-    m = dataclasses.replace(model, values=co.values(best.x))
-    return m, float(best.cost), best
+    return tf.to_model(best.x), float(best.cost), tf, best
 
 
 def fit_wire(exp: WireExperiment, effects: Sequence[EffectLike] = (), *, rig: Rig | None = None,
@@ -257,35 +254,31 @@ def fit_wire(exp: WireExperiment, effects: Sequence[EffectLike] = (), *, rig: Ri
     if effs:
         starts += [dict(s, **{f"{e.name}.{p.name}": p.default for e in effs
                               for p in type(e).parameters}) for s in starts[:2]]
-    fitted, cost, res = _fit_tests(tests, model, starts, scale)
+    fitted, cost, tf, res = _fit_tests(tests, model, starts, scale)
     # uncertainty: cov = s^2 (J^T J)^-1 tau in the coordinates, mapped to the parameters
-    co = _Coords(fitted)
     J = res.jac
+    if J is None:
+        J = forward_difference(lambda z: np.concatenate(
+            [(tf.to_model(z).strain(w.T, w.stress) - w.strain) / scale for w in tests]),
+            res.x, res.fun, tf.upper)
     r = res.fun
     tau = integrated_time(r)
     s2 = float(r @ r) / max(r.size - J.shape[1], 1)
     cov = np.linalg.pinv(J.T @ J) * s2 * tau
-    z = res.x
-    D = np.zeros((len(fitted.names), z.size))
-    h = 1e-6
-    base_v = co.values(z)
-    for j in range(z.size):
-        zj = z.copy()
-        zj[j] += h
-        vj = co.values(zj)
-        D[:, j] = [(vj[n] - base_v[n]) / h for n in fitted.names]
-    std = dict(zip(fitted.names, np.sqrt(np.maximum(np.diag(D @ cov @ D.T), 0.0)).tolist()))
+    D = tf.jacobian(res.x)
+    std = dict(zip(tf.free, np.sqrt(np.maximum(np.diag(D @ cov @ D.T), 0.0)).tolist()))
     inside = [fitted.strain(w.T, w.stress) for w in tests]
     preds = inside
     if cross_validate and len(tests) > 2:
         preds = []
         for k, w in enumerate(tests):
             rest = tests[:k] + tests[k + 1:]
-            mk, _, _ = _fit_tests(rest, fitted, [{}], scale)
+            mk, _, _, _ = _fit_tests(rest, fitted, [{}], scale)
             preds.append(mk.strain(w.T, w.stress))
     fp = fit_percent(np.concatenate([w.strain for w in tests]), np.concatenate(preds))
     per = [fit_percent(w.strain, p) for w, p in zip(tests, preds)]
-    return WireFit(fitted, std, cost, preds, inside, fp, per, time.perf_counter() - t0)
+    return WireFit(fitted, std, cost, preds, inside, fp, per, time.perf_counter() - t0,
+                   res.summary())
 
 
 def _bic(exp: WireExperiment, f: WireFit, n_eff: float) -> float:
@@ -428,7 +421,10 @@ def diagnose_wire(exp: WireExperiment, *, effects: Sequence[EffectLike] = (),
                      "uncertainty": {n: {"value": f0.model.values[n], "std": f0.std.get(n),
                                          "unit": UNITS.get(n, ""), "identifiable": True}
                                      for n in f0.model.names},
-                     "warnings": []},
+                     "solver": f0.solver,
+                     "warnings": [] if f0.solver.get("converged", True) else [
+                         f"the fit stopped at its evaluation budget before converging (scipy "
+                         f"status {f0.solver['status']}: {f0.solver['message']})"]},
         "where_it_fails": first["regimes"],
         "summary": [f"strain: {r['share_of_error']:.0%} of the error in '{r['region']}' "
                     f"({r['share_of_time']:.0%} of the samples)" for r in first["regimes"][:3]],
