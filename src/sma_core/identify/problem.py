@@ -203,8 +203,9 @@ class Data:
         return min(FIT_DT_MAX, period, 1.5 / fast if fast > 0 else FIT_DT_MAX)
 
     def simulate(self, model: Model, piece: Piece, *, forced: bool = False, stop: int | None = None,
-                 dt_max: float | None = None) -> Trajectory:
-        """Free-run (or temperature-forced) simulation of a piece up to sample ``stop``."""
+                 dt_max: float | None = None, every: int = 1) -> Trajectory:
+        """Free-run (or temperature-forced) simulation of a piece up to sample ``stop`` (every
+        ``every``-th sample kept: the integration is the same)."""
         n = piece.t.size if stop is None else stop
         kw = {k: (tuple(a[:n] for a in v) if isinstance(v, tuple) else v[:n])
               for k, v in piece.inputs.items()}
@@ -213,7 +214,8 @@ class Data:
                 raise ValueError("a temperature-forced simulation needs measured T_a and T_b")
             kw["temperatures"] = (piece.T_smooth[0][:n], piece.T_smooth[1][:n])
         return simulate(model, piece.t[:n], theta0=piece.theta0, T0=piece.T0,
-                        dt_max=dt_max if dt_max is not None else self.dt_max(model), **kw)
+                        dt_max=dt_max if dt_max is not None else self.dt_max(model), every=every,
+                        **kw)
 
     def predict(self, model: Model, *, forced: bool = False,
                 dt_max: float | None = None) -> list[Trajectory]:
@@ -238,11 +240,16 @@ class Data:
         parts = []
         for p in self.pieces:
             sl = p.segment(segment)
-            stop = p.cut if segment == "fit" else None
-            tr = self.simulate(model, p, forced=forced, stop=stop)
+            if segment == "fit":
+                # the fit segment starts at sample 0: keep only the samples the residual uses
+                tr = self.simulate(model, p, forced=forced, stop=p.cut, every=step)
+                sl_hat = slice(None)
+            else:
+                tr = self.simulate(model, p, forced=forced)
+                sl_hat = sl
             for c in chans:
                 y = p.y[c][sl][::step]
-                yhat = tr[PREDICTS[c]][sl][::step]
+                yhat = tr[PREDICTS[c]][sl_hat] if segment == "fit" else tr[PREDICTS[c]][sl][::step]
                 parts.append((y - yhat) / self.scales[c])
         r = np.concatenate(parts)
         if not np.all(np.isfinite(r)):
