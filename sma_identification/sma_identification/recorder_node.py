@@ -66,14 +66,15 @@ class RecorderNode(Node):
         on_change(self, TABLE, apply=self.p.update)
         self.lock = threading.Lock()
         self.recording = self.last_bag = None
-        self._subs, self._qos = {}, {}
-        self._topics, latched = {}, set()
+        self._subs, self._qos, self._publisher_qos = {}, {}, {}
+        self._topics, self._contract_qos, latched = {}, {}, set()
         for entry in self.p['topics']:
             name, typ = contract.topic_entry(entry)
             full = self.resolve_topic_name(name)
             self._topics[full] = typ
             if name.lstrip('/') in LATCHED:
                 latched.add(full)
+            self._contract_qos[full] = contract.offered_qos(name)
         self._latched = latched
         self.sample_topic = self.resolve_topic_name(contract.SAMPLE_TOPIC)
         for name in self._topics:
@@ -114,6 +115,11 @@ class RecorderNode(Node):
 
         def on_message(data, topic=topic):
             stamp = self.get_clock().now().nanoseconds
+            if topic not in self._publisher_qos:
+                # before the first message is queued: the bag stores the QoS of the
+                # publishers this message came from (see _offered_qos)
+                self._publisher_qos[topic] = [as_names(p.qos_profile) for p in
+                                              self.get_publishers_info_by_topic(topic)]
             with self.lock:
                 if self.recording is not None:
                     self.recording.offer(topic, stamp, data)
@@ -132,8 +138,10 @@ class RecorderNode(Node):
         if self.p['qos_reliability'] != 'auto' and self.p['qos_durability'] != 'auto':
             return
         for topic in self._topics:
-            if not self.get_publishers_info_by_topic(topic):
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
                 continue
+            self._publisher_qos[topic] = [as_names(p.qos_profile) for p in publishers]
             want = self._choose_qos(topic)
             if want != self._qos.get(topic):
                 self.get_logger().info(f'{topic}: the publishers offer {want[0].name.lower()}, '
@@ -141,12 +149,16 @@ class RecorderNode(Node):
                 self._subscribe(topic, *want)
 
     def _offered_qos(self, topic):
-        """What rosbag2 stores for ``ros2 bag play``: the publishers' offered QoS (the
-        subscription's own when no publisher is known yet)."""
-        offered = [as_names(p.qos_profile) for p in self.get_publishers_info_by_topic(topic)]
+        """What rosbag2 stores for ``ros2 bag play``: the QoS the topic's publishers offer.
+        Asked by the bag writer when the topic's first message is written (or at the end,
+        for a topic that got none), so a recorder started before its driver stores the
+        driver's: the publishers as seen at that first message (or by the last graph check),
+        else what the suite's writer of that topic offers (``contract.OFFERED_QOS``), else
+        the subscription's own."""
         rel, dur = self._qos[topic]
-        return offered or [{'history': 'keep_last', 'depth': self.p['qos_depth'],
-                            'reliability': rel.name.lower(), 'durability': dur.name.lower()}]
+        return (self._publisher_qos.get(topic) or self._contract_qos[topic]
+                or {'history': 'keep_last', 'depth': self.p['qos_depth'],
+                    'reliability': rel.name.lower(), 'durability': dur.name.lower()})
 
     # ------------------------------------------------------------ recording
     def _new_bag_path(self):
@@ -167,7 +179,8 @@ class RecorderNode(Node):
             return False, f'{bag} exists already: a bag is never overwritten', str(bag)
         bag.parent.mkdir(parents=True, exist_ok=True)
         try:
-            rec = Recording(bag, self._topics, {t: self._offered_qos(t) for t in self._topics},
+            offered = {t: (lambda t=t: self._offered_qos(t)) for t in self._topics}
+            rec = Recording(bag, self._topics, offered,
                             storage=self.p['storage'], chunk_seconds=self.p['chunk_seconds'],
                             queue_size=self.p['queue_size'], logger=self.get_logger(),
                             custom_data={'sma.recorder': 'sma_identification/recorder'},

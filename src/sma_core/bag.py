@@ -900,12 +900,6 @@ class BagWriter:
         self.close()
 
 
-#: What a driver's writer of sma/sample offers (docs/driver-contract.md, QoS): the
-#: profile write_bag stores, so ``ros2 bag play`` offers the samples as a driver does.
-SAMPLE_OFFERED_QOS = {"history": "keep_last", "depth": 5000, "reliability": "reliable",
-                      "durability": "transient_local"}
-
-
 def write_bag(record: Record, path: str | os.PathLike, *, storage: str = "mcap",
               t0_ns: int | None = None) -> Path:
     """Write a Record as a bag of sma_msgs/Sample on /sma/sample (e.g. to replay
@@ -917,7 +911,7 @@ def write_bag(record: Record, path: str | os.PathLike, *, storage: str = "mcap",
     ``t0_ns`` defaults to the record's own (``meta["t0_ns"]``, a bag's first stamp)
     and, for a record without one (a CSV), to the moment of writing for its first
     sample, so the bag has a real date. The topic's QoS is what a driver offers
-    (:data:`SAMPLE_OFFERED_QOS`)."""
+    (``sma_core.contract.SAMPLE_WRITER_QOS``)."""
     store = suite_typestore()
     Sample = store.types[SAMPLE_TYPE]
     Header = store.types["std_msgs/msg/Header"]
@@ -933,7 +927,7 @@ def write_bag(record: Record, path: str | os.PathLike, *, storage: str = "mcap",
     n = len(record)
     col = record_columns(record)   # the Sample's fields (sma_core.contract.from_record)
     with BagWriter(path, storage=storage, chunk_seconds=0) as w:
-        w.add_topic(SAMPLE_TOPIC, SAMPLE_TYPE, qos=SAMPLE_OFFERED_QOS)
+        w.add_topic(SAMPLE_TOPIC, SAMPLE_TYPE, qos=contract.SAMPLE_WRITER_QOS)
         for k in range(n):
             ns = t0_ns + int(round(record.t[k] * 1e9))
             msg = Sample(header=Header(stamp=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000),

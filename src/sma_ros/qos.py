@@ -15,7 +15,12 @@ def profile(qos, depth=None):
 
 
 def as_names(profile):
-    """An rclpy QoS profile as the names a bag stores (``sma_core.bag.qos_from_dict``)."""
+    """An rclpy QoS profile as the names and nanoseconds a bag stores, every policy
+    (``sma_core.bag.qos_profile``: what ``ros2 bag record`` keeps of an offered QoS)."""
     return {'history': profile.history.name.lower(), 'depth': int(profile.depth),
             'reliability': profile.reliability.name.lower(),
-            'durability': profile.durability.name.lower()}
+            'durability': profile.durability.name.lower(),
+            'deadline': profile.deadline.nanoseconds, 'lifespan': profile.lifespan.nanoseconds,
+            'liveliness': profile.liveliness.name.lower(),
+            'liveliness_lease_duration': profile.liveliness_lease_duration.nanoseconds,
+            'avoid_ros_namespace_conventions': bool(profile.avoid_ros_namespace_conventions)}

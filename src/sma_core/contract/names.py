@@ -23,6 +23,14 @@ WIRE_TEMPERATURE_TOPICS = ("sma/wire_a/temperature", "sma/wire_b/temperature")
 CONTROLLER_STATE_TOPIC = "sma/controller/state"
 REFERENCE_TOPIC = "sma/reference"
 FIT_SUMMARY_TOPIC = "sma/identification/summary"
+#: The live twin (sma_identification/twin): its state, and its prediction on the
+#: driver's standard messages (the mirrors' types) under sma/twin/.
+TWIN_STATE_TOPIC = "sma/twin/state"
+TWIN_JOINT_STATES_TOPIC = "sma/twin/joint_states"
+TWIN_LOAD_CELL_TOPIC = "sma/twin/load_cell"
+TWIN_WIRE_TEMPERATURE_TOPICS = ("sma/twin/wire_a/temperature", "sma/twin/wire_b/temperature")
+TWIN_ERROR_TOPIC = "sma/twin/error"
+TWIN_FIT_TOPIC = "sma/twin/fit_percent"
 DIAGNOSTICS_TOPIC = "/diagnostics"
 CLOCK_TOPIC = "/clock"
 
@@ -43,6 +51,13 @@ TOPIC_TYPES: dict[str, str] = {
     REFERENCE_TOPIC: "std_msgs/msg/Float64",
     DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
     CLOCK_TOPIC: "rosgraph_msgs/msg/Clock",
+    TWIN_STATE_TOPIC: "sma_msgs/msg/TwinState",
+    TWIN_JOINT_STATES_TOPIC: "sensor_msgs/msg/JointState",
+    TWIN_LOAD_CELL_TOPIC: "geometry_msgs/msg/WrenchStamped",
+    TWIN_WIRE_TEMPERATURE_TOPICS[0]: "sensor_msgs/msg/Temperature",
+    TWIN_WIRE_TEMPERATURE_TOPICS[1]: "sensor_msgs/msg/Temperature",
+    TWIN_ERROR_TOPIC: "std_msgs/msg/Float64MultiArray",
+    TWIN_FIT_TOPIC: "std_msgs/msg/Float64MultiArray",
 }
 
 #: Frame of the Sample and of the load-cell wrench: z along the shaft axis, positive
@@ -88,6 +103,26 @@ STATE_QOS = Qos("reliable", "volatile", 1000)
 REFERENCE_QOS = Qos("reliable", "volatile", 10)
 #: The recorder's fit summary, latched: a late subscriber gets the last one.
 SUMMARY_QOS = Qos("reliable", "transient_local", 1)
+#: The twin's state and its standard messages, one per sample (2 s for a stalled reader).
+TWIN_QOS = Qos("reliable", "volatile", 1000)
+
+#: What the suite's writer of each topic offers (a recorder stores it for a topic whose
+#: publisher it has not seen, so ``ros2 bag play`` offers what the suite's node would).
+OFFERED_QOS: dict[str, Qos] = {
+    SAMPLE_TOPIC: SAMPLE_WRITER_QOS, COMMAND_TOPIC: COMMAND_QOS, RIG_TOPIC: RIG_QOS,
+    JOINT_STATES_TOPIC: MIRROR_QOS, LOAD_CELL_TOPIC: MIRROR_QOS,
+    WIRE_TEMPERATURE_TOPICS[0]: MIRROR_QOS, WIRE_TEMPERATURE_TOPICS[1]: MIRROR_QOS,
+    CONTROLLER_STATE_TOPIC: STATE_QOS, REFERENCE_TOPIC: REFERENCE_QOS,
+    FIT_SUMMARY_TOPIC: SUMMARY_QOS, DIAGNOSTICS_TOPIC: DIAGNOSTICS_QOS, CLOCK_TOPIC: CLOCK_QOS,
+    **{t: TWIN_QOS for t in (TWIN_STATE_TOPIC, TWIN_JOINT_STATES_TOPIC, TWIN_LOAD_CELL_TOPIC,
+                             *TWIN_WIRE_TEMPERATURE_TOPICS, TWIN_ERROR_TOPIC, TWIN_FIT_TOPIC)},
+}
+
+
+def offered_qos(name: str) -> Qos | None:
+    """What the suite's writer of topic ``name`` offers (:data:`OFFERED_QOS`; a relative name,
+    or an absolute one in the root namespace); None for a topic the suite does not write."""
+    return OFFERED_QOS.get(name) or OFFERED_QOS.get(name.lstrip("/"))
 
 
 def topic_entry(entry: str) -> tuple[str, str]:
