@@ -4,12 +4,13 @@
   <name>sma_identification</name>
   <version>0.1.0</version>
   <description>
-    Recorder and identification node of the SMA actuator: records samples to bags or CSV and runs the core library's identification, publishing sma_msgs/FitSummary.
+    Recorder, identification and live twin nodes of the SMA actuator: records samples to bags or CSV, runs the core library's identification as an action (sma_msgs/FitRecording), publishing sma_msgs/FitSummary, and runs a model beside the bench (sma_msgs/TwinState).
   </description>
   <maintainer email="maintainers@sma-suite.org">SMA suite maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>sma_msgs</exec_depend>
   <exec_depend>sma_core</exec_depend>
   <exec_depend>sma_ros</exec_depend>

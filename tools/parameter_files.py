@@ -17,7 +17,8 @@ NODES = (('sma_plant', 'plant', 'sma_plant.parameters', 'PLANT'),
          ('sma_plant', 'daq_driver', 'sma_plant.parameters', 'DAQ_DRIVER'),
          ('sma_plant', 'replay', 'sma_plant.parameters', 'REPLAY'),
          ('sma_control', 'controller', 'sma_control.parameters', 'CONTROLLER'),
-         ('sma_identification', 'recorder', 'sma_identification.parameters', 'RECORDER'))
+         ('sma_identification', 'recorder', 'sma_identification.parameters', 'RECORDER'),
+         ('sma_identification', 'twin', 'sma_identification.parameters', 'TWIN'))
 
 
 def expected():

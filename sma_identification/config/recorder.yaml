@@ -8,6 +8,7 @@
     - sma/command
     - sma/controller/state
     - sma/rig
+    - sma/twin/state
     - /diagnostics
     output_dir: recordings
     bag_path: ''

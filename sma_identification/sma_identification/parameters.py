@@ -1,16 +1,18 @@
-"""The recorder's parameters (``sma_identification/recorder``), one table: descriptions,
-ranges, read-only, and the core's checks; the shipped parameter file ``config/recorder.yaml``
-holds their defaults."""
+"""The parameters of ``sma_identification/recorder`` and ``sma_identification/twin``, one
+table each: descriptions, ranges, read-only, and the core's checks; the shipped parameter
+files ``config/recorder.yaml`` and ``config/twin.yaml`` hold their defaults."""
 
 from sma_core import contract
 from sma_core.record_checks import ON_JUMP
 from sma_core.record_checks import ON_STUCK
+from sma_core.twin import DEFAULT_WINDOW
 from sma_ros.parameters import Param
+from sma_ros.parameters import STRING_ARRAY
 
 #: Topics recorded by default: the driver's sample and rig, the commands, the controller's
-#: state, the diagnostics (relative names: under the recorder's namespace).
+#: state, the live twin's state (model beside measurement), the diagnostics (relative names: under the recorder's namespace).
 DEFAULT_TOPICS = [contract.SAMPLE_TOPIC, contract.COMMAND_TOPIC, contract.CONTROLLER_STATE_TOPIC,
-                  contract.RIG_TOPIC, contract.DIAGNOSTICS_TOPIC]
+                  contract.RIG_TOPIC, contract.TWIN_STATE_TOPIC, contract.DIAGNOSTICS_TOPIC]
 RELIABILITY = ('auto', 'reliable', 'best_effort')
 DURABILITY = ('auto', 'transient_local', 'volatile')
 STORAGES = ('mcap', 'sqlite3')
@@ -62,4 +64,31 @@ RECORDER = (
           'refuse or split at the jump.', choices=ON_JUMP),
     Param('stats_period', 5.0, 'Seconds between progress lines in the log while recording.',
           range=(0.1, 3600.0), read_only=True),
+)
+
+
+TWIN = (
+    Param('model', '', 'The model the twin runs: "" = the baseline on the rig (plus effects), or '
+          'a report.json of sma-identify / ~/fit (or its directory): the model of its ladder step '
+          '`rung`, on the report\'s rig.', read_only=True),
+    Param('rung', -1, 'With model: the ladder step of the report (-1: the last, every effect the '
+          'diagnosis added; 0: the fitted start model).', range=(-100, 100), read_only=True),
+    Param('rig', '', 'Without model: the bench constants, a shipped rig by name or a rig file ("" = '
+          'the rig the driver announces on sma/rig, waited for at start).', read_only=True),
+    Param('effects', STRING_ARRAY, 'Without model: effects added to the baseline (ids or '
+          'file.py:Class).', read_only=True),
+    Param('model_parameters', STRING_ARRAY, 'Model parameter values "name=value" (SI), e.g. '
+          '"R=31".', read_only=True),
+    Param('effect_files', STRING_ARRAY, 'With model: "name=file.py:Class" for each effect of the '
+          'report that is not in the catalogue (a user\'s effect file).', read_only=True),
+    Param('window', DEFAULT_WINDOW, 'Samples of the running fit % (5000 = 10 s at 500 Hz).',
+          range=(2, 10_000_000), read_only=True),
+    Param('batch_period', 0.01, 'How often the waiting samples are taken, s; each one is '
+          'predicted and published (shorter: less latency, more wake-ups).',
+          range=(0.0005, 1.0), read_only=True),
+    Param('standard_messages', True, 'Also publish the prediction on standard messages '
+          '(sma/twin/joint_states, load_cell, wire_*/temperature) and the error and fit % '
+          '(sma/twin/error, sma/twin/fit_percent).', read_only=True),
+    Param('diagnostics_period', 1.0, 'Seconds between /diagnostics (fit %, cost, samples '
+          'predicted).', range=(0.1, 60.0), read_only=True),
 )

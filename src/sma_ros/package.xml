@@ -17,6 +17,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>sma_msgs</exec_depend>
   <exec_depend>sma_core</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
