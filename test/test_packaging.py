@@ -29,6 +29,7 @@ LIBRARIES = {
     'matplotlib': ('python3-matplotlib', 'matplotlib'),
     'pymodbus': ('python3-pymodbus', 'pymodbus'), 'serial': ('python3-serial', 'pyserial'),
     'rosbags': ('python3-rosbags-pip', 'rosbags'), 'mcap': ('mcap-ros2-support', 'mcap'),
+    'tqdm': ('python3-tqdm', 'tqdm'),
 }
 #: Package directory -> the directories of its Python sources.
 PACKAGES = {

@@ -31,7 +31,7 @@ def test_the_shipped_files_hold_the_tables_defaults_and_are_installed():
     sys.path.insert(0, str(ROOT / 'tools'))
     import parameter_files
     expected = parameter_files.expected()
-    assert len(expected) == 5
+    assert len(expected) == 6
     for path, text in expected.items():
         assert path.read_text() == text, f'{path} is stale: run tools/parameter_files.py'
         installed = _share(path.parent.parent.name) / 'config' / path.name
@@ -79,7 +79,10 @@ def test_every_other_node_starts_from_its_shipped_file(start_executable, tmp_pat
     recorder = start_executable('sma_identification', 'recorder', '--ros-args', '--params-file',
                                 str(_file('sma_identification', 'recorder')), cwd=tmp_path)
     recorder.wait_for_log(r'subscribed to /sma/sample, /sma/command, /sma/controller/state, '
-                          r'/sma/rig, /diagnostics', timeout=90)
+                          r'/sma/rig, /sma/twin/state, /diagnostics', timeout=90)
+    twin = start_executable('sma_identification', 'twin', '--ros-args', '--params-file',
+                            str(_file('sma_identification', 'twin')), cwd=tmp_path)
+    twin.wait_for_log(r"waiting for the driver's rig on /sma/rig", timeout=90)
     replay = start_executable('sma_plant', 'replay', '--ros-args', '--params-file',
                               str(_file('sma_plant', 'replay')), '-p', f'record:={csv}',
                               cwd=tmp_path)
@@ -88,7 +91,7 @@ def test_every_other_node_starts_from_its_shipped_file(start_executable, tmp_pat
                            str(_file('sma_plant', 'daq_driver')), cwd=tmp_path)
     time.sleep(5.0)   # unconfigured (no channel map, no autostart), it waits for a lifecycle call
     assert daq.poll() is None, daq.read_log()
-    for proc in (recorder, replay, daq):
+    for proc in (recorder, twin, replay, daq):
         assert 'Traceback' not in proc.read_log()
 
 
