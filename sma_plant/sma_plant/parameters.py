@@ -26,6 +26,18 @@ def _bound(name):
     b = SAFETY_BOUNDS[name]
     return {'range': (b.lower, b.upper), 'check': functools.partial(check_limit, name)}
 
+
+#: The safety thresholds every driver runs (sma_core.safety.DriveSafety).
+SAFETY = (
+    Param('command_timeout', DEFAULT_COMMAND_TIMEOUT, 'Watchdog, s: no valid command for this '
+          'long cuts both currents (SAFETY_STALE_COMMAND).' + LIVE, **_bound('command_timeout')),
+    Param('temperature_limit', DEFAULT_TEMPERATURE_LIMIT, 'Wire over-temperature cut-off, degC '
+          '(SAFETY_OVER_TEMPERATURE).' + LIVE, **_bound('temperature_limit')),
+    Param('temperature_hysteresis', DEFAULT_TEMPERATURE_HYSTERESIS, 'Re-enable after a cut once '
+          'both wires read below temperature_limit - this, degC.' + LIVE,
+          **_bound('temperature_hysteresis')),
+)
+
 PLANT = (
     Param('rig', DEFAULT_RIG, f'The bench: a shipped rig by name ({", ".join(shipped_rigs())}) '
           'or a rig YAML file (keys of shared/spec/data-format.md, SI units); "" = the '
@@ -47,12 +59,7 @@ PLANT = (
           read_only=True),
     Param('dt_max', DEFAULT_DT_MAX, 'Largest internal integration step, s (RK4; 1e-3 = 1 kHz).',
           range=(1e-5, 1e-3), read_only=True),
-    Param('command_timeout', DEFAULT_COMMAND_TIMEOUT, 'Watchdog, s: no valid command for this '
-          'long cuts both currents (SAFETY_STALE_COMMAND).' + LIVE, **_bound('command_timeout')),
-    Param('temperature_limit', DEFAULT_TEMPERATURE_LIMIT, 'Wire over-temperature cut-off, degC '
-          '(SAFETY_OVER_TEMPERATURE).' + LIVE, **_bound('temperature_limit')),
-    Param('temperature_hysteresis', DEFAULT_TEMPERATURE_HYSTERESIS, 'Re-enable below '
-          'temperature_limit - this, degC.' + LIVE, **_bound('temperature_hysteresis')),
+    *SAFETY,
     Param('initial_angle', 0.0, 'Shaft angle at start, rad.', range=(-math.pi, math.pi),
           read_only=True),
     Param('real_time', True, 'true: paced on the steady clock, stamps on the system clock. '
@@ -81,12 +88,7 @@ DAQ_DRIVER = (
     Param('rate_hz', 500.0, 'Sample rate asked of the device (serial) or poll rate (Modbus), Hz: '
           'one Sample per device sample. An ADAM-6024 converts about 10 samples/s.',
           range=(0.1, 5000.0)),
-    Param('command_timeout', DEFAULT_COMMAND_TIMEOUT, 'Watchdog, s: no valid command for this '
-          'long cuts both currents (SAFETY_STALE_COMMAND).' + LIVE, **_bound('command_timeout')),
-    Param('temperature_limit', DEFAULT_TEMPERATURE_LIMIT, 'Wire over-temperature cut-off, degC '
-          '(SAFETY_OVER_TEMPERATURE).' + LIVE, **_bound('temperature_limit')),
-    Param('temperature_hysteresis', DEFAULT_TEMPERATURE_HYSTERESIS, 'Re-enable hysteresis, '
-          'degC.' + LIVE, **_bound('temperature_hysteresis')),
+    *SAFETY,
     Param('recovery_samples', 50, 'Good samples in a row after a device fault before the drive '
           'is enabled again.', range=(1, 1_000_000)),
     Param('reconnect_after', 0.5, 'Seconds without a good sample (bad frames, faulty readings) '

@@ -115,7 +115,8 @@ def run(record, out_dir, rig=None, progress: Progress | None = None, *,
     say = _timed(progress)
     out = _check_out(out_dir)
     rig_obj = _rig(rig, record if isinstance(record, (Record, WireExperiment)) else None)
-    rec = _record(record, rig_obj)
+    # no rig given: the loader keeps the record's own (a bag holds the one its driver announced)
+    rec = _record(record, rig_obj if rig is not None else None)
     resolve_effects(list(effects) + list(extra_candidates))
     if isinstance(rec, WireExperiment):
         record_checks.raise_first(record_checks.find_implausible_wire(rec))
