@@ -363,3 +363,23 @@ def test_the_node_shuts_down_cleanly_on_sigint_and_sigterm(start_executable, sig
     assert ctrl.wait(timeout=20) == 0
     text = ctrl.read_log()
     assert 'Traceback' not in text, text
+
+
+@pytest.mark.slow
+def test_the_loop_is_timed_from_outside_with_no_instrumentation_in_the_node(tmp_path, ros_env):
+    """sma-experiment loop-timing: plant, controller and recorder as processes; the loop's
+    instants are its state messages' stamps in the recorder's bag, its CPU time the process's
+    own. The product node has no timing parameter any more."""
+    import json
+    from sma_control.parameters import CONTROLLER
+    assert not [p.name for p in CONTROLLER if 'timing' in p.name]
+    out = subprocess.run([sys.executable, '-m', 'sma_core.cli.experiment', 'loop-timing',
+                          '--duration', '3', '--executor', 'events', '--out', str(tmp_path)],
+                         env=ros_env, capture_output=True, text=True, timeout=400)
+    assert out.returncode == 0, out.stdout + out.stderr
+    r = json.loads((tmp_path / 'loop_timing.json').read_text())['runs']['events']
+    print(f"loop timing from outside: {r['callbacks']} states in {r['duration_s']:.2f} s, "
+          f"{r['mean_rate_hz']:.1f} Hz, CPU {r['cpu_share']:.1%}, load {os.getloadavg()[0]:.1f}")
+    assert r['callbacks'] > 0.3 * 500 * 3 and 2.5 < r['duration_s'] <= 3.01
+    assert 0.0 < r['cpu_share'] < 2.0
+    assert (tmp_path / 'states_events' / 'metadata.yaml').is_file()

@@ -56,7 +56,10 @@ def probe():
 
 
 def start_plant(start_executable, *params):
-    args = ['--ros-args', '-p', f'command_timeout:={TIMEOUT}', '-p', 'publish_mirrors:=false']
+    # The pendulum-only rig these fault tests were written on (the plant's default is now the
+    # torque rig, the paper's elastic load); the controller takes it from the plant's sma/rig.
+    args = ['--ros-args', '-p', f'command_timeout:={TIMEOUT}', '-p', 'publish_mirrors:=false',
+            '-p', 'rig:=default']
     for p in params:
         args += ['-p', p]
     return start_executable('sma_plant', 'plant', *args)
