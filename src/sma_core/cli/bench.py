@@ -364,11 +364,15 @@ def diagnose_record(bag: Path, args) -> int:
     """Diagnose the bag into DIR/diagnosis, as ``sma-identify diagnose DIR/bag`` does (the rig:
     the one the plant announced, recorded in the bag), and print the story in a few lines."""
     from ..identify.api import diagnose
+    from ..identify.progress import Display
     out = args.out / "diagnosis"
     print(f"sma bench: diagnosing {bag} (the fitter is not told the plant's effects)",
           file=sys.stderr)
-    report = diagnose(bag, out,
-                      progress=lambda line: print(f"sma bench: {line}", file=sys.stderr))
+    display = Display(sys.stderr, prefix="sma bench: ")
+    try:
+        report = diagnose(bag, out, progress=display)
+    finally:
+        display.close()
     for step in report.get("ladder", []):
         fits = ", ".join(f"{c} {v:.1f} %" for c, v in (step.get("fit_percent") or {}).items()
                          if v is not None)
