@@ -26,7 +26,7 @@ LIBRARIES = {
     'numpy': ('python3-numpy', 'numpy'), 'scipy': ('python3-scipy', 'scipy'),
     'numba': ('python3-numba', 'numba'), 'yaml': ('python3-yaml', 'pyyaml'),
     'ruamel': ('python3-ruamel.yaml', 'ruamel.yaml'),
-    'matplotlib': ('python3-matplotlib', 'matplotlib'),
+    'matplotlib': ('python3-matplotlib', 'matplotlib'), 'tqdm': ('python3-tqdm', 'tqdm'),
     'pymodbus': ('python3-pymodbus', 'pymodbus'), 'serial': ('python3-serial', 'pyserial'),
     'rosbags': ('python3-rosbags-pip', 'rosbags'), 'mcap': ('mcap-ros2-support', 'mcap'),
 }

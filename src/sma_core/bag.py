@@ -456,8 +456,8 @@ def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
     sample_topic = wanted.pick(conns, 0, source)
     if sample_topic is None:
         topics = sorted({c.topic for c in conns})
-        raise RecordError(f"no {wanted.pairs[0][0] or contract.SAMPLE_TOPIC} topic in the bag "
-                          f"(it has {topics})", file=source)
+        raise RecordError(f"no {wanted.pairs[0][0] or SAMPLE_TOPIC} topic in the bag, in any "
+                          f"namespace (it has {topics})", file=source)
     command_topic = wanted.pick(conns, 1, source)
     rig_topic = wanted.pick(conns, 2, source) if rig is None else None
     chosen = {t for t in (sample_topic, command_topic, rig_topic) if t}

@@ -19,6 +19,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-ruamel.yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-pymodbus</exec_depend>
   <exec_depend>python3-serial</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
