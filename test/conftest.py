@@ -194,9 +194,12 @@ class LoggedPopen(subprocess.Popen):
 FAVOURED_NICE = -10
 
 
-def _favour(proc, nice=FAVOURED_NICE):
+def _favour(proc, nice=FAVOURED_NICE, realtime=0):
     """Every thread of ``proc`` at ``nice`` (Linux: a nice value is per thread, and threads
-    made later inherit their creator's)."""
+    made later inherit their creator's); with ``realtime`` 1..99, at SCHED_FIFO of that
+    priority instead, as test_daq_driver_process runs its DAQ driver and simulated hardware
+    (for a loop that sleeps between its ticks; the kernel still keeps 5 % of each second for
+    the rest). Left as it is where the OS refuses."""
     tids = [proc.pid]
     try:
         tids += [int(t) for t in os.listdir(f'/proc/{proc.pid}/task') if int(t) != proc.pid]
@@ -204,7 +207,10 @@ def _favour(proc, nice=FAVOURED_NICE):
         pass
     for tid in tids:
         try:
-            os.setpriority(os.PRIO_PROCESS, tid, nice)
+            if realtime:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(realtime))
+            else:
+                os.setpriority(os.PRIO_PROCESS, tid, nice)
         except OSError:
             pass
     return proc
@@ -226,7 +232,8 @@ def pytest_runtest_makereport(item, call):
 
 @pytest.fixture
 def start_executable(request, ros_env, tmp_path):
-    """Factory: ``start_executable(package, executable, *args, env=None, cwd=None)`` -> LoggedPopen.
+    """Factory: ``start_executable(package, executable, *args, env=None, cwd=None, realtime=0)``
+    -> LoggedPopen (``realtime`` 1..99: at SCHED_FIFO of that priority, see ``favour``).
 
     Resolves the executable through the ament index exactly as ``./sma run``
     does (``<prefix>/lib/<package>/<executable>``); ``env`` entries are added to
@@ -234,7 +241,7 @@ def start_executable(request, ros_env, tmp_path):
     """
     started = []
 
-    def start(package, executable, *args, env=None, cwd=None):
+    def start(package, executable, *args, env=None, cwd=None, realtime=0):
         environ = dict(ros_env)
         environ.update(env or {})
         saved = os.environ.get('AMENT_PREFIX_PATH')
@@ -254,6 +261,8 @@ def start_executable(request, ros_env, tmp_path):
                                stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
                                start_new_session=True)
         proc.log_path = log_path
+        if realtime:   # at once, so every thread it makes inherits it
+            _favour(proc, realtime=realtime)
         started.append(proc)
         return proc
 

@@ -119,31 +119,44 @@ def _in_process(mode):
                             AMPLITUDE[mode], FREQUENCY, window=Window(), seed=0)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize('mode', ['torque', 'position'])
-def test_plant_then_controller_as_typed_commands_flow_and_the_output_tracks(start_executable,
-                                                                             client, tmp_path,
-                                                                             favour, mode):
+#: SCHED_FIFO priority of the plant and the controller in these tests (conftest ``favour``):
+#: at nice -10, load 6-8, every run had stale-sample episodes (the old nodes as the new: 12-26
+#: a minute); the 500 Hz loop of a bench is given the CPU it needs.
+LOOP_PRIORITY = 10
+#: The recorder's, below the loop's (it writes what it got whenever it can).
+RECORDER_PRIORITY = 5
+
+#: Runs tried per mode; a run whose window the machine starved (a watchdog cut in the plant,
+#: or a stale-sample safe state in the controller: both the guards working as designed) is
+#: not a measurement of tracking, as in test_daq_driver_process.
+ATTEMPTS = 3
+
+
+def _run_once(start_executable, client, favour, tmp_path, mode, attempt):
+    """Recorder, plant and controller as typed, the reference set live; the window's figures."""
     from sma_core.bag import read_bag
     # The suite's recorder keeps what this test checks (a Python reader of two 500 Hz topics
     # in the test process loses messages on a loaded machine); started first, as a user
     # records a run from its start.
-    bag = tmp_path / 'bag'
-    recorder = favour(start_executable('sma_identification', 'recorder', '--ros-args',
-                                         '-p', 'autostart:=true', '-p', f'bag_path:={bag}',
-                                         '-p', 'stats_period:=0.5',
-                                         '-p', 'topics:=[/sma/sample, /sma/controller/state]'))
+    bag = tmp_path / f'bag{attempt}'
+    procs = [favour(start_executable('sma_identification', 'recorder', '--ros-args',
+                                     '-p', 'autostart:=true', '-p', f'bag_path:={bag}',
+                                     '-p', 'stats_period:=0.5',
+                                     '-p', 'topics:=[/sma/sample, /sma/controller/state]'),
+                   realtime=RECORDER_PRIORITY)]
+    recorder = procs[0]
     recorder.wait_for_log(r'recording to', timeout=60)
     if mode == 'position':
         # the controller first: it waits for a driver's rig, then takes the plant's
         ctrl = favour(start_executable('sma_control', 'controller', '--ros-args',
-                                         '-p', f'mode:={mode}'))
+                                       '-p', f'mode:={mode}'), realtime=LOOP_PRIORITY)
         ctrl.wait_for_log(r"waiting for the driver's rig on /sma/rig", timeout=60)
-        favour(start_executable('sma_plant', 'plant'))
+        procs += [ctrl, favour(start_executable('sma_plant', 'plant'), realtime=LOOP_PRIORITY)]
     else:
-        favour(start_executable('sma_plant', 'plant'))
+        procs.append(favour(start_executable('sma_plant', 'plant'), realtime=LOOP_PRIORITY))
         ctrl = favour(start_executable('sma_control', 'controller', '--ros-args',
-                                         '-p', f'mode:={mode}'))
+                                       '-p', f'mode:={mode}'), realtime=LOOP_PRIORITY)
+        procs.append(ctrl)
     started = ctrl.wait_for_log(rf'smc {mode} control at 500 Hz.*model on the rig (\S+) '
                                 r'\(announced by the driver\)', timeout=120)
     assert started.group(1).endswith('torque.yaml'), started.group(0)
@@ -152,13 +165,15 @@ def test_plant_then_controller_as_typed_commands_flow_and_the_output_tracks(star
     client.set_reference(kind='sine', amplitude=amplitude, frequency=FREQUENCY)
     # stop the recorder once it has written samples past the window (0.5 s to spare)
     end = time.time() + LEAD_IN + PERIODS / FREQUENCY + 0.5
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 300
     while _newest_stamp(recorder.read_log()) < end:
         assert time.monotonic() < deadline, 'the recorder reached the end of the window'
         assert recorder.poll() is None, recorder.read_log()
         time.sleep(0.2)
     recorder.send_signal(signal.SIGINT)
     assert recorder.wait(timeout=60) == 0
+    for proc in procs[1:]:
+        proc.stop()
     states = _states(bag)
     moving = np.flatnonzero(states[:, 1] != 0.0)
     assert moving.size, 'the controller follows the new reference'
@@ -166,30 +181,48 @@ def test_plant_then_controller_as_typed_commands_flow_and_the_output_tracks(star
     t0, t1 = t_ref + LEAD_IN, t_ref + LEAD_IN + PERIODS / FREQUENCY
     window = states[(states[:, 0] >= t0) & (states[:, 0] < t1)]
     assert window.size and window[-1, 0] > t1 - 0.1, 'states to the end of the window'
-    # A loaded machine delays a delivery now and then past the controller's stale guard
-    # (25 periods, 50 ms; seen several times a minute at load 7-10): a safe period, then a
-    # bumpless resume. Commands flow when that stays rare and the drive stays enabled.
-    safe = window[:, 3].mean()
     rec = read_bag(bag, on_gap='split')
     ts = rec.meta['t0_ns'] * 1e-9 + rec.t
     inside = (ts >= t0) & (ts < t1)
     assert inside.sum() >= 0.99 * 500 * (t1 - t0), 'the plant sampled the whole window'
-    enabled = float(np.mean(rec['safety'][inside] == 0))
-    print(f'{mode}: controller safe in {safe:.1%} of its states, drive enabled in '
-          f'{enabled:.1%} of the samples, load {os.getloadavg()[0]:.1f}')
-    assert safe < 0.05 and enabled > 0.95
     u = rec['u_applied' if 'u_applied' in rec.extra else 'u'][inside]
-    assert np.nanmax(u) - np.nanmin(u) > 0.1, 'the commands change'
-    # the output tracks the reference
     t, ref, y = window[:, 0] - t_ref, window[:, 1], window[:, 2]
-    ratio = _fundamental(t, y, FREQUENCY) / amplitude
-    rms = float(np.sqrt(np.mean((y - ref) ** 2)))
+    return {'safe': float(window[:, 3].mean()),
+            'enabled': float(np.mean(rec['safety'][inside] == 0)),
+            'u_span': float(np.nanmax(u) - np.nanmin(u)),
+            'ratio': _fundamental(t, y, FREQUENCY) / amplitude,
+            'rms': float(np.sqrt(np.mean((y - ref) ** 2))) / amplitude,
+            'states': len(window), 'load': os.getloadavg()[0]}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('mode', ['torque', 'position'])
+def test_plant_then_controller_as_typed_commands_flow_and_the_output_tracks(start_executable,
+                                                                             client, tmp_path,
+                                                                             favour, mode):
     expected = _in_process(mode)
-    print(f'{mode} as typed: ratio {ratio:.3f} (in-process {expected.amplitude_ratio:.3f}), '
-          f'rms error {rms / amplitude:.1%} of the amplitude '
-          f'(in-process {expected.rms_error / amplitude:.1%}), {len(window)} states')
-    assert ratio == pytest.approx(expected.amplitude_ratio, abs=0.15)
-    assert rms < 0.2 * amplitude
+    runs = []
+    for attempt in range(ATTEMPTS):
+        r = _run_once(start_executable, client, favour, tmp_path, mode, attempt)
+        runs.append(r)
+        starved = r['safe'] > 0 or r['enabled'] < 1.0
+        print(f'{mode} as typed, run {attempt + 1}: controller safe in {r["safe"]:.1%} of its '
+              f'{r["states"]} states, drive enabled in {r["enabled"]:.1%} of the samples, ratio '
+              f'{r["ratio"]:.3f} (in-process {expected.amplitude_ratio:.3f}), rms error '
+              f'{r["rms"]:.1%} of the amplitude (in-process '
+              f'{expected.rms_error / AMPLITUDE[mode]:.1%}), load {r["load"]:.1f}'
+              + ('  (starved: not a measurement)' if starved else ''))
+        if not starved:
+            break
+    else:
+        pytest.fail(f'every one of {ATTEMPTS} runs was starved by the machine (load '
+                    f'{[round(r["load"], 1) for r in runs]}): a watchdog cut or a stale sample '
+                    'in each window; nothing measured')
+    # commands flow: the drive was enabled through the window and applied changing commands
+    assert r['u_span'] > 0.1, 'the commands change'
+    # the output tracks the reference
+    assert r['ratio'] == pytest.approx(expected.amplitude_ratio, abs=0.15)
+    assert r['rms'] < 0.2
 
 
 def test_torque_on_an_announced_rig_without_a_load_exits_2_naming_why(start_executable):

@@ -46,6 +46,13 @@ SETPOINT = 0.05          # rad
 #: A 0.5 Hz sine of this amplitude (rad) on the set point: each command differs from the last.
 WOBBLE = 3e-4
 U_MAX = Rig().u_max      # the default rig's |u| limit (the plant's): saturated commands repeat
+#: SCHED_FIFO priority of the plant and the controller (conftest ``favour``): at nice 0 and a
+#: load of 7-13 the 500 Hz loop had stale-sample episodes every few seconds (the nodes before
+#: and after the redesign alike), each a watchdog cut the claims here cannot be told from.
+LOOP_PRIORITY = 10
+#: The recorder's, below the loop's: with the loop at SCHED_FIFO a nice-0 recorder fell 10 s
+#: behind.
+RECORDER_PRIORITY = 5
 
 
 @pytest.fixture
@@ -62,7 +69,7 @@ def start_plant(start_executable, *params):
             '-p', 'rig:=default']
     for p in params:
         args += ['-p', p]
-    return start_executable('sma_plant', 'plant', *args)
+    return start_executable('sma_plant', 'plant', *args, realtime=LOOP_PRIORITY)
 
 
 def start_controller(start_executable, wobble=0.0):
@@ -71,13 +78,14 @@ def start_controller(start_executable, wobble=0.0):
             'reference.frequency:=0.5'] if wobble else ['reference.kind:=constant']
     args = ['law:=smc', 'mode:=position', f'reference.offset:={SETPOINT}', *kind]
     return start_executable('sma_control', 'controller', '--ros-args',
-                            *[a for p in args for a in ('-p', p)])
+                            *[a for p in args for a in ('-p', p)], realtime=LOOP_PRIORITY)
 
 
 def start_recorder(start_executable, bag):
     return start_executable('sma_identification', 'recorder', '--ros-args',
                             '-p', 'autostart:=true', '-p', f'bag_path:={bag}',
-                            '-p', 'topics:=[/sma/sample]', '-p', 'stats_period:=0.5')
+                            '-p', 'topics:=[/sma/sample]', '-p', 'stats_period:=0.5',
+                            realtime=RECORDER_PRIORITY)
 
 
 def wait_recorded(recorder, stamp_ns, timeout):
