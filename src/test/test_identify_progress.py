@@ -1,13 +1,14 @@
 """Progress a person can follow, and a diagnosis that can be cancelled, leaving nothing behind."""
 
 import io
+import os
 import threading
 import time
 
 import numpy as np
 import pytest
 
-from sma_core.identify.parallel import Cancelled, Pool
+from sma_core.identify.parallel import Cancelled, Pool, WorkerLost
 from sma_core.identify.progress import Batch, Display, Progress, timed
 from sma_core.record import Record
 
@@ -78,3 +79,19 @@ def test_a_cancelled_diagnosis_writes_nothing(tmp_path):
         api.diagnose(_record(1500), out, cancel=cancel, workers=2)
     assert not out.exists()
     assert list(tmp_path.iterdir()) == []
+
+
+def _die():
+    os._exit(3)
+
+
+def test_a_worker_that_dies_raises_instead_of_hanging():
+    with Pool(_record(), workers=2) as pool:
+        pids = set(pool.map_calls([(os.getpid, ())] * 2))
+        t0 = time.perf_counter()
+        with pytest.raises(WorkerLost, match="died"):
+            pool.map_calls([(_die, ())] + [(time.sleep, (0.2,))] * 3)
+        assert time.perf_counter() - t0 < 30.0
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)

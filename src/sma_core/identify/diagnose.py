@@ -57,7 +57,7 @@ from .fit import (PHASE_BASE, FitResult, _Objective, _staged_task, _stages_solve
 from .localise import Localisation, where_it_fails
 from .parallel import Pool, model_spec, worker_data
 from .problem import Data
-from .progress import Batch, Progress
+from .progress import Batch, Progress as Line
 from .scoring import Scorer
 from .transform import Transform
 
@@ -357,7 +357,7 @@ def diagnose(data: Data, baseline: FitResult, *, candidates: Sequence[EffectLike
             m = base.with_effects([e]).with_parameters(vals)
             own = tuple(n for n in m.names if n.startswith(e.name + "."))
             screen.append((e, label, m, own))
-    say(Progress(f"diagnosis: screening {len(effects)} candidate(s) (their own parameters, "
+    say(Line(f"diagnosis: screening {len(effects)} candidate(s) (their own parameters, "
                  "baseline held)", stage="screening", done=0, total=len(screen)))
     screening = Batch("screening", len(screen), say)
     outs = runner.run([(m, own, SCREEN_NFEV) for e, label, m, own in screen],
@@ -372,7 +372,7 @@ def diagnose(data: Data, baseline: FitResult, *, candidates: Sequence[EffectLike
                                 "own parameters, baseline held", solver)
     # 2. joint refit of every candidate from its best start, and of the baseline alone (control)
     order = sorted(screened, key=lambda n: screened[n][4])[:FULL_REFITS]
-    say(Progress(f"diagnosis: joint refit of {', '.join(order)} and of the baseline alone "
+    say(Line(f"diagnosis: joint refit of {', '.join(order)} and of the baseline alone "
                  "(control)", stage="candidates", done=0, total=len(order) + 1))
     # the control gets the staged refits' budget, so that no candidate is credited with a
     # better convergence of the baseline's own parameters (e.g. C on the temperatures)

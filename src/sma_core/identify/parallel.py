@@ -14,7 +14,7 @@ Results come back as each task finishes (:meth:`Pool.imap_calls`), so a caller
 can report a candidate as soon as its refit is done. A pool given a ``cancel``
 (a :class:`threading.Event`, or any callable returning True to stop) checks it
 while it waits: once set, the worker processes are terminated at once
-(``multiprocessing.Pool.terminate``) and :class:`Cancelled` is raised, so the
+(each worker reports its process id; they get SIGTERM) and :class:`Cancelled` is raised, so the
 caller stops before writing anything.
 """
 
@@ -23,8 +23,10 @@ from __future__ import annotations
 import inspect
 import multiprocessing
 import os
-import queue
+import signal
 import threading
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable, Iterable, Iterator, Sequence
 
 from ..effects import EFFECTS
@@ -89,8 +91,17 @@ class Cancelled(RuntimeError):
     """The work was cancelled while it ran (the pool's cancel was set); nothing was written."""
 
 
+class WorkerLost(RuntimeError):
+    """A worker process died while tasks were running (killed, out of memory, a crash)."""
+
+
 #: How often a waiting pool looks at its cancel, s.
 CANCEL_POLL = 0.05
+
+
+def _init_reporting_worker(pids, record, fraction, channels) -> None:
+    pids.put(os.getpid())
+    _init_worker(record, fraction, channels)
 
 
 class Pool:
@@ -101,6 +112,11 @@ class Pool:
     process (``map`` then calls the function in a loop). ``cancel``: a
     :class:`threading.Event` or a callable returning True when the work must
     stop (see the module docstring). Use as a context manager, or call :meth:`close`.
+
+    Built on :class:`concurrent.futures.ProcessPoolExecutor`: a worker that dies
+    breaks the pool and the waiting call raises :class:`WorkerLost` (a lost task is
+    never waited for). Each worker reports its process id when it starts, so
+    :meth:`terminate` can stop running tasks at once.
     """
 
     def __init__(self, record, fraction: float = 0.7, channels: Sequence[str] | None = None,
@@ -109,6 +125,7 @@ class Pool:
         self.workers = max(1, n)
         self._args = (record, fraction, None if channels is None else tuple(channels))
         self._pool = None
+        self._pids = None
         self._cancel = cancel
 
     @property
@@ -128,10 +145,13 @@ class Pool:
             self.terminate()
             raise Cancelled("cancelled: the worker pool was stopped; nothing was written")
 
-    def _ensure(self):
+    def _ensure(self) -> ProcessPoolExecutor:
         if self._pool is None:
             ctx = multiprocessing.get_context("spawn")
-            self._pool = ctx.Pool(self.workers, initializer=_init_worker, initargs=self._args)
+            self._pids = ctx.SimpleQueue()
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=ctx,
+                                             initializer=_init_reporting_worker,
+                                             initargs=(self._pids, *self._args))
         return self._pool
 
     def _local(self) -> None:
@@ -150,21 +170,22 @@ class Pool:
             return
         self.check()
         pool = self._ensure()
-        done: queue.Queue = queue.Queue()
-        for k, (fn, args) in enumerate(calls):
-            pool.apply_async(fn, args, callback=lambda r, k=k: done.put((k, r, None)),
-                             error_callback=lambda e, k=k: done.put((k, None, e)))
-        for _ in range(len(calls)):
-            while True:
-                self.check()
+        try:
+            pending = {pool.submit(fn, *args): k for k, (fn, args) in enumerate(calls)}
+        except BrokenProcessPool as error:
+            self.terminate()
+            raise WorkerLost(f"a worker process of the fitter died: {error}") from None
+        while pending:
+            self.check()
+            finished, _ = wait(pending, timeout=CANCEL_POLL, return_when=FIRST_COMPLETED)
+            for future in finished:
+                k = pending.pop(future)
                 try:
-                    k, result, error = done.get(timeout=CANCEL_POLL)
-                    break
-                except queue.Empty:
-                    continue
-            if error is not None:
-                raise error
-            yield k, result
+                    result = future.result()
+                except BrokenProcessPool as error:
+                    self.terminate()
+                    raise WorkerLost(f"a worker process of the fitter died: {error}") from None
+                yield k, result
 
     def map_calls(self, calls: Sequence[tuple[Callable, tuple]]) -> list:
         """``[fn(*args) for fn, args in calls]``, in the pool (order kept)."""
@@ -178,18 +199,30 @@ class Pool:
         """``[fn(*item) for item in items]``, in the pool (order kept)."""
         return self.map_calls([(fn, tuple(it)) for it in items])
 
+    def _worker_pids(self) -> list[int]:
+        pids = []
+        while self._pids is not None and not self._pids.empty():
+            pids.append(self._pids.get())
+        return pids
+
     def terminate(self) -> None:
         """Stop the worker processes now (running tasks are abandoned)."""
         if self._pool is not None:
-            self._pool.terminate()
-            self._pool.join()
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            for pid in self._worker_pids():
+                try:
+                    os.kill(pid, signal.SIGTERM)
+                except ProcessLookupError:
+                    pass
+            self._pool.shutdown(wait=True)
             self._pool = None
+            self._pids = None
 
     def close(self) -> None:
         if self._pool is not None:
-            self._pool.close()
-            self._pool.join()
+            self._pool.shutdown(wait=True)
             self._pool = None
+            self._pids = None
 
     def __enter__(self) -> "Pool":
         return self
@@ -201,5 +234,5 @@ class Pool:
             self.close()
 
 
-__all__ = ["Cancelled", "Pool", "effect_spec", "model_from_spec", "model_spec", "worker_data",
+__all__ = ["Cancelled", "Pool", "WorkerLost", "effect_spec", "model_from_spec", "model_spec", "worker_data",
            "worker_model"]
