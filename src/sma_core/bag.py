@@ -31,6 +31,8 @@ import numpy as np
 
 from sma_core import contract
 from sma_core.contract import record_columns, samples_to_record, under_namespace
+from sma_core.contract.rig_message import rig_from_fields
+from sma_core.rig import RigError
 from sma_core.records.types import ON_GAP, Record, RecordError, RecordWarning
 
 #: The suite's topics as they stand in a bag recorded in the root namespace.
@@ -390,8 +392,6 @@ def _collect(messages, store, types, sample_topic, source, found=None):
 
 def _rig_of(msg, source: str):
     """The sma_core.rig.Rig of a recorded sma_msgs/Rig; RecordError when it is refused."""
-    from .contract.rig_message import rig_from_fields
-    from .rig import RigError
     try:
         return rig_from_fields(msg.source, msg.keys, msg.values, f"{source} (sma/rig)")
     except RigError as error:

@@ -208,13 +208,14 @@ class Pool:
     def terminate(self) -> None:
         """Stop the worker processes now (running tasks are abandoned)."""
         if self._pool is not None:
-            self._pool.shutdown(wait=False, cancel_futures=True)
             for pid in self._worker_pids():
                 try:
                     os.kill(pid, signal.SIGTERM)
                 except ProcessLookupError:
                     pass
-            self._pool.shutdown(wait=True)
+            # One shutdown that waits: a first one with wait=False would drop the executor's
+            # manager thread, and the killed workers would stay unreaped.
+            self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
             self._pids = None
 
