@@ -36,6 +36,8 @@ import numpy as np
 
 from sma_core import contract
 from sma_core.contract import record_columns, samples_to_record, under_namespace
+from sma_core.contract.rig_message import rig_from_fields
+from sma_core.rig import RigError
 from sma_core.records.types import ON_GAP, Record, RecordError, RecordWarning
 
 #: The suite's topics as they stand in a bag recorded in the root namespace.
@@ -395,8 +397,6 @@ def _collect(messages, store, types, sample_topic, source, found=None):
 
 def _rig_of(msg, source: str):
     """The sma_core.rig.Rig of a recorded sma_msgs/Rig; RecordError when it is refused."""
-    from .contract.rig_message import rig_from_fields
-    from .rig import RigError
     try:
         return rig_from_fields(msg.source, msg.keys, msg.values, f"{source} (sma/rig)")
     except RigError as error:
@@ -461,8 +461,8 @@ def read_bag(path: str | os.PathLike, on_gap: str = "refuse", *, rig=None,
     sample_topic = wanted.pick(conns, 0, source)
     if sample_topic is None:
         topics = sorted({c.topic for c in conns})
-        raise RecordError(f"no {wanted.pairs[0][0] or contract.SAMPLE_TOPIC} topic in the bag "
-                          f"(it has {topics})", file=source)
+        raise RecordError(f"no {wanted.pairs[0][0] or SAMPLE_TOPIC} topic in the bag, in any "
+                          f"namespace (it has {topics})", file=source)
     command_topic = wanted.pick(conns, 1, source)
     rig_topic = wanted.pick(conns, 2, source) if rig is None else None
     chosen = {t for t in (sample_topic, command_topic, rig_topic) if t}
