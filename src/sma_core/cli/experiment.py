@@ -5,6 +5,8 @@
     sma-experiment robustness --mode position|torque [--laws fl,smc] [--fraction 0.2] --out DIR
     sma-experiment paper --out DIR                     (the paper's table: 4 cut-offs + SMC step)
     sma-experiment loop-timing --duration S --out DIR  (over ROS: plant + controller processes)
+    sma-experiment profile --profile P.csv [--rig RIG.yaml] [--effects e ...] --out DIR
+                                                      (play a t,u command profile open-loop)
 
 Amplitudes are in degrees (position) or N*m (torque); the defaults are the
 paper's 10 deg and 0.0035 N*m. Without ``--rig`` the position experiments use
@@ -379,6 +381,32 @@ def loop_timing(args) -> dict:
 
 
 # ---------------------------------------------------------------------------
+def profile(args) -> dict:
+    """Play a ``t,u`` command profile open-loop on the simulated bench; write record.csv."""
+    from ..experiments.profile import ProfileError, load_profile, play_profile
+    from ..record import write_csv
+    rig = _rig(args, "position")
+    try:
+        plant = Model(rig, list(args.effects or []))
+    except (KeyError, TypeError, ValueError) as error:
+        raise UsageError(f"--effects: {error}") from None
+    try:
+        prof = load_profile(args.profile, u_max=rig.u_max)
+    except ProfileError as error:
+        raise UsageError(f"--profile: {error}") from None
+    if not (math.isfinite(args.rate) and args.rate > 0):
+        raise UsageError(f"--rate must be a positive number of Hz, got {args.rate}")
+    out = _out(args)
+    rec = play_profile(plant, prof, args.rate, seed=args.seed, noise=not args.no_noise)
+    write_csv(rec, out / "record.csv")
+    summary = {"profile": str(args.profile), "duration": prof.duration, "rate_hz": args.rate,
+               "samples": len(rec), "effects": list(plant.effect_names), "rig": rig.source,
+               "record": "record.csv", "seed": args.seed, "noise": not args.no_noise}
+    _write_json(out / "profile_run.json", summary)
+    print(f"played {prof.duration:g} s of {args.profile}: {out / 'record.csv'}")
+    return summary
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sma-experiment", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -438,13 +466,23 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--frequency", type=float, default=0.5, help="reference sine, Hz")
     t.add_argument("--no-plant", action="store_true", help="controller alone (safe state)")
     t.add_argument("--out", required=True)
+    pr = sub.add_parser("profile", help="play a t,u command profile open-loop on the simulated "
+                                        "bench (as sma-identify design writes it); record.csv")
+    pr.add_argument("--profile", required=True, metavar="P.csv",
+                    help="CSV with columns t (s) and u (drive command), u held until the next t")
+    pr.add_argument("--rig", default=None, help="rig YAML (shared/spec/data-format.md)")
+    pr.add_argument("--effects", nargs="*", default=[], help="effects of the simulated plant")
+    pr.add_argument("--rate", type=float, default=500.0, help="DAQ rate of the record, Hz")
+    pr.add_argument("--no-noise", action="store_true", help="ideal sensors")
+    pr.add_argument("--seed", type=int, default=0, help="sensor noise seed")
+    pr.add_argument("--out", required=True, help="output directory (record.csv, profile_run.json)")
     return p
 
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     handlers = {"bandwidth": bandwidth, "step": step, "robustness": robustness, "paper": paper,
-                "loop-timing": loop_timing}
+                "loop-timing": loop_timing, "profile": profile}
     try:
         handlers[args.command](args)
     except UsageError as error:

@@ -2,6 +2,8 @@
 
     sma-identify diagnose RECORD... [--rig RIG.yaml] --out DIR
     sma-identify fit RECORD... [--rig RIG.yaml] --effects a,b --out DIR
+    sma-identify design RECORD... --between A,B --duration S --out DIR
+                                   (or --parameter J: the experiment for one parameter)
 
 A RECORD is one CSV (shared/spec/data-format.md), a rosbag2 directory, or
 several files that form one experiment (wire test files included). Writes
@@ -70,10 +72,40 @@ def _parser() -> argparse.ArgumentParser:
                    help="more candidate effects to try (your own: path/file.py:Class)")
     d.add_argument("--max-steps", type=int, default=2,
                    help="effects added one after the other at most (default 2)")
+    d.add_argument("--exclude", metavar="x,y", default="",
+                   help="catalogue effects withheld from the candidates (ruled out already)")
+    d.add_argument("--no-discovery", action="store_true",
+                   help="no term discovery when nothing in the catalogue explains the error")
+    d.add_argument("--no-experiment", action="store_true",
+                   help="no experiment design after the diagnosis")
+    d.add_argument("--experiment-duration", type=float, default=None, metavar="S",
+                   help="length of a proposed experiment, s (default 30)")
+    g = sub.add_parser("design", parents=[common], help="the drive profile that tells two "
+                       "candidates apart (or identifies one parameter)")
+    which = g.add_mutually_exclusive_group(required=True)
+    which.add_argument("--between", metavar="A,B", help="two candidate effects to separate")
+    which.add_argument("--parameter", metavar="NAME", help="a parameter to identify (e.g. J)")
+    g.add_argument("--duration", type=float, required=True, metavar="S",
+                   help="length of the experiment, s")
+    g.add_argument("--temperature-limit", type=float, default=None, metavar="DEGC",
+                   help="wire temperature limit (default: the driver's, 130 degC)")
     f = sub.add_parser("fit", parents=[common], help="fit a chosen model and report on it")
     f.add_argument("--no-diagnosis", action="store_true",
                    help="only fit and compare (no candidates)")
     return p
+
+
+def _print_design(report: dict, out: str) -> None:
+    e = report["experiment"]
+    if e["kind"] == "between":
+        print(f"experiment separating {' and '.join(e['between'])}: predicted delta BIC "
+              f"{e['predicted_separation']:.1f} (the record's own input: "
+              f"{e['first_record_separation']:.1f}; threshold {e['threshold']:g})")
+    else:
+        print(f"experiment for {e['parameter']}: predicted relative std "
+              f"{e['predicted_relative_std']:.3g} (the record's own input: "
+              f"{e['first_record_relative_std']:.3g}); identifiable: {e['identifiable']}")
+    print(f"profile: {out}/{e['profile_file']}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -96,7 +128,17 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "diagnose":
             report = api.diagnose(record, args.out, rig, progress,
                                   extra_candidates=_effects(args.candidates),
-                                  max_steps=args.max_steps, **kw)
+                                  max_steps=args.max_steps, exclude=_effects(args.exclude),
+                                  discovery=not args.no_discovery,
+                                  design=not args.no_experiment,
+                                  design_duration=args.experiment_duration, **kw)
+        elif args.command == "design":
+            report = api.design(record, args.out, rig, progress,
+                                between=_effects(args.between) if args.between else None,
+                                parameter=args.parameter, duration=args.duration,
+                                temperature_limit=args.temperature_limit, **kw)
+            _print_design(report, args.out)
+            return 0
         else:
             report = api.fit(record, args.out, rig, progress, diagnosis=not args.no_diagnosis, **kw)
     except (RecordError, RigError, UnknownEffectError, FileExistsError, KeyError, ValueError,
@@ -111,6 +153,18 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     v = report.get("verdict", {})
     fits = report["baseline"]["fit_percent"]
+    if v.get("not_in_catalogue"):
+        print(f"not in the catalogue: the {v.get('where') or v.get('link')} error is left")
+    disc = report.get("discovery")
+    if disc and disc.get("survived"):
+        print("discovered: " + "; ".join(f"{t['term']} (a = {t['coefficient']:.4g} {t['unit']})"
+                                         for t in disc["terms"])
+              + f" -> {disc['effect_spec']} (in {args.out})")
+    elif disc:
+        print(f"discovery: {disc['reason']}")
+    if report.get("experiment"):
+        print(f"next experiment: {report['experiment']['why']}; profile "
+              f"{args.out}/{report['experiment']['profile_file']}")
     print("held-out fit %: " + ", ".join(f"{c} {x:.2f}" for c, x in fits.items() if x is not None))
     if report["mode"] != "fit" or report.get("candidates"):
         print(f"missing effect: {v.get('missing_effect') or 'none'}"

@@ -97,11 +97,21 @@ def _check_out(out_dir) -> Path:
     return out
 
 
+def _check_exclude(exclude: Sequence[str]) -> None:
+    """Every withheld candidate must be a catalogue effect (a typo would withhold nothing)."""
+    from ..effects import EFFECTS, UnknownEffectError
+    bad = [e for e in exclude if e not in EFFECTS]
+    if bad:
+        raise UnknownEffectError(f"--exclude: unknown effect(s) {', '.join(bad)}; candidates are "
+                                 f"{', '.join(EFFECTS)}")
+
+
 def run(record, out_dir, rig=None, progress: Progress | None = None, *,
         effects: Sequence[EffectLike] = (), extra_candidates: Sequence[EffectLike] = (),
         free: Sequence[str] | None = None, max_steps: int = 2, fraction: float = 0.7,
         workers: int | None = None, on_stuck: str | None = None, on_jump: str | None = None,
-        mode: str = "diagnose") -> dict:
+        mode: str = "diagnose", exclude: Sequence[str] = (), discovery: bool = True,
+        design: bool = True, design_duration: float | None = None) -> dict:
     """Fit, diagnose and climb (``max_steps`` additions; 0: diagnose the given model only);
     ``max_steps < 0``: fit only, no diagnosis. Writes the report; returns it.
 
@@ -116,6 +126,7 @@ def run(record, out_dir, rig=None, progress: Progress | None = None, *,
     rig_obj = _rig(rig, record if isinstance(record, (Record, WireExperiment)) else None)
     rec = _record(record, rig_obj)
     resolve_effects(list(effects) + list(extra_candidates))
+    _check_exclude(exclude)
     if isinstance(rec, WireExperiment):
         from .wire_test import wire_report
         return wire_report(rec, out, effects=effects, progress=say, fraction=fraction)
@@ -144,10 +155,17 @@ def run(record, out_dir, rig=None, progress: Progress | None = None, *,
             ladder.add(result, compare(data, result.model), None)
         else:
             ladder = climb(data, model, free=free, max_steps=max_steps, extra=extra_candidates,
-                           pool=pool, progress=say)
-    report = build_report(ladder, data, _name(rec), seconds=time.perf_counter() - t0, mode=mode)
+                           pool=pool, progress=say, exclude=exclude)
+        beyond = None
+        if max_steps >= 0 and mode == "diagnose":
+            from .unexplained import beyond_catalogue
+            beyond = beyond_catalogue(data, ladder, pool=pool, progress=say, record=_name(rec),
+                                      discovery=discovery, design=design,
+                                      design_duration=design_duration)
+    report = build_report(ladder, data, _name(rec), seconds=time.perf_counter() - t0, mode=mode,
+                          beyond=beyond, exclude=exclude)
     say("writing the report")
-    write_report(out, report, ladder)
+    write_report(out, report, ladder, files=beyond.files if beyond is not None else None)
     say(f"report in {out}")
     return report
 
@@ -176,4 +194,88 @@ def fit(record, out_dir, rig=None, progress: Progress | None = None, *,
                max_steps=0 if diagnosis else -1, mode="fit", **kw)
 
 
-__all__ = ["diagnose", "fit", "run"]
+
+
+
+def design(record, out_dir, rig=None, progress: Progress | None = None, *,
+           between: Sequence[str] | None = None, parameter: str | None = None,
+           duration: float = 30.0, temperature_limit: float | None = None,
+           effects: Sequence[EffectLike] = (), free: Sequence[str] | None = None,
+           fraction: float = 0.7, workers: int | None = None, on_stuck: str | None = None,
+           on_jump: str | None = None) -> dict:
+    """The experiment alone (:mod:`sma_core.identify.design`): fit the model, refit the two
+    candidates ``between`` (or take ``parameter``), design the profile of ``duration`` s;
+    writes ``out_dir/experiment_profile.csv`` and ``out_dir/design.json`` atomically and
+    returns the design dict (its ``experiment`` section as in report.json)."""
+    from .design import design_between, design_parameter
+    from .diagnose import diagnose as diagnose_candidates
+    from .fit import fit as fit_model
+    from .ladder import free_for
+    from .compare import compare
+    from .report import clean, write_files
+    say = _timed(progress)
+    if (between is None) == (parameter is None):
+        raise ValueError("give --between A,B or --parameter NAME")
+    if between is not None:
+        if len(between) != 2 or between[0] == between[1]:
+            raise ValueError(f"--between needs two different effects, got {','.join(between)}")
+        resolve_effects(list(between))
+    out = _check_out_design(out_dir)
+    rig_obj = _rig(rig, record if isinstance(record, Record) else None)
+    rec = _record(record, rig_obj)
+    if isinstance(rec, WireExperiment):
+        raise ValueError("a wire test has no drive command to design; give an actuator record")
+    if rig is None and rec.rig is not None:
+        rig_obj = rec.rig if isinstance(rec.rig, Rig) else load_rig(rec.rig)
+    if on_stuck is not None or on_jump is not None:
+        rec = record_checks.check_for_fit(rec, on_stuck=on_stuck or "refuse",
+                                          on_jump=on_jump or "refuse", rig=rig_obj)
+    model = Model(rig_obj, list(effects))
+    if parameter is not None:
+        model.index(parameter)
+    data = Data(rec, fraction)
+    with Pool(rec, fraction, data.channels, workers=workers) as pool:
+        res = fit_model(data, model, free_for(model, free), pool=pool, progress=say)
+        if between is not None:
+            dg = diagnose_candidates(data, res, candidates=list(between), pool=pool, progress=say)
+            a, b = dg.candidate(resolve_effects([between[0]])[0].name), \
+                dg.candidate(resolve_effects([between[1]])[0].name)
+            first, second = sorted((a, b), key=lambda c: c.delta_bic)
+            why = (f"{first.effect} (delta BIC {first.delta_bic:+.1f}) and {second.effect} "
+                   f"({second.delta_bic:+.1f}) on {_name(rec)}: "
+                   + ("within" if second.delta_bic - first.delta_bic < 10 else "apart by")
+                   + f" {second.delta_bic - first.delta_bic:.1f}")
+            d = design_between(data, first.model, second.model, [first.effect, second.effect],
+                               compare(data, first.model), dg.scorer, duration=duration,
+                               temperature_limit=temperature_limit, pool=pool, progress=say,
+                               why=why)
+            cands = [{"effect": c.effect, "delta_bic": c.delta_bic, "fit_percent": c.fit_percent,
+                      "parameters": {n: c.model[n] for n in c.model.names
+                                     if n.startswith(c.effect + ".")}} for c in dg.candidates]
+        else:
+            from .scoring import Scorer
+            comp = compare(data, res.model)
+            d = design_parameter(data, res.model, parameter, comp, Scorer(comp),
+                                 duration=duration, temperature_limit=temperature_limit,
+                                 pool=pool, progress=say)
+            cands = []
+    report = clean({"record": _name(rec), "experiment": d.to_dict("experiment_profile.csv"),
+                    "candidates": cands, "model": list(model.effect_names),
+                    "parameters": res.parameters(),
+                    "warnings": list(res.warnings)})
+    import json
+    write_files(out, {"experiment_profile.csv": d.csv(),
+                      "design.json": json.dumps(report, indent=2, allow_nan=False)})
+    say(f"design in {out}")
+    return report
+
+
+def _check_out_design(out_dir) -> Path:
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"--out {out} exists and is not a directory")
+    if out.exists() and any(out.iterdir()) and not (out / "design.json").exists():
+        raise FileExistsError(f"--out {out} is a non-empty directory without a design.json: "
+                              "refusing to replace it")
+    return out
+__all__ = ["design", "diagnose", "fit", "run"]

@@ -19,7 +19,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Callable, Sequence
 
-from ..effects import EffectLike, resolve_effect
+from ..effects import CANDIDATES, EffectLike, resolve_effect
 from ..model import DEFAULT_FREE, Model
 from .compare import Comparison, compare
 from .diagnose import Diagnosis, diagnose
@@ -86,12 +86,19 @@ def free_for(model: Model, free: Sequence[str] | None = None) -> list[str]:
     return base + [n for n in model.names if "." in n and n not in base]
 
 
+def _candidates(model: Model, exclude: Sequence[str]):
+    """The catalogue's candidates not in ``model`` and not withheld."""
+    return [c for c in CANDIDATES if c.name not in model.effect_names and c.name not in exclude]
+
+
 def climb(data: Data, model: Model, *, free: Sequence[str] | None = None, max_steps: int = 3,
           extra: Sequence[EffectLike] = (), pool: Pool | None = None,
-          progress: Progress | None = None, first_fit: FitResult | None = None) -> Ladder:
+          progress: Progress | None = None, first_fit: FitResult | None = None,
+          exclude: Sequence[str] = ()) -> Ladder:
     """Fit, diagnose, add the verdict, refit, diagnose again ... (see the module docstring).
 
-    ``max_steps=0`` fits and diagnoses the start model only.
+    ``max_steps=0`` fits and diagnoses the start model only. ``exclude``: effect ids withheld
+    from the candidates (ruled out by the user, or hidden by a test).
     """
     say = progress or (lambda _m: None)
     ladder = Ladder([])
@@ -105,7 +112,10 @@ def climb(data: Data, model: Model, *, free: Sequence[str] | None = None, max_st
         rung = ladder.add(result, comp, added)
         say(f"rung {step}: effects {rung.effects or '(baseline)'}, held-out fit % "
             + ", ".join(f"{c} {v:.2f}" for c, v in rung.fit_percent.items()))
-        rung.diagnosis = diagnose(data, result, extra=extra_left, pool=pool, progress=say)
+        rung.diagnosis = diagnose(data, result, candidates=_candidates(result.model, exclude),
+                                  extra=[x for x in extra_left
+                                         if resolve_effect(x).name not in set(exclude)],
+                                  pool=pool, progress=say)
         name = rung.diagnosis.verdict["missing_effect"]
         say(f"verdict: {name or 'nothing is missing'}"
             + (f" ({rung.diagnosis.verdict['confidence']})" if name else ""))

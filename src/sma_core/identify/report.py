@@ -58,9 +58,28 @@ def _fit_dict(fits: dict[str, float]) -> dict[str, float | None]:
     return {c: fits.get(c) for c in OUTPUTS}
 
 
+def _candidate_rows(dg) -> list[dict]:
+    return [{
+        "effect": c.effect, "rank": c.rank, "fit_percent": _fit_dict(c.fit_percent),
+        "fit_gain": c.fit_gain, "delta_bic": c.delta_bic, "bic": c.bic, "k": c.k,
+        "evidence": c.evidence, "signature_present": c.signature["present"],
+        "signature": c.signature, "refit": c.refit, "start": c.start,
+        "parameters": {n: c.model[n] for n in c.model.names if n.startswith(c.effect + ".")},
+    } for c in dg.candidates]
+
+
+def _uncertainty(fit_result) -> dict:
+    m = fit_result.model
+    return {n: {"value": m[n], "std": fit_result.std.get(n), "unit": m.spec(n).unit,
+                "identifiable": fit_result.identifiable.get(n)} for n in fit_result.free}
+
+
 def build_report(ladder: Ladder, data: Data, record_name: str, *, seconds: float | None = None,
-                 mode: str = "diagnose") -> dict:
-    """The report dict of a climbed ladder (see the module docstring)."""
+                 mode: str = "diagnose", beyond=None, exclude=()) -> dict:
+    """The report dict of a climbed ladder (see the module docstring); ``beyond``: the
+    :class:`~sma_core.identify.unexplained.Beyond` of the ladder (the verdict's "not in the
+    catalogue" keys, the ``discovery`` and ``experiment`` sections); ``exclude``: the
+    candidates withheld."""
     r0 = ladder.rungs[0]
     dg = r0.diagnosis
     base_fit = r0.fit
@@ -82,9 +101,7 @@ def build_report(ladder: Ladder, data: Data, record_name: str, *, seconds: float
             "fit_percent_fit_segment": _fit_dict(comp.fit_percent_fit),
             "bic": dg.bic if dg is not None else r0.bic,
             "k": len(free),
-            "uncertainty": {n: {"value": base_fit.model[n], "std": base_fit.std.get(n),
-                                "unit": base_fit.model.spec(n).unit,
-                                "identifiable": base_fit.identifiable.get(n)} for n in free},
+            "uncertainty": _uncertainty(base_fit),
             "warnings": list(base_fit.warnings),
             "rig": base_model.rig_with_values().to_mapping(),
             "fit_stages": base_fit.stages,
@@ -99,13 +116,7 @@ def build_report(ladder: Ladder, data: Data, record_name: str, *, seconds: float
         rep["faulty_links"] = loc.faulty
         rep["summary"] = loc.summary
         rep["residual_tests"] = loc.residual_tests
-        rep["candidates"] = [{
-            "effect": c.effect, "rank": c.rank, "fit_percent": _fit_dict(c.fit_percent),
-            "fit_gain": c.fit_gain, "delta_bic": c.delta_bic, "bic": c.bic, "k": c.k,
-            "evidence": c.evidence, "signature_present": c.signature["present"],
-            "signature": c.signature, "refit": c.refit, "start": c.start,
-            "parameters": {n: c.model[n] for n in c.model.names if n.startswith(c.effect + ".")},
-        } for c in dg.candidates]
+        rep["candidates"] = _candidate_rows(dg)
         rep["verdict"] = dict(dg.verdict)
         rep["bic_method"] = dict(dg.scorer.describe(), verdict_threshold=BIC_VERDICT)
         rep["diagnosis_seconds"] = dg.seconds
@@ -117,6 +128,25 @@ def build_report(ladder: Ladder, data: Data, record_name: str, *, seconds: float
     for step, rung in zip(rep["ladder"], ladder.rungs):
         step["fit_percent"] = _fit_dict(step["fit_percent"])
         step["warnings"] = list(rung.fit.warnings)
+        step["uncertainty"] = _uncertainty(rung.fit)
+        if rung.diagnosis is not None and step["step"] > 0:
+            step["candidates"] = _candidate_rows(rung.diagnosis)
+            step["summary"] = list(rung.diagnosis.localisation.summary)
+    rep["excluded_candidates"] = list(exclude)
+    if beyond is not None:
+        rep["verdict"].update({k: v for k, v in beyond.verdict.items() if k != "reason"})
+        if beyond.verdict.get("not_in_catalogue"):
+            rep["verdict"]["not_in_catalogue_reason"] = beyond.verdict["reason"]
+            if beyond.verdict.get("added_but_link_still_fails") and rep["verdict"].get("missing_effect"):
+                rep["verdict"]["confidence"] = "low"
+                rep["verdict"]["reason"] = (rep["verdict"].get("reason", "") + "; confidence "
+                                            "lowered: after the ladder its link still fails, so "
+                                            "it explains only part of the error")
+        else:
+            rep["verdict"]["not_in_catalogue"] = False
+        rep.update(beyond.report_sections())
+    else:
+        rep["discovery"], rep["experiment"] = None, None
     if seconds is not None:
         rep["seconds"] = seconds
     return clean(rep)
@@ -155,8 +185,10 @@ def _figures(directory: Path, ladder: Ladder, report: dict) -> list[str]:
 
 
 def write_report(out_dir: str | os.PathLike, report: dict, ladder: Ladder | None = None,
-                 extra_figures: Callable[[Path], list[str]] | None = None) -> Path:
-    """Write report.json, the PNGs and report.html into ``out_dir`` atomically.
+                 extra_figures: Callable[[Path], list[str]] | None = None,
+                 files: dict[str, str] | None = None) -> Path:
+    """Write report.json, the PNGs, report.html and ``files`` (name -> text: the discovered
+    effect, the experiment's command profile) into ``out_dir`` atomically.
 
     ``out_dir`` may not exist yet, be empty, or hold an earlier report (it has
     a report.json); anything else is refused, to never delete a user's files.
@@ -177,6 +209,8 @@ def write_report(out_dir: str | os.PathLike, report: dict, ladder: Ladder | None
         figures = _figures(tmp, ladder, report) if ladder is not None else []
         if extra_figures is not None:
             figures += extra_figures(tmp)
+        for name, text in (files or {}).items():
+            (tmp / name).write_text(text)
         report = dict(report, figures=figures)
         (tmp / "report.json").write_text(json.dumps(clean(report), indent=2, allow_nan=False))
         from .html import render_html
@@ -195,4 +229,30 @@ def write_report(out_dir: str | os.PathLike, report: dict, ladder: Ladder | None
     return out
 
 
-__all__ = ["REPORT_VERSION", "build_report", "clean", "write_report"]
+def write_files(out_dir: str | os.PathLike, files: dict[str, str]) -> Path:
+    """Write ``files`` (name -> text) as the whole of ``out_dir``, atomically (a temporary
+    sibling renamed into place; an existing ``out_dir`` is replaced only when complete)."""
+    out = Path(out_dir)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)
+    try:
+        for name, text in files.items():
+            (tmp / name).write_text(text)
+        old = None
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
+            os.rmdir(old)
+            os.rename(out, old)
+        os.rename(tmp, out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
+
+
+__all__ = ["REPORT_VERSION", "build_report", "clean", "write_files", "write_report"]
