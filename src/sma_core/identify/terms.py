@@ -16,7 +16,7 @@ martensite fraction, ``omega`` shaft speed rad/s, ``sigma`` wire stress Pa,
   radiation ``h + a sigma_SB (T_K^2 + T_amb,K^2)(T_K + T_amb,K)``,
   ``R (1 + a)``, ``R (1 + a xi)``, ``R (1 + a (T - 20))``,
   ``m_w c_p - a m_w dxi/dT`` (a heat ``a m_w dxi/dt``),
-  ``m_w c_p (1 + a)``, ``m_w c_p (1 + a xi)``, ``T_tablet + a``;
+  ``m_w c_p (1 + a)``, ``T_tablet + a``;
 * phase law (eq. 4): the law sees ``T - a (sigma - sigma_ref)``,
   ``T - a (sigma - sigma_ref)(T - T_c)``, ``T - a (sigma - sigma_ref)^2``;
 * tension (eqs. 2-3): ``K + a K0 xi``, ``F (1 + a F / A)``, ``e - a l0 (T - T_ref)``,
@@ -92,6 +92,11 @@ class Term:
             raise ValueError(f"term {self.key}: hook {self.hook!r} not in {TERM_HOOKS}")
         if not self.lower <= 0.0 <= self.upper or not self.lower < self.probe <= self.upper:
             raise ValueError(f"term {self.key}: 0 and the probe must lie in the bounds")
+        names = set(re.findall(r"(?<![.\w])([A-Za-z_]\w*)", self.expr)) - {"a", "math", "abs"}
+        unknown = names - set(HOOKS[self.hook])
+        if unknown:
+            raise ValueError(f"term {self.key}: {sorted(unknown)} are not arguments of the "
+                             f"{self.hook} hook {HOOKS[self.hook]}")
 
     def parameter(self, value: float | None = None) -> Parameter:
         default = self.probe if value is None else min(max(value, self.lower), self.upper)
@@ -147,9 +152,6 @@ LIBRARY: tuple[Term, ...] = (
     Term("capacity_scale", "temperature", "heat_capacity", "mc * (1.0 + a)",
          "m_w c_p (1 + a): the wire's heat capacity differs from the rig's", "-", -0.5, 2.0,
          0.01, None, _T, ("heating", "cooling")),
-    Term("capacity_phase", "temperature", "heat_capacity", "mc * (1.0 + a * xi)",
-         "m_w c_p (1 + a xi): the heat capacity depends on the phase", "-", -0.5, 2.0, 0.01,
-         None, _T, ("low_temperature",)),
     Term("sink_offset", "temperature", "tablet_temperature", "T_tab + a",
          "C (T - T_tablet - a): the tablet is warmer than the rig says", "degC", -30.0, 30.0,
          0.2, None, _T, ("cooling",)),
