@@ -249,6 +249,13 @@ def render_html(report: dict, directory: Path) -> str:
             out.append("<ul>" + "".join(f"<li>{_e(x)}</li>" for x in s["summary"]) + "</ul>")
         if s.get("candidates"):
             out += _candidates(s["candidates"])
+    gap = report.get("where_the_error_lives")
+    if gap and gap.get("not_in_catalogue"):
+        out.append("<h2>5. Beyond the catalogue: where the error lives</h2>"
+                   f"<p>{_e(gap['reason'])}.</p><table><tr><th class=l>file</th>"
+                   "<th>fit % of the law fitted to this file alone</th></tr>"
+                   + "".join(f"<tr><td class=l>{_e(k)}</td><td>{_num(x)}</td></tr>"
+                             for k, x in gap["per_file_ceiling"].items()) + "</table>")
     out += _discovery(report.get("discovery"))
     out += _experiment(report.get("experiment"))
     out.append(f"<p class=small>Report version {report.get('report_version')}; "

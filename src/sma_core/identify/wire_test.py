@@ -494,6 +494,11 @@ def wire_report(exp: WireExperiment, out_dir, *, effects: Sequence[EffectLike] =
     from .report import clean, write_report
     rep = diagnose_wire(exp, effects=effects, progress=progress)
     fits = rep.pop("_fits")
+    from .wire_gap import wire_gap
+    gap = wire_gap(exp, fits[-1], list(fits[-1].model.effects))
+    rep["verdict"]["not_in_catalogue"] = gap["not_in_catalogue"]
+    rep["where_the_error_lives"] = gap
+    rep["discovery"], rep["experiment"] = None, None
     ladder = rep["ladder"]
     write_report(out_dir, rep, None, extra_figures=lambda d: plot_wire(d, exp, fits, ladder))
     return clean(rep)

@@ -1,0 +1,87 @@
+"""Wire tests: what the catalogue leaves unexplained, and where it lives.
+
+After the wire-test ladder (:func:`sma_core.identify.wire_test.diagnose_wire`)
+stops with a cross-validated strain fit below :data:`GOOD_FIT`, two questions
+tell a missing stress dependence from a missing shape of the transformation:
+
+* **the per-file ceiling**: the final model fitted to each file *alone* (its
+  own band, transformation strain and compliance, in-sample). No term that
+  only changes how the law varies *with stress* can do better than this on
+  that file; if the ceiling itself is far below 100 %, the error lives in the
+  shape of the strain-temperature curve at one stress;
+* **where along the curve**: the share of the cross-validated error in the
+  transformation band of the branch (heating between the fitted ``A_s`` and
+  ``A_f``, cooling between ``M_f`` and ``M_s``, at the file's stress) and in
+  the tails outside it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..record import WireExperiment
+from .compare import fit_percent
+
+#: A cross-validated strain fit at or above this needs no explanation, %.
+GOOD_FIT = 97.0
+
+
+def _band_offset(model, stress_mpa: float) -> float:
+    off = 0.0
+    for e in model.effects:
+        fn = type(e).hooks().get("phase_temperature")
+        if fn is not None:
+            off -= float(fn(0.0, stress_mpa * 1e6, 0.0, 0.0, model.effect_vector(e)))
+    return off
+
+
+def wire_gap(exp: WireExperiment, final, effects) -> dict:
+    """The "not in the catalogue" verdict of a wire experiment and where its error lives.
+
+    ``final``: the last rung's :class:`~sma_core.identify.wire_test.WireFit`;
+    ``effects``: its effects."""
+    from .wire_test import fit_wire
+    cv = final.fit_percent
+    if cv >= GOOD_FIT:
+        return {"not_in_catalogue": False,
+                "reason": f"the cross-validated strain fit is {cv:.2f} % (>= {GOOD_FIT:g} %)"}
+    ceilings = {}
+    for w in exp:
+        one = fit_wire(WireExperiment((w,)), effects, start={k: final.model.values[k] for k in
+                                                              ("A_s", "A_f", "M_s", "M_f")},
+                       cross_validate=False)
+        ceilings[w.source] = one.fit_percent
+    v = final.model.values
+    inside, total = 0.0, 0.0
+    for w, p in zip(exp, final.predictions):
+        e = w.strain - p
+        top = int(np.argmax(w.T))
+        heating = np.arange(len(w)) <= top
+        off = _band_offset(final.model, w.nominal_stress)
+        T = w.T - off
+        band = np.where(heating, (T > v["A_s"]) & (T < v["A_f"]), (T > v["M_f"]) & (T < v["M_s"]))
+        inside += float(e[band] @ e[band])
+        total += float(e @ e)
+    share_in = inside / total if total > 0 else math.nan
+    best = max(ceilings.values())
+    text = (f"the cross-validated strain fit stops at {cv:.2f} % with no applicable catalogue "
+            f"candidate left. Fitted to each file alone (its own band, transformation strain and "
+            f"compliance), the same law reaches only {min(ceilings.values()):.2f}-{best:.2f} %: "
+            f"no term that changes how the law varies with stress can pass that, so most of "
+            f"the {100 - cv:.1f} % is in the shape of each strain-temperature curve at its own "
+            f"stress. {1 - share_in:.0%} of the error lies outside the fitted bands (the tails: "
+            f"the strain keeps falling through the martensite before A_s and after A_f, and "
+            f"rises the same way on cooling) and {share_in:.0%} inside them (the sigmoid's "
+            "steepness); the Ikuta sigmoid of eq. 4 is too narrow in its tails for this wire: a "
+            "spread of transformation temperatures, not a stress dependence")
+    return {"not_in_catalogue": True, "link": "phase", "fit_percent": {"strain": cv},
+            "per_file_ceiling": ceilings, "share_of_error_in_band": share_in,
+            "share_of_error_in_tails": 1 - share_in if math.isfinite(share_in) else None,
+            "reason": text,
+            "discovery": ("the discovery's term library acts on the actuator's hooks; no "
+                          "wire-test term was tried")}
+
+
+__all__ = ["GOOD_FIT", "wire_gap"]
