@@ -47,7 +47,7 @@ import numpy as np
 from ..effects import Effect, resolve_effect
 from ..model import Model
 from .compare import Comparison, compare
-from .diagnose import BIC_VERDICT, MIN_GAIN
+from .diagnose import BIC_MARGIN, BIC_VERDICT, MIN_GAIN
 from .fit import FitResult, _Objective, fit
 from .parallel import Pool, model_spec, worker_data, worker_model
 from .problem import Data
@@ -65,7 +65,8 @@ THRESHOLDS = (0.6, 0.4, 0.25, 0.15, 0.1, 0.05, 0.02)
 RIDGE = 1e-6
 #: A linearised support must be at least this much better than the baseline (linear BIC).
 LINEAR_BIC = -10.0
-#: Supports confirmed by a full refit (the best by linear BIC first).
+#: Supports confirmed by a full refit (the best by linear BIC first); the next is confirmed
+#: only when the first does not survive or its linearised BIC is within BIC_MARGIN of it.
 CONFIRMATIONS = 2
 #: Singular values of the baseline's columns below this share of the largest are ignored.
 RANK_TOL = 1e-6
@@ -317,6 +318,9 @@ def discover(data: Data, best: FitResult, groups: Sequence[str], scorer: Scorer,
     best_try = None
     try:
         for k, sup in enumerate(tries):
+            if best_try is not None and best_try[0] and \
+                    sup.linear_bic - tries[0].linear_bic >= BIC_MARGIN:
+                break
             cls_name, eff_name = _names(sup.terms)
             values = [min(max(c, t.lower), t.upper) for c, t in zip(sup.coefficients, sup.terms)]
             src = effect_source(cls_name, eff_name, sup.terms, values,
