@@ -154,7 +154,8 @@ def main(argv: list[str] | None = None) -> int:
     v = report.get("verdict", {})
     fits = report["baseline"]["fit_percent"]
     if v.get("not_in_catalogue"):
-        print(f"not in the catalogue: the {v.get('where') or v.get('link')} error is left")
+        where = v.get("where") or (f"{v['link']} link" if v.get("link") else "record")
+        print(f"not in the catalogue: the error left in {where} is explained by no candidate")
     disc = report.get("discovery")
     if disc and disc.get("survived"):
         print("discovered: " + "; ".join(f"{t['term']} (a = {t['coefficient']:.4g} {t['unit']})"

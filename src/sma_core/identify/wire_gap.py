@@ -71,11 +71,11 @@ def wire_gap(exp: WireExperiment, final, effects) -> dict:
             f"compliance), the same law reaches only {min(ceilings.values()):.2f}-{best:.2f} %: "
             f"no term that changes how the law varies with stress can pass that, so most of "
             f"the {100 - cv:.1f} % is in the shape of each strain-temperature curve at its own "
-            f"stress. {1 - share_in:.0%} of the error lies outside the fitted bands (the tails: "
-            f"the strain keeps falling through the martensite before A_s and after A_f, and "
-            f"rises the same way on cooling) and {share_in:.0%} inside them (the sigmoid's "
-            "steepness); the Ikuta sigmoid of eq. 4 is too narrow in its tails for this wire: a "
-            "spread of transformation temperatures, not a stress dependence")
+            f"stress: {share_in:.0%} of the cross-validated error lies inside the fitted bands "
+            f"and {1 - share_in:.0%} outside them (the strain keeps changing through the "
+            "martensite below A_s and through the austenite above A_f, on both branches); the "
+            "sigmoid of eq. 4 does not have the shape of this wire's transformation, which no "
+            "stress dependence in the catalogue or the library can change")
     return {"not_in_catalogue": True, "link": "phase", "fit_percent": {"strain": cv},
             "per_file_ceiling": ceilings, "share_of_error_in_band": share_in,
             "share_of_error_in_tails": 1 - share_in if math.isfinite(share_in) else None,
