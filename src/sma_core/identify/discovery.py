@@ -322,8 +322,9 @@ def discover(data: Data, best: FitResult, groups: Sequence[str], scorer: Scorer,
                     sup.linear_bic - tries[0].linear_bic >= BIC_MARGIN:
                 break
             cls_name, eff_name = _names(sup.terms)
-            values = [min(max(c, t.lower), t.upper) for c, t in zip(sup.coefficients, sup.terms)]
-            src = effect_source(cls_name, eff_name, sup.terms, values,
+            values = [t.parameter(c, exact=True).default for c, t in zip(sup.coefficients,
+                                                                          sup.terms)]
+            src = effect_source(cls_name, eff_name, sup.terms, values, exact=True,
                                 header=f"found by term discovery on {record}")
             path = workdir / f"candidate_{k}_{source_digest(src)}.py"
             path.write_text(src)
@@ -360,7 +361,7 @@ def discover(data: Data, best: FitResult, groups: Sequence[str], scorer: Scorer,
     result.link = max((t.link for t in sup.terms), key=[t.link for t in sup.terms].count)
     result.class_name, result.effect_name = cls_name, eff_name
     result.model, result.fit, result.comparison = res.model, res, comp
-    result.source = effect_source(cls_name, eff_name, sup.terms, coefs, stds=stds,
+    result.source = effect_source(cls_name, eff_name, sup.terms, coefs, stds=stds, exact=True,
                                   header=f"found by term discovery on {record}")
     named = [t.known_as for t in sup.terms if t.known_as]
     if ok:

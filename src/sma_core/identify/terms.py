@@ -84,6 +84,11 @@ class Term:
     channels: tuple[str, ...]
     regimes: tuple[str, ...] = ()
     stateful: bool = False
+    #: the exact form a written effect uses where ``expr`` is its first-order (small ``a``)
+    #: expansion: hook expression, state rate and the coefficient's lower bound (no null)
+    exact_expr: str | None = None
+    exact_state: str | None = None
+    exact_lower: float | None = None
 
     def __post_init__(self) -> None:
         if self.link not in LINKS:
@@ -98,11 +103,15 @@ class Term:
             raise ValueError(f"term {self.key}: {sorted(unknown)} are not arguments of the "
                              f"{self.hook} hook {HOOKS[self.hook]}")
 
-    def parameter(self, value: float | None = None) -> Parameter:
-        default = self.probe if value is None else min(max(value, self.lower), self.upper)
-        return Parameter(self.key, float(default), self.lower, self.upper, self.unit,
+    def parameter(self, value: float | None = None, exact: bool = False) -> Parameter:
+        lower = self.exact_lower if exact and self.exact_lower is not None else self.lower
+        default = self.probe if value is None else min(max(value, lower), self.upper)
+        return Parameter(self.key, float(default), lower, self.upper, self.unit,
                          self.form + (f"; the form of {self.known_as}" if self.known_as else ""),
-                         null=0.0)
+                         null=None if lower > 0 else 0.0)
+
+    def expression(self, exact: bool = False) -> str:
+        return self.exact_expr if exact and self.exact_expr is not None else self.expr
 
     @property
     def group(self) -> tuple[str, ...]:
@@ -218,7 +227,8 @@ LIBRARY: tuple[Term, ...] = (
          f"T - a * (T - s) / {LAG_FILTER_S}",
          "the reading is T - a dT/dt: it lags the wire by a", "s", -0.5, 5.0, 0.01,
          "first-order sensor lag (the catalogue's temperature_sensor_lag; a = time constant)",
-         _T, ("heating", "cooling"), stateful=True),
+         _T, ("heating", "cooling"), stateful=True,
+         exact_expr="s", exact_state="(T - s) / a", exact_lower=2e-3),
     Term("temperature_offset", "sensor", "temperature_reading", "T + a",
          "the temperature reads a too high", "degC", -20.0, 20.0, 0.1, "a thermocouple offset",
          _T, ("steady",)),
@@ -254,9 +264,12 @@ def terms_for(groups: Sequence[str]) -> list[Term]:
 
 def effect_source(class_name: str, effect_name: str, terms: Sequence[Term],
                   values: Sequence[float] | None = None, *, story: str | None = None,
-                  header: str = "", stds: Sequence[float | None] | None = None) -> str:
+                  header: str = "", stds: Sequence[float | None] | None = None,
+                  exact: bool = False) -> str:
     """The Python source of one Effect class holding ``terms`` (coefficients ``values``,
-    default each term's probe), readable and in the catalogue's contract."""
+    default each term's probe), readable and in the catalogue's contract. ``exact``: each
+    term in its exact form (a discovered effect) rather than the first-order expansion the
+    sensitivities use (the library)."""
     terms = list(terms)
     if not terms:
         raise ValueError("an effect needs at least one term")
@@ -274,7 +287,8 @@ def effect_source(class_name: str, effect_name: str, terms: Sequence[Term],
     lines = [f'"""{effect_name}: {header or "an effect found by sma-identify term discovery"}.',
              "", "Terms (each a change of one hook of sma_core.effects.base; a = its coefficient):"]
     for t, v in zip(terms, values):
-        lines.append(f"  {t.key} = {v:.6g} {t.unit}: {t.hook} -> {t.expr}")
+        lines.append(f"  {t.key} = {v:.6g} {t.unit}: {t.hook} -> {t.expression(exact)}"
+                     + (f", ds/dt = {t.exact_state}" if exact and t.exact_state else ""))
         lines.append(f"      {t.form}" + (f" [{t.known_as}]" if t.known_as else ""))
     lines += ['"""', "", "import math", "", "from sma_core.effects import Effect, Parameter, Signature",
               "", "", f"class {class_name}(Effect):", f"    name = {effect_name!r}",
@@ -283,13 +297,13 @@ def effect_source(class_name: str, effect_name: str, terms: Sequence[Term],
         lines.append("    has_state = True")
     lines.append("    parameters = (")
     for k, (t, v) in enumerate(zip(terms, values)):
-        p = t.parameter(v)
+        p = t.parameter(v, exact)
         doc = p.doc
         if stds is not None and stds[k] is not None:
             doc += f"; fitted {p.default:.4g} +- {stds[k]:.2g} {t.unit}"
         lines.append(f"        Parameter({t.key!r}, {p.default!r}, {p.lower!r}, {p.upper!r}, "
                      f"{t.unit!r},")
-        lines.append(f"                  {doc!r}, null=0.0),")
+        lines.append(f"                  {doc!r}, null={p.null!r}),")
     lines.append("    )")
     text = f"the error this effect removes is in {', '.join(channels)}: {forms}"
     lines.append(f"    signature = Signature(link={link!r}, channels={channels!r},")
@@ -304,12 +318,18 @@ def effect_source(class_name: str, effect_name: str, terms: Sequence[Term],
         body = []
         for k, t in items:
             body.append(f"# {t.form}")
-            body.append(f"{var} = " + re.sub(r"\ba\b", f"p[{k}]", t.expr))
+            body.append(f"{var} = " + re.sub(r"\ba\b", f"p[{k}]", t.expression(exact)))
         body.append(f"return {var}")
         lines += ["", "    @staticmethod", f"    def {hook}({', '.join(args)}):",
                   textwrap.indent("\n".join(body), " " * 8)]
-    stateful = [t for t in terms if t.stateful]
-    if stateful:
+    stateful = [(k, t) for k, t in enumerate(terms) if t.stateful]
+    if stateful and exact and stateful[0][1].exact_state:
+        k, t = stateful[0]
+        lines += ["", "    @staticmethod", "    def state_rate(s, T, T_tablet, C, p):",
+                  f"        # {t.form}",
+                  "        return " + re.sub(r"\ba\b", f"p[{k}]", t.exact_state), "",
+                  "    @staticmethod", "    def state_initial(T, T_tablet, p):", "        return T"]
+    elif stateful:
         lines += ["", "    @staticmethod", "    def state_rate(s, T, T_tablet, C, p):",
                   f"        # a fast first-order filter of the wire temperature: (T - s) / tau_f "
                   f"= dT/dt, tau_f = {LAG_FILTER_S} s",
