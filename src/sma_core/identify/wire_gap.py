@@ -84,4 +84,72 @@ def wire_gap(exp: WireExperiment, final, effects) -> dict:
                           "wire-test term was tried")}
 
 
-__all__ = ["GOOD_FIT", "wire_gap"]
+def wire_discovery(exp: WireExperiment, final, n_eff: float, bic_final: float,
+                   workdir, progress=None) -> tuple[dict, str | None]:
+    """The discovery library's terms that act through a wire-test hook, each added to the
+    final model: fitted to every file (in-sample) first, the best then cross-validated by file
+    and scored with the ladder's BIC. Returns the report's ``discovery`` section and the
+    source of the surviving effect (None when no term survives)."""
+    from pathlib import Path
+    from ..effects import resolve_effect
+    from .diagnose import BIC_VERDICT, MIN_GAIN
+    from .discovery import _names
+    from .terms import LIBRARY, effect_source
+    from .wire_test import WIRE_HOOKS, _bic, fit_wire
+    say = progress or (lambda _m: None)
+    have = [e.name for e in final.model.effects]
+    terms = [t for t in LIBRARY if t.hook in WIRE_HOOKS
+             and not (t.key == "phase_stress_shift" and "stress_dependent_transformation" in have)]
+    rows = []
+    for t in terms:
+        cls, name = _names([t])
+        src = effect_source(cls, name, [t], [t.probe], exact=True,
+                            header="a wire-test term of the discovery library")
+        path = Path(workdir) / f"{name}.py"
+        path.write_text(src)
+        f = fit_wire(exp, list(final.model.effects) + [resolve_effect(f"{path}:{cls}")],
+                     cross_validate=False)
+        inside = fit_percent(np.concatenate([w.strain for w in exp]), np.concatenate(f.predictions))
+        rows.append({"term": t.form, "key": t.key, "in_sample_fit_percent": inside,
+                     "_fit": f, "_term": t, "_names": (cls, name)})
+        say(f"  wire-test term {t.key}: in-sample strain fit {inside:.2f} %")
+    base_in = fit_percent(np.concatenate([w.strain for w in exp]),
+                          np.concatenate(getattr(final, "in_sample", final.predictions)))
+    best = max(rows, key=lambda r: r["in_sample_fit_percent"])
+    t = best["_term"]
+    cls, name = best["_names"]
+    f0 = best["_fit"]
+    key = f"{name}.{t.key}"
+    cv = fit_wire(exp, list(final.model.effects) + list(f0.model.effects[-1:]),
+                  start={k: f0.model.values[k] for k in ("A_s", "A_f", "M_s", "M_f")})
+    d_bic = _bic(exp, cv, n_eff) - bic_final
+    gain = cv.fit_percent - final.fit_percent
+    ok = d_bic < BIC_VERDICT and gain >= MIN_GAIN
+    coef = cv.model.values.get(key)
+    say(f"  wire-test term {t.key}: cross-validated strain fit {cv.fit_percent:.2f} %, delta BIC "
+        f"{d_bic:+.1f}" + (" (survives)" if ok else " (does not survive)"))
+    section = {
+        "link": "phase", "test": "isobaric strain, leave-one-file-out cross-validation",
+        "terms": [{"term": t.form, "key": t.key, "hook": t.hook, "coefficient": coef,
+                   "std": cv.std.get(key), "unit": t.unit, "link": t.link,
+                   "known_as": t.known_as}],
+        "survived": ok, "fit_percent": {"strain": cv.fit_percent},
+        "baseline_fit_percent": {"strain": final.fit_percent}, "delta_bic": d_bic,
+        "physical_form": t.known_as or "no known physical form in the library matches it",
+        "effect_file": "discovered.py" if ok else None,
+        "effect_spec": f"discovered.py:{cls}" if ok else None,
+        "effect_name": name if ok else None,
+        "library": [{"term": r["term"], "key": r["key"],
+                     "in_sample_fit_percent": r["in_sample_fit_percent"]} for r in rows],
+        "baseline_in_sample_fit_percent": base_in,
+        "reason": (f"{t.form} {'survives' if ok else 'is the best library term but does not '}"
+                   f"{'' if ok else 'survive'}: cross-validated strain fit "
+                   f"{final.fit_percent:.2f} % -> {cv.fit_percent:.2f} %, delta BIC {d_bic:+.1f}"
+                   + ("" if ok else f" (a term needs < {BIC_VERDICT:g} and a gain of "
+                                    f"{MIN_GAIN:g} %)"))}
+    src = effect_source(cls, name, [t], [coef], stds=[cv.std.get(key)], exact=True,
+                        header="found by term discovery on the wire tests") if ok else None
+    return section, src
+
+
+__all__ = ["GOOD_FIT", "wire_discovery", "wire_gap"]

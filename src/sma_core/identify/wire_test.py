@@ -498,9 +498,18 @@ def wire_report(exp: WireExperiment, out_dir, *, effects: Sequence[EffectLike] =
     gap = wire_gap(exp, fits[-1], list(fits[-1].model.effects))
     rep["verdict"]["not_in_catalogue"] = gap["not_in_catalogue"]
     rep["where_the_error_lives"] = gap
-    rep["discovery"], rep["experiment"] = None, None
+    rep["discovery"], rep["experiment"], files = None, None, {}
+    if gap["not_in_catalogue"]:
+        import tempfile
+        from .wire_gap import wire_discovery
+        with tempfile.TemporaryDirectory(prefix="sma-wire-terms-") as tmp:
+            rep["discovery"], src = wire_discovery(exp, fits[-1], rep["bic_method"]["n_eff"],
+                                                   rep["ladder"][-1]["bic"], tmp, progress)
+        if src is not None:
+            files["discovered.py"] = src
     ladder = rep["ladder"]
-    write_report(out_dir, rep, None, extra_figures=lambda d: plot_wire(d, exp, fits, ladder))
+    write_report(out_dir, rep, None, extra_figures=lambda d: plot_wire(d, exp, fits, ladder),
+                 files=files)
     return clean(rep)
 
 
