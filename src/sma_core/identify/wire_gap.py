@@ -98,7 +98,8 @@ def wire_discovery(exp: WireExperiment, final, n_eff: float, bic_final: float,
     from .wire_test import WIRE_HOOKS, _bic, fit_wire
     say = progress or (lambda _m: None)
     have = [e.name for e in final.model.effects]
-    terms = [t for t in LIBRARY if t.hook in WIRE_HOOKS
+    # a strain a xi is the transformation strain eps_L of eq. W1 again: not a new term here
+    terms = [t for t in LIBRARY if t.hook in WIRE_HOOKS and t.key != "elongation_phase"
              and not (t.key == "phase_stress_shift" and "stress_dependent_transformation" in have)]
     rows = []
     for t in terms:
