@@ -65,9 +65,9 @@ THRESHOLDS = (0.6, 0.4, 0.25, 0.15, 0.1, 0.05, 0.02)
 RIDGE = 1e-6
 #: A linearised support must be at least this much better than the baseline (linear BIC).
 LINEAR_BIC = -10.0
-#: Supports confirmed by a full refit (the best by linear BIC first); the next is confirmed
-#: only when the first does not survive or its linearised BIC is within BIC_MARGIN of it.
-CONFIRMATIONS = 2
+#: Supports confirmed by a full refit (the best of each link, by linear BIC); after one
+#: survives, a non-phase support BIC_MARGIN or more behind it (linearised) is skipped.
+CONFIRMATIONS = 3
 #: Singular values of the baseline's columns below this share of the largest are ignored.
 RANK_TOL = 1e-6
 #: Residual evaluations per stage of the confirmation refit.
@@ -244,6 +244,37 @@ class Discovery:
                 "confirmations": self.confirmations, "seconds": self.seconds}
 
 
+def _to_confirm(supports: Sequence[Support], confirmations: int) -> list[Support]:
+    """The supports worth a refit: the best (by linearised BIC) of each link, best first.
+
+    One per link, because a linearisation at the fitted baseline ranks the links unfairly:
+    the baseline's band has bent to mimic a phase-law effect (a stress-dependent band looks
+    like a wide one), so a phase term's sensitivity at 0 explains less than the term does once
+    the band is refitted with it, and a dry friction's sticking is far from linear."""
+    out, links = [], set()
+    for s in supports:
+        if s.linear_bic >= LINEAR_BIC:
+            continue
+        link = s.terms[0].link
+        if link in links:
+            continue
+        links.add(link)
+        out.append(s)
+    return out[:confirmations]
+
+
+def _start(data: Data, base: Model, effect: Effect) -> Model:
+    """The model the confirmation refit starts from: ``base`` plus ``effect`` at the regression's
+    coefficients; an effect that moves the phase temperature starts with the band moved back by
+    the same amount at the record's working stress (as a catalogue candidate starts,
+    :func:`sma_core.identify.diagnose._starts`), so that it starts where the baseline is."""
+    from .diagnose import _starts
+    if "phase_temperature" not in type(effect).hooks():
+        return base.with_effects([effect])
+    starts = _starts(effect, base, data.working_stress(base))
+    return base.with_effects([effect]).with_parameters(starts[-1][1])
+
+
 def _names(terms: Sequence[Term]) -> tuple[str, str]:
     key = terms[0].key
     camel = "".join(w.capitalize() for w in re.split(r"[_\W]+", key) if w)
@@ -294,7 +325,7 @@ def discover(data: Data, best: FitResult, groups: Sequence[str], scorer: Scorer,
         f"{'+'.join(t.key for t in s.terms)} (lin. dBIC {s.linear_bic:+.1f}, "
         f"{s.explained:.0%} explained)" for s in supports[:3]))
     base_fit = base_comp.fit_percent
-    tries = [s for s in supports if s.linear_bic < LINEAR_BIC][:confirmations]
+    tries = _to_confirm(supports, confirmations)
     result = Discovery(link="/".join(groups), groups=groups, test=test, terms=[], coefficients=[],
                        stds=[], survived=False, reason="", fit_percent={},
                        baseline_fit_percent=base_fit, delta_bic=None, class_name=None,
@@ -318,9 +349,10 @@ def discover(data: Data, best: FitResult, groups: Sequence[str], scorer: Scorer,
     best_try = None
     try:
         for k, sup in enumerate(tries):
-            if best_try is not None and best_try[0] and \
+            phase = any(t.hook == "phase_temperature" for t in sup.terms)
+            if best_try is not None and best_try[0] and not phase and \
                     sup.linear_bic - tries[0].linear_bic >= BIC_MARGIN:
-                break
+                continue
             cls_name, eff_name = _names(sup.terms)
             values = [t.parameter(c, exact=True).default for c, t in zip(sup.coefficients,
                                                                           sup.terms)]
@@ -329,10 +361,16 @@ def discover(data: Data, best: FitResult, groups: Sequence[str], scorer: Scorer,
             path = workdir / f"candidate_{k}_{source_digest(src)}.py"
             path.write_text(src)
             eff = resolve_effect(f"{path}:{cls_name}")
-            start = base.with_effects([eff])
+            start = _start(data, base, eff)
             names = tuple(best.free) + tuple(f"{eff_name}.{t.key}" for t in sup.terms)
             say(f"discovery: confirming {'+'.join(t.key for t in sup.terms)} by a free-run refit")
-            res = fit(data, start, names, pool=pool, max_nfev=CONFIRM_NFEV)
+            try:
+                res = fit(data, start, names, pool=pool, max_nfev=CONFIRM_NFEV)
+            except (ValueError, FloatingPointError) as exc:
+                result.confirmations.append({"terms": [t.key for t in sup.terms],
+                                             "survived": False, "error": str(exc)})
+                say(f"discovery: {'+'.join(t.key for t in sup.terms)}: the refit failed: {exc}")
+                continue
             comp = compare(data, res.model)
             fp = comp.fit_percent
             d_bic = scorer.bic(comp, len(res.free)) - bic0
@@ -354,6 +392,11 @@ def discover(data: Data, best: FitResult, groups: Sequence[str], scorer: Scorer,
     finally:
         if tmp is not None:
             tmp.cleanup()
+    if best_try is None:
+        result.reason = ("no library support could be refitted: "
+                         + "; ".join(c.get("error", "") for c in result.confirmations))
+        result.seconds = time.perf_counter() - t0
+        return result
     ok, d_bic, sup, res, comp, coefs, stds, cls_name, eff_name = best_try
     result.terms, result.coefficients, result.stds = list(sup.terms), coefs, stds
     result.survived, result.delta_bic = ok, d_bic
