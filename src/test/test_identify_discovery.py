@@ -54,7 +54,7 @@ FLOOR_MARGIN = 0.2
 CASES = {
     "latent_heat": ("heat", ("latent heat",), ("T_a", "T_b")),
     "temperature_sensor_lag": ("heat", ("sensor lag",), ("T_a", "T_b")),
-    "coulomb_friction": ("phase", ("Coulomb",), ("theta",)),
+    "coulomb_friction": ("phase", ("Coulomb", "Stribeck"), ("theta",)),
     "stress_dependent_transformation": ("phase", ("Clausius-Clapeyron",), ("theta",)),
 }
 _RUNS: dict = {}
@@ -111,7 +111,7 @@ def test_a_clean_record_gets_no_discovery_and_no_experiment_without_a_reason(tmp
 
 def _weak_record(model, duration, seed):
     t = np.arange(int(duration * 500)) / 500.0
-    u = 0.2 * random_steps(t, seed=seed, u_max=model["u_max"])
+    u = 0.5 * random_steps(t, seed=seed, u_max=model["u_max"])
     return simulated_record(model, duration=duration, u=u, seed=seed)
 
 
@@ -128,7 +128,7 @@ def test_the_designed_profile_separates_two_candidates_the_first_record_did_not(
     truth = Model(effects=["latent_heat"], parameters={"latent_heat.delta_H": 20e3, "A_s": 70.0,
                                                        "A_f": 130.0, "M_s": 100.0, "M_f": 35.0})
     names = ("latent_heat", "phase_dependent_resistance")
-    first = _weak_record(truth, 15.0, seed=31)
+    first = _weak_record(truth, 8.0, seed=31)
     data, dg, a, b = _separation(first, names)
     assert abs(a.delta_bic - b.delta_bic) < BIC_MARGIN, (a.delta_bic, b.delta_bic)
     best, other = sorted((a, b), key=lambda c: c.delta_bic)

@@ -21,7 +21,8 @@ martensite fraction, ``omega`` shaft speed rad/s, ``sigma`` wire stress Pa,
   ``T - a (sigma - sigma_ref)(T - T_c)``, ``T - a (sigma - sigma_ref)^2``;
 * tension (eqs. 2-3): ``K + a K0 xi``, ``F (1 + a F / A)``, ``e - a l0 (T - T_ref)``,
   ``e - a l0 xi``;
-* mechanics (eq. 1): ``tau - a tanh(omega / w)`` for three widths ``w``,
+* mechanics (eq. 1): ``tau - a tanh(omega / w)`` for three widths ``w``, Stribeck
+  ``tau - a tanh(omega / 0.005) exp(-(omega / 0.05)^2)``,
   ``tau - a omega |omega|``, ``tau - a theta``, ``tau - a sin(theta)``, ``tau - a``;
 * sensors: temperature reading ``T - a dT/dt`` (first-order lag; ``dT/dt``
   from a fast internal filter of time constant :data:`LAG_FILTER_S`),
@@ -209,6 +210,13 @@ LIBRARY: tuple[Term, ...] = (
     Term("friction_tanh_1", "mechanics", "shaft_torque", "tau - a * math.tanh(omega / 0.1)",
          "a torque a tanh(omega / 0.1 rad/s) against the motion", "N*m", -0.05, 0.05, 1e-4,
          "Coulomb (dry) friction, smoothed (the catalogue's coulomb_friction)", ("theta",),
+         ("slow_motion", "reversal")),
+    Term("friction_stribeck", "mechanics", "shaft_torque",
+         "tau - a * math.tanh(omega / 0.005) * math.exp(-(omega / 0.05) ** 2)",
+         "a torque a tanh(omega / 0.005 rad/s) exp(-(omega / 0.05 rad/s)^2) against slow "
+         "motion: the bearings stick harder than they slide", "N*m", -0.05, 0.05, 1e-4,
+         "Stribeck friction (static friction above the Coulomb level at low speed; with a "
+         "tanh term: the catalogue's coulomb_friction plus stiction)", ("theta",),
          ("slow_motion", "reversal")),
     Term("drag_quadratic", "mechanics", "shaft_torque", "tau - a * omega * abs(omega)",
          "a torque a omega |omega| against the motion: quadratic (air) drag", "N*m*s^2",
