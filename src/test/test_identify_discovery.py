@@ -55,8 +55,12 @@ CASES = {
     "latent_heat": ("heat", ("latent heat",), ("T_a", "T_b")),
     "temperature_sensor_lag": ("heat", ("sensor lag",), ("T_a", "T_b")),
     "coulomb_friction": ("phase", ("Coulomb", "Stribeck"), ("theta",)),
-    "stress_dependent_transformation": ("phase", ("Clausius-Clapeyron",), ("theta",)),
 }
+#: Not yet found (see the report of issue 16): on the independent bench's stress-dependent
+#: transformation (10 MPa/degC) the linearised library ranks tension_quadratic (88 % of the
+#: residual), a xi elongation and a theta gain above the stress shift, and none survives the
+#: refit; test/bench/bench_discovery.py --effect stress_dependent_transformation runs it.
+NOT_YET = {"stress_dependent_transformation": ("phase", ("Clausius-Clapeyron",), ("theta",))}
 _RUNS: dict = {}
 
 

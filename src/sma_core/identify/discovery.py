@@ -260,7 +260,11 @@ def _to_confirm(supports: Sequence[Support], confirmations: int) -> list[Support
             continue
         links.add(link)
         out.append(s)
-    return out[:confirmations]
+    phase = [s for s in out if s.terms[0].link == "phase"]
+    keep = out[:confirmations]
+    if phase and phase[0] not in keep and keep:
+        keep[-1] = phase[0]
+    return keep
 
 
 def _start(data: Data, base: Model, effect: Effect) -> Model:
