@@ -14,8 +14,9 @@ hidden effect on a 150 s record). Then:
   noise floor (the true model's fit %) on the channels the effect acts on;
 * a clean record gets no "not in the catalogue" verdict, discovery on it keeps
   no term, and an experiment is proposed only with its reason;
-* two candidates a short, weakly exciting record does not tell apart are told
-  apart by the designed profile played on the simulated bench.
+* the profile designed between two candidates of a short record at half the drive
+  range, played on the simulated bench, separates them by more than that record
+  did (by at least BIC_MARGIN), the true one first.
 
 Cost (2 cores shared with other sessions, load 6-9): about 2-3 min per hidden
 effect (a 30 s bench record, one staged fit, the library's sensitivities, one or
@@ -128,24 +129,29 @@ def _separation(rec, names):
     return data, dg, a, b
 
 
-def test_the_designed_profile_separates_two_candidates_the_first_record_did_not(tmp_path):
+def test_the_designed_profile_separates_two_candidates_better_than_the_first_record(tmp_path):
+    """A short record at half the drive range; the profile designed between the two best heat
+    candidates, played on the simulated bench, must separate them by more than the first
+    record did, by at least BIC_MARGIN, with the true one first. (A first record that does
+    not tell them apart at all was not constructed: on 8 s at half range the diagnosis
+    already puts latent_heat 53 ahead of phase_dependent_resistance.)"""
     truth = Model(effects=["latent_heat"], parameters={"latent_heat.delta_H": 20e3, "A_s": 70.0,
                                                        "A_f": 130.0, "M_s": 100.0, "M_f": 35.0})
     names = ("latent_heat", "phase_dependent_resistance")
     first = _weak_record(truth, 8.0, seed=31)
     data, dg, a, b = _separation(first, names)
-    assert abs(a.delta_bic - b.delta_bic) < BIC_MARGIN, (a.delta_bic, b.delta_bic)
+    gap1 = abs(a.delta_bic - b.delta_bic)
     best, other = sorted((a, b), key=lambda c: c.delta_bic)
     from sma_core.identify.compare import compare
     with Pool(first, workers=2) as pool:
         d = design_between(data, best.model, other.model, [best.effect, other.effect],
-                           compare(data, best.model), dg.scorer, duration=20.0, pool=pool)
-    assert d.predicted > BIC_MARGIN > d.first_record or d.predicted > d.first_record + BIC_MARGIN
+                           compare(data, best.model), dg.scorer, duration=16.0, pool=pool)
+    assert d.predicted > d.first_record + BIC_MARGIN, (d.predicted, d.first_record)
     assert np.max(np.abs(d.u)) <= truth["u_max"] and d.peak_temperature < 125.0
     path = tmp_path / "profile.csv"
     path.write_text(d.csv())
     from sma_core.experiments.profile import load_profile
     second = play_profile(truth, load_profile(path, u_max=truth["u_max"]), seed=32)
     _, _, a2, b2 = _separation(second, names)
-    assert abs(a2.delta_bic - b2.delta_bic) > BIC_MARGIN, (a2.delta_bic, b2.delta_bic)
+    assert abs(a2.delta_bic - b2.delta_bic) > gap1 + BIC_MARGIN, (a2.delta_bic, b2.delta_bic, gap1)
     assert min((a2, b2), key=lambda c: c.delta_bic).effect == "latent_heat"

@@ -67,7 +67,7 @@ RIDGE = 1e-6
 LINEAR_BIC = -10.0
 #: Supports confirmed by a full refit (the best of each link, by linear BIC); after one
 #: survives, a non-phase support BIC_MARGIN or more behind it (linearised) is skipped.
-CONFIRMATIONS = 3
+CONFIRMATIONS = 2
 #: Singular values of the baseline's columns below this share of the largest are ignored.
 RANK_TOL = 1e-6
 #: Residual evaluations per stage of the confirmation refit.
