@@ -20,7 +20,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
     ],
     python_requires='>=3.10',
-    install_requires=['setuptools', 'numpy', 'scipy', 'numba', 'pyyaml', 'matplotlib'],
+    install_requires=['setuptools', 'numpy', 'scipy', 'numba', 'pyyaml', 'matplotlib', 'pysindy'],
     zip_safe=False,
     author='SMA suite maintainers',
     author_email='maintainers@sma-suite.org',
