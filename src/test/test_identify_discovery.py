@@ -18,9 +18,11 @@ hidden effect on a 150 s record). Then:
   range, played on the simulated bench, separates them by more than that record
   did (by at least BIC_MARGIN), the true one first.
 
-Cost (2 cores shared with other sessions, load 6-9): about 2-3 min per hidden
+Cost (2 cores shared with other sessions): at load 11-12, 2.5-5 min per hidden
 effect (a 30 s bench record, one staged fit, the library's sensitivities, one or
-two confirmation refits).
+two confirmation refits; the library's kernel compiles once per machine, 1-2
+min); at load 18-24 the Coulomb case and the design test passed pytest's 600 s,
+hence the explicit 1500 s limits.
 """
 
 import math
@@ -83,6 +85,7 @@ def run_case(name, tmp_path_factory):
     return _RUNS[name]
 
 
+@pytest.mark.timeout(1500)
 @pytest.mark.parametrize("name", list(CASES))
 def test_a_withheld_effect_is_not_in_the_catalogue_and_discovery_finds_its_form(
         name, tmp_path_factory):
@@ -103,6 +106,7 @@ def test_a_withheld_effect_is_not_in_the_catalogue_and_discovery_finds_its_form(
     assert f"class {d.class_name}(Effect)" in src and "Parameter(" in src
 
 
+@pytest.mark.timeout(1500)
 def test_a_clean_record_gets_no_discovery_and_no_experiment_without_a_reason(tmp_path_factory):
     br, data, ladder, beyond, extra = run_case("clean", tmp_path_factory)
     assert not beyond.verdict["not_in_catalogue"], beyond.verdict
@@ -129,6 +133,7 @@ def _separation(rec, names):
     return data, dg, a, b
 
 
+@pytest.mark.timeout(1500)
 def test_the_designed_profile_separates_two_candidates_better_than_the_first_record(tmp_path):
     """A short record at half the drive range; the profile designed between the two best heat
     candidates, played on the simulated bench, must separate them by more than the first
