@@ -67,6 +67,8 @@ PROFILE_RATE = 100.0
 DESIGN_DT = 2e-3
 #: Coordinate sweeps over the holds.
 SWEEPS = 1
+#: Hold of the coarse search (the parameter experiment proposed after every diagnosis), s.
+COARSE_HOLD_S = 2.0
 #: Default length of a proposed experiment, s.
 DEFAULT_DURATION = 30.0
 #: Relative step of the finite difference in ln p (parameter design).
@@ -127,12 +129,13 @@ def _expand(levels: np.ndarray, n: int, per: int) -> np.ndarray:
 
 
 def _search(evaluate: _Evaluator, duration: float, u_max: float, seed: int,
-            say: Progress) -> tuple[np.ndarray, np.ndarray, float, float]:
+            say: Progress, hold: float = HOLD_S, levels_grid=LEVELS
+            ) -> tuple[np.ndarray, np.ndarray, float, float]:
     t = np.arange(int(round(duration * PROFILE_RATE))) / PROFILE_RATE
-    per = int(round(HOLD_S * PROFILE_RATE))
+    per = int(round(hold * PROFILE_RATE))
     holds = int(math.ceil(t.size / per))
     starts = []
-    rs = random_steps(np.arange(holds) * HOLD_S, seed=seed, u_max=u_max)
+    rs = random_steps(np.arange(holds) * hold, seed=seed, u_max=u_max)
     starts.append(np.clip(rs, -u_max, u_max))
     for period in (2, 4, 8):
         k = np.arange(holds)
@@ -142,7 +145,7 @@ def _search(evaluate: _Evaluator, duration: float, u_max: float, seed: int,
     scores = evaluate(t, [_expand(s, t.size, per) for s in starts])
     best = int(np.argmax([s for s, _ in scores]))
     levels, (score, peak) = starts[best].copy(), scores[best]
-    grid = [f * u_max for f in LEVELS]
+    grid = [f * u_max for f in levels_grid]
     for sweep in range(SWEEPS):
         for j in range(holds):
             trials = []
@@ -193,7 +196,7 @@ class Design:
 
     def to_dict(self, profile_file: str) -> dict:
         d = {"why": self.why, "kind": self.kind, "profile_file": profile_file,
-             "duration": self.duration, "hold_s": HOLD_S, "limits": self.limits,
+             "duration": self.duration, "limits": self.limits,
              "predicted_peak_temperature": self.peak_temperature,
              "evaluations": self.evaluations, "seconds": self.seconds,
              "profile_format": "CSV t,u: time (s), drive command (u held until the next t)",
@@ -249,8 +252,11 @@ def design_between(data: Data, model_a: Model, model_b: Model, names: Sequence[s
 def design_parameter(data: Data, model: Model, name: str, comparison, scorer, *,
                      duration: float = DEFAULT_DURATION, temperature_limit: float | None = None,
                      pool: Pool | None = None, progress: Progress | None = None, seed: int = 0,
-                     why: str = "") -> Design:
-    """The profile that best identifies ``name`` (eq. E2): the smallest predicted relative std."""
+                     why: str = "", coarse: bool = False) -> Design:
+    """The profile that best identifies ``name`` (eq. E2): the smallest predicted relative std.
+
+    ``coarse``: holds of :data:`COARSE_HOLD_S` at +-u_max only (the proposal made after every
+    diagnosis, a quarter of the evaluations of the full search)."""
     t0 = time.perf_counter()
     say = progress or (lambda _m: None)
     _check_duration(duration)
@@ -264,7 +270,9 @@ def design_parameter(data: Data, model: Model, name: str, comparison, scorer, *,
                     pool)
     info_first = _first_record_score(data, lambda t, u: ev(t, [u])[0][0])
     say(f"design: identifying {name} ({duration:g} s)")
-    t, u, info, peak = _search(ev, duration, limits["u_max"], seed, say)
+    t, u, info, peak = (_search(ev, duration, limits["u_max"], seed, say, COARSE_HOLD_S,
+                                (-1.0, 1.0)) if coarse else
+                        _search(ev, duration, limits["u_max"], seed, say))
     rel = 1.0 / math.sqrt(info) if info > 0 else math.inf
     rel_first = 1.0 / math.sqrt(info_first) if info_first > 0 else math.inf
     return Design("parameter", why or f"{name} is not identifiable from the record", t, u, rel,
@@ -320,7 +328,8 @@ def propose(data: Data, ladder, *, pool: Pool | None = None, progress: Progress 
            + next((w for w in last.fit.warnings if w.startswith(name + " ")), "flagged") + ")")
     scorer = ladder.scorer if last.diagnosis is None else last.diagnosis.scorer
     d = design_parameter(data, last.fit.model, name, last.comparison, scorer, duration=duration,
-                         temperature_limit=temperature_limit, pool=pool, progress=say, why=why)
+                         temperature_limit=temperature_limit, pool=pool, progress=say, why=why,
+                         coarse=True)
     return d.to_dict("experiment_profile.csv"), {"experiment_profile.csv": d.csv()}
 
 
