@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages
 from setuptools import setup
 
@@ -11,8 +13,11 @@ setup(
         ('share/ament_index/resource_index/packages',
             ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        # One parameter file per node (ros__parameters, every default): --params-file.
+        ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
     ],
-    install_requires=['setuptools'],
+    # Its Python libraries (the ROS ones, rclpy and the messages, come with ROS: package.xml).
+    install_requires=['sma_core', 'sma_ros'],
     zip_safe=True,
     author='SMA suite maintainers',
     author_email='maintainers@sma-suite.org',
