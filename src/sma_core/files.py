@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -51,4 +52,42 @@ def atomic_file(path: str | os.PathLike, mode: str = "w", *, newline: str | None
         raise
 
 
-__all__ = ["atomic_file", "current_umask"]
+def replaceable_output(path: str | os.PathLike, marker: str) -> Path:
+    """``path`` as an output directory that may be replaced whole: absent, empty, or
+    holding ``marker`` (the file an earlier run wrote there, e.g. ``report.json``);
+    FileExistsError otherwise, so a user's own files are never deleted."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"--out {out} exists and is not a directory")
+    if out.exists() and any(out.iterdir()) and not (out / marker).exists():
+        raise FileExistsError(f"--out {out} is a non-empty directory without a {marker}: "
+                              "refusing to replace it; choose another --out")
+    return out
+
+
+@contextlib.contextmanager
+def atomic_directory(path: str | os.PathLike):
+    """``with atomic_directory(out) as tmp: (tmp / name).write_text(...)``: a temporary
+    sibling of ``out`` (mode ``0o777 & ~umask``) renamed to ``out`` when the block
+    succeeds, an existing ``out`` replaced only then; on an exception the temporary
+    directory is removed and ``out`` is untouched."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    try:
+        os.chmod(tmp, 0o777 & ~current_umask())
+        yield tmp
+        old = None
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
+            os.rmdir(old)
+            os.rename(out, old)
+        os.rename(tmp, out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+__all__ = ["atomic_directory", "atomic_file", "current_umask", "replaceable_output"]
