@@ -29,7 +29,7 @@ LIBRARIES = {
     'matplotlib': ('python3-matplotlib', 'matplotlib'), 'tqdm': ('python3-tqdm', 'tqdm'),
     'pymodbus': ('python3-pymodbus', 'pymodbus'), 'serial': ('python3-serial', 'pyserial'),
     'rosbags': ('python3-rosbags-pip', 'rosbags'), 'mcap': ('mcap-ros2-support', 'mcap'),
-    'tqdm': ('python3-tqdm', 'tqdm'),
+    'pysindy': ('python3-pysindy-pip', 'pysindy'),
 }
 #: Package directory -> the directories of its Python sources.
 PACKAGES = {

@@ -24,7 +24,7 @@
   <exec_depend>python3-serial</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>mcap-ros2-support</exec_depend>  <!-- the rosdep key that installs mcap, whose reader recovers a killed recorder's bag -->
-  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-pysindy-pip</exec_depend>  <!-- pip key: sparse regression of identify/discovery.py -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

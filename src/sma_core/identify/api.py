@@ -212,7 +212,7 @@ def design(record, out_dir, rig=None, progress: Progress | None = None, *,
     from .ladder import free_for
     from .compare import compare
     from .report import clean, write_files
-    say = _timed(progress)
+    say = timed(progress)
     if (between is None) == (parameter is None):
         raise ValueError("give --between A,B or --parameter NAME")
     if between is not None:
