@@ -266,9 +266,21 @@ print(f'sma: CMake exports repaired: {changed} file(s) rewritten '
 EOF
 }
 
+# The interface files sma_msgs was last built from (a stamp in its build directory).
+interface_list() {
+  (cd "$ROOT/sma_msgs" && LC_ALL=C ls msg/*.msg srv/*.srv action/*.action 2>/dev/null)
+}
+
 colcon_build() {
   say "building the workspace with colcon"
   apply_environment
+  # An interface file removed: CMake's incremental build keeps generating it (the type
+  # support then fails to import) and install/ keeps its module: build sma_msgs afresh.
+  local stamp="$ROOT/build/sma_msgs/.sma_interfaces"
+  if [[ -f "$stamp" ]] && [[ -n "$(LC_ALL=C comm -23 "$stamp" <(interface_list))" ]]; then
+    say "an interface file of sma_msgs was removed: rebuilding sma_msgs from scratch"
+    rm -rf "$ROOT/build/sma_msgs" "$ROOT/install/sma_msgs"
+  fi
   (
     cd "$ROOT"
     # Installed packages are byte-compiled whatever the caller's environment says.
@@ -280,6 +292,7 @@ colcon_build() {
       --event-handlers summary+
   ) || die "colcon build failed (logs in log/latest_build)"
   [[ -f "$INSTALL/setup.bash" ]] || die "colcon build left no install/setup.bash"
+  interface_list >"$ROOT/build/sma_msgs/.sma_interfaces"
 }
 
 # Sets env_hash, env_ok, build_hash_now and build_ok from the stamps.

@@ -37,6 +37,7 @@ setup(
         'console_scripts': [
             # (installed to lib/sma_identification/, run with ./sma run)
             'recorder = sma_identification.recorder_node:main',
+            'fit = sma_identification.fit_client:main',
             'twin = sma_identification.twin_node:main',
         ],
     },

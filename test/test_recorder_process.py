@@ -138,7 +138,8 @@ def test_sigkill_after_idle_loses_nothing(start_executable, ros_env, tmp_path):
 
 
 def test_services_start_stop_csv_and_fit(start_executable, ros_env, tmp_path):
-    """~/start, ~/stop (with write_csv) and ~/fit over real service calls."""
+    """~/start, ~/stop (with write_csv) over real service calls, then the ~/fit action of the
+    last recording (an empty goal path); feedback and cancel: test_fit_action_process."""
     out_dir = tmp_path / "recs"
     rec_proc = start_executable("sma_identification", "recorder", "--ros-args",
                                 "-p", f"output_dir:={out_dir}", "-p", "write_csv:=true")
@@ -162,8 +163,9 @@ def test_services_start_stop_csv_and_fit(start_executable, ros_env, tmp_path):
         available = True
     except ImportError:
         available = False
-    assert lines["bad_mode"].startswith("False") and "mode" in lines["bad_mode"]
+    assert lines["bad_mode"].startswith("ABORTED False") and "mode" in lines["bad_mode"]
     if available:
+        assert lines["fit_status"] == "SUCCEEDED", lines["fit_message"]
         assert lines["fit_success"] == "True", lines["fit_message"]
         report = Path(lines["report_path"])
         assert report == Path(str(bag) + "_fit") and (report / "report.json").exists()
@@ -177,11 +179,16 @@ def test_services_start_stop_csv_and_fit(start_executable, ros_env, tmp_path):
         assert lines["fit_message"].startswith("not available")
 
 
-#: The start of each service-client script: a node and call(srv, name, request).
+#: The start of each client script: a node, call(srv, name, request) and
+#: fit(goal) -> (status, result) of the recorder's ~/fit action (sma_ros.actions.send_goal).
 CLIENT_PRELUDE = r"""
 import rclpy
+from sma_msgs.action import FitRecording
+from sma_ros.actions import send_goal
 rclpy.init()
 node = rclpy.create_node('recorder_client')
+def fit(**goal):
+    return send_goal(node, FitRecording, '/recorder/fit', FitRecording.Goal(**goal))
 def call(srv, name, req, timeout=120):
     cli = node.create_client(srv, name)
     assert cli.wait_for_service(timeout_sec=30), name
@@ -193,7 +200,7 @@ def call(srv, name, req, timeout=120):
 
 SERVICE_CLIENT = CLIENT_PRELUDE + r"""
 import subprocess, sys, time
-from sma_msgs.srv import StartRecording, StopRecording, FitRecording
+from sma_msgs.srv import StartRecording, StopRecording
 r = call(StartRecording, '/recorder/start', StartRecording.Request())
 assert r.success, r.message
 r2 = call(StartRecording, '/recorder/start', StartRecording.Request())
@@ -208,9 +215,10 @@ print(f'messages={s.messages}'); print(f'dropped={s.dropped}'); print(f'samples=
 print(f'stop_message={s.message}')
 s2 = call(StopRecording, '/recorder/stop', StopRecording.Request())
 print(f'stop_again={s2.success}')
-bad = call(FitRecording, '/recorder/fit', FitRecording.Request(mode='guess'))
-print(f'bad_mode={bad.success} {bad.message}')
-f = call(FitRecording, '/recorder/fit', FitRecording.Request(mode='fit'), timeout=600)
+status, bad = fit(mode='guess')
+print(f'bad_mode={status} {bad.success} {bad.message}')
+status, f = fit(mode='fit')
+print(f'fit_status={status}')
 print(f'fit_success={f.success}'); print(f'fit_message={f.message}'); print(f'report_path={f.report_path}')
 if f.success:
     from rclpy.qos import QoSProfile, DurabilityPolicy, ReliabilityPolicy
@@ -292,7 +300,8 @@ def test_records_the_simulated_plant_in_closed_loop(start_executable, tmp_path):
 
 def test_fit_refuses_a_stuck_sensor_naming_the_parameter_that_repairs_it(start_executable, ros_env,
                                                                           tmp_path):
-    """~/fit runs the record checks as sma-identify does; the repair is the user's parameter."""
+    """~/fit runs the record checks as sma-identify does; the repair is the user's parameter
+    (the goal ends aborted, its message naming it)."""
     from sma_core.bag import write_bag
     from sma_core.model import Model
     from sma_core.identify.synthetic import simulated_record
@@ -308,7 +317,7 @@ def test_fit_refuses_a_stuck_sensor_naming_the_parameter_that_repairs_it(start_e
                             cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert client.returncode == 0, client.stdout + client.stderr
     lines = dict(line.split("=", 1) for line in client.stdout.splitlines() if "=" in line)
-    assert lines["fit_success"] == "False"
+    assert lines["fit_status"] == "ABORTED" and lines["fit_success"] == "False"
     assert lines["fit_message"].startswith("record refused:"), lines["fit_message"]
     assert "T_b" in lines["fit_message"] and "fit_on_stuck:=split" in lines["fit_message"]
     assert not (tmp_path / "stuck_fit").exists()
@@ -321,9 +330,8 @@ STUCK_CLIENT = CLIENT_PRELUDE + r"""
 import sys
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from sma_msgs.srv import FitRecording
-f = call(FitRecording, '/recorder/fit', FitRecording.Request(path=sys.argv[1]))
-print(f'fit_success={f.success}'); print(f'fit_message={f.message}')
+status, f = fit(path=sys.argv[1])
+print(f'fit_status={status}'); print(f'fit_success={f.success}'); print(f'fit_message={f.message}')
 def set_param(value):
     p = Parameter(name='fit_on_stuck', value=ParameterValue(
         type=ParameterType.PARAMETER_STRING, string_value=value))

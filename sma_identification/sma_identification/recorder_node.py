@@ -1,4 +1,4 @@
-"""recorder: the driver's topics to a rosbag2 bag, raw CDR, every message; and ~/fit.
+"""recorder: the driver's topics to a rosbag2 bag, raw CDR, every message; and the ~/fit action.
 
 Executable ``recorder`` of sma_identification. Subscriptions are raw
 (``raw=True``: the serialized bytes as they came off the wire), under the node's
@@ -8,11 +8,12 @@ callback only queues the bytes (a full queue drops and counts, never waits).
 
 Services (sma_msgs/srv): ``~/start`` (StartRecording: a bag at ``path``, "" = a new
 directory in ``output_dir``); ``~/stop`` (StopRecording: drain, finalise, optionally
-write ``<bag>.csv``, return the counts); ``~/fit`` (FitRecording:
-``sma_core.fit_recording.fit_recording`` of a recording, the result published on
-sma/identification/summary, sma_msgs/FitSummary, latched), served by a second node
-in a thread of its own so a fit lasting minutes never stalls the subscriptions.
-A record the checks refuse names the repair as this node's parameters
+write ``<bag>.csv``, return the counts). Action (sma_msgs/action): ``~/fit``
+(FitRecording: ``sma_core.fit_recording.fit_recording`` of a recording, with feedback
+(stage, candidate k of N, elapsed, time left) and cancel; the result also published on
+sma/identification/summary, sma_msgs/FitSummary, latched), served by a second node in a
+thread of its own (``fit_action``) so a fit lasting minutes never stalls the
+subscriptions. A record the checks refuse names the repair as this node's parameters
 (``fit_on_stuck``, ``fit_on_jump``).
 
 SIGINT and SIGTERM finalise the bag before the process exits; after a SIGKILL the
@@ -26,7 +27,6 @@ import threading
 from pathlib import Path
 
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.executors import SingleThreadedExecutor
 import rclpy.logging
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
@@ -43,9 +43,8 @@ from sma_ros.parameters import declare
 from sma_ros.parameters import on_change
 from sma_ros.qos import as_names
 from sma_ros.runner import run
-from sma_ros.runner import spin_in_thread
 
-from .fit_service import FitServer
+from .fit_action import FitServer
 from .parameters import RECORDER as TABLE
 
 #: Topics a driver offers transient local (their readers get what came before the match).
@@ -240,18 +239,12 @@ class RecorderNode(Node):
 def _make(stop):
     node = RecorderNode()
     node.fit_server = FitServer(node)
-    node.fit_executor = SingleThreadedExecutor()
-    node.fit_executor.add_node(node.fit_server)
-    node.fit_thread = spin_in_thread(node.fit_executor, 'fit-service')
     return node
 
 
 def _finish(node):
     node.finish()
-    rclpy.try_shutdown()
-    node.fit_executor.shutdown(timeout_sec=5.0)
-    node.fit_thread.join()
-    node.fit_server.destroy_node()
+    node.fit_server.close()
 
 
 def main(args=None):

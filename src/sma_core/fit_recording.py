@@ -6,8 +6,8 @@ stuck sensor or a clock jump refuses the record with a :class:`RecordError`
 naming the place and the repair, unless ``on_stuck`` / ``on_jump`` choose one),
 then ``sma_core.identify.api.diagnose`` (or ``api.fit`` of a chosen model,
 ``mode="fit"``) into ``out_dir``, and returns the report (``shared/spec/data-format.md``).
-The recorder node only moves the request and the answer; a ROS 2 action can call
-the same function.
+The recorder node's ``~/fit`` action only moves the goal, the progress (its
+feedback), the cancel and the answer.
 """
 
 from __future__ import annotations
@@ -25,9 +25,13 @@ def default_out_dir(path: str | Path) -> Path:
 
 def fit_recording(path: str | Path, out_dir: str | Path | None = None, *, mode: str = "diagnose",
                   effects=(), rig=None, on_stuck: str = "refuse", on_jump: str = "refuse",
-                  progress=None) -> tuple[dict, Path]:
+                  progress=None, cancel=None) -> tuple[dict, Path]:
     """(report, out_dir) of a diagnosis (or fit) of the recording at ``path``.
 
+    ``progress`` gets :class:`~sma_core.identify.progress.Progress` lines (stage, candidate
+    k of N, elapsed, time left); ``cancel`` (a :class:`threading.Event` or a callable
+    returning True) stops the work: the worker pool is terminated and
+    :class:`~sma_core.identify.parallel.Cancelled` raised, nothing written (``api.run``).
     ValueError for a mode that is not one of :data:`MODES`; RecordError when the record
     is refused; ImportError when the identification is not installed."""
     if mode not in MODES:
@@ -36,7 +40,8 @@ def fit_recording(path: str | Path, out_dir: str | Path | None = None, *, mode: 
     from .record import load_record
     out = Path(out_dir) if out_dir else default_out_dir(path)
     record = load_record([str(path)], on_gap="split", rig=rig or None)
-    kwargs = {"effects": list(effects), "on_stuck": on_stuck, "on_jump": on_jump}
+    kwargs = {"effects": list(effects), "on_stuck": on_stuck, "on_jump": on_jump,
+              "cancel": cancel}
     if mode == "fit":
         kwargs["diagnosis"] = False
     run = api.diagnose if mode == "diagnose" else api.fit

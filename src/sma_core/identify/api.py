@@ -40,7 +40,7 @@ from ..rig import Rig, load_rig
 from .ladder import climb
 from .parallel import Pool
 from .problem import Data
-from .progress import timed
+from .progress import Progress as Line, timed
 from .report import build_report, write_report
 
 Progress = Callable[[str], None]
@@ -141,8 +141,9 @@ def run(record, out_dir, rig=None, progress: Progress | None = None, *,
         for n in free:
             model.index(n)
     data = Data(rec, fraction)
-    say(f"record {_name(rec)}: {len(rec)} samples, {len(data.pieces)} segment(s), channels "
-        f"{', '.join(data.channels)}" + (f" (not used: {', '.join(data.skipped)})" if data.skipped else ""))
+    say(Line(f"record {_name(rec)}: {len(rec)} samples, {len(data.pieces)} segment(s), "
+             f"channels {', '.join(data.channels)}"
+             + (f" (not used: {', '.join(data.skipped)})" if data.skipped else ""), stage="load"))
     with Pool(rec, fraction, data.channels, workers=workers, cancel=cancel) as pool:
         if max_steps < 0:
             from .fit import fit as fit_model
@@ -162,9 +163,9 @@ def run(record, out_dir, rig=None, progress: Progress | None = None, *,
                                       design_duration=design_duration)
     report = build_report(ladder, data, _name(rec), seconds=time.perf_counter() - t0, mode=mode,
                           beyond=beyond, exclude=exclude)
-    say("writing the report")
+    say(Line("writing the report", stage="report"))
     write_report(out, report, ladder, files=beyond.files if beyond is not None else None)
-    say(f"report in {out}")
+    say(Line(f"report in {out}", stage="report"))
     return report
 
 

@@ -53,6 +53,7 @@ from ..rig import RIG_KEYS
 from .least_squares import Prior, Solution, forward_difference, solve
 from .parallel import Pool, model_spec, worker_data, worker_model
 from .problem import Data
+from .progress import Batch
 from .statistics import integrated_time
 from .transform import Transform
 
@@ -399,11 +400,8 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
     anchor = (data.working_stress(model)
               if any("phase_temperature" in type(e).hooks() for e in model.effects) else None)
 
-    def run_stage(name, names, chans, forced, starts=None):
+    def run_stage(name, names, chans, forced, starts, batch):
         nonlocal current, nfev
-        names = tuple(n for n in free if n in names)
-        if not names or not chans:
-            return
         t0 = time.perf_counter()
         tf = Transform(current, names, anchor)
         obj = _Objective(data, tf, chans, forced, pool)
@@ -422,24 +420,32 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
                        "evaluations": obj.nfev, "seconds": time.perf_counter() - t0,
                        "starts": n_starts, "status": res.status, "converged": res.converged,
                        "message": res.message})
-        say(f"  {name}: {len(names)} parameter(s), cost {cost0:.4g} -> {res.cost:.4g} "
-            f"({time.perf_counter() - t0:.1f} s)"
-            + ("" if res.converged else f"; stopped at its budget of {max_nfev} evaluations, "
-               "not converged"))
+        batch.step(f"  {name}: {len(names)} parameter(s), cost {cost0:.4g} -> {res.cost:.4g} "
+                   f"({time.perf_counter() - t0:.1f} s)"
+                   + ("" if res.converged else f"; stopped at its budget of {max_nfev} "
+                      "evaluations, not converged"), candidate=name)
 
+    plan = []   # (stage, its free names, its channels, temperature-driven, phase starts)
     if staged:
         thermal = [n for n in free if stage_of(current, n) == "thermal"]
         phase = [n for n in free if stage_of(current, n) == "phase"]
         mech = [n for n in free if stage_of(current, n) == "mechanics"]
         if temp_channels:
-            run_stage("thermal", thermal, temp_channels, False)
+            plan.append(("thermal", thermal, temp_channels, False, None))
         starts = None
         if multistart and PHASE_BASE & set(phase):
             starts = [{k: v for k, v in zip(("A_s", "A_f", "M_s", "M_f"), s) if k in phase}
                       for s in PHASE_STARTS]
-        run_stage("phase", phase, mech_channels, forced_ok, starts)
-        run_stage("mechanics", mech, mech_channels, forced_ok)
-    run_stage("joint", free, channels, False)
+        plan.append(("phase", phase, mech_channels, forced_ok, starts))
+        plan.append(("mechanics", mech, mech_channels, forced_ok, None))
+    plan.append(("joint", free, channels, False, None))
+    # a stage with no free name or no channel to fit is skipped
+    plan = [(name, tuple(n for n in free if n in names), chans, forced, starts)
+            for name, names, chans, forced, starts in plan]
+    plan = [p for p in plan if p[1] and p[2]]
+    batch = Batch("fit", len(plan), say)      # stage k of N, with the time left
+    for name, names, chans, forced, starts in plan:
+        run_stage(name, names, chans, forced, starts, batch)
     # final Jacobian for the uncertainty
     tf = Transform(current, free, anchor)
     obj = _Objective(data, tf, channels, False, pool)
