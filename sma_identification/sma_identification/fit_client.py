@@ -28,7 +28,8 @@ from sma_ros.actions import send_goal
 
 
 def _parser():
-    ap = argparse.ArgumentParser(prog='fit', description=__doc__.split('\n\n')[0])
+    ap = argparse.ArgumentParser(prog='fit', description="Send a goal to the recorder's ~/fit "
+                                 'action, print its feedback; Ctrl-C cancels the goal.')
     ap.add_argument('path', nargs='?', default='',
                     help='bag directory or CSV (default: the recorder\'s last finished recording)')
     ap.add_argument('--mode', choices=MODES, default='diagnose',
