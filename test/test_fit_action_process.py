@@ -54,6 +54,9 @@ def test_fit_action_feedback_result_cancel_and_one_goal_at_a_time(start_executab
     assert stage == "fit" and 1 <= int(done) <= int(total), batches
     assert [int(f[1]) for f in batches if f[0] == "fit"] == list(range(1, int(total) + 1))
     assert any(f[0] == "load" for f in feedback) and any(f[0] == "report" for f in feedback)
+    assert any(re.fullmatch(r"about \d+ s left", f[4]) for f in batches), batches
+    elapsed = [float(f[3]) for f in feedback]
+    assert elapsed == sorted(elapsed) and elapsed[-1] > 0
     result = _fields(log)
     assert result["status"] == "SUCCEEDED", log
     report = short_bag.parent / "short_fit"
