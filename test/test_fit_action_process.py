@@ -6,7 +6,9 @@ rclpy ActionClient, as the README shows it) as processes of their own. A first g
 stage and k of N, succeed, and name a report directory holding report.json; a second
 goal, cancelled (SIGINT to its client, which asks the server to cancel) after its first
 feedback, must end CANCELED within a few seconds and leave neither its report
-directory nor a temporary directory; a goal sent while one runs is rejected.
+directory nor a temporary directory; a goal sent while one runs is rejected. All in a
+namespace (``-r __ns:=/left``: the action is ``/left/recorder/fit``, found by the client
+under the same namespace; the plain ``/recorder/fit``: test_recorder_process).
 The record is the suite's simulation: this test is about the action, not the fit's
 findings (those are tested against independent data in src/test).
 """
@@ -21,6 +23,9 @@ pytestmark = pytest.mark.ros
 
 #: A feedback line of the client: stage, [k/N,] (elapsed, time left): the line.
 FEEDBACK = re.compile(r"^feedback (\S+)(?: (\d+)/(\d+))? \(([\d.]+) s, ([^)]*)\): (.*)$", re.M)
+
+
+NS = ("-r", "__ns:=/left")
 
 
 def _fields(log):
@@ -40,11 +45,12 @@ def short_bag(tmp_path_factory):
 def test_fit_action_feedback_result_cancel_and_one_goal_at_a_time(start_executable, short_bag,
                                                                    tmp_path):
     import json
-    recorder = start_executable("sma_identification", "recorder", "--ros-args",
+    recorder = start_executable("sma_identification", "recorder", "--ros-args", *NS,
                                 "-p", f"output_dir:={tmp_path / 'recs'}")
     recorder.wait_for_log(r"subscribed to", timeout=30)
 
-    first = start_executable("sma_identification", "fit", str(short_bag), "--mode", "fit")
+    first = start_executable("sma_identification", "fit", str(short_bag), "--mode", "fit",
+                             "--ros-args", *NS)
     assert first.wait(240) == 0, first.read_log()
     log = first.read_log()
     feedback = FEEDBACK.findall(log)
@@ -65,11 +71,11 @@ def test_fit_action_feedback_result_cancel_and_one_goal_at_a_time(start_executab
 
     out = tmp_path / "cancelled_fit"
     second = start_executable("sma_identification", "fit", str(short_bag), "--mode", "fit",
-                              "--out-dir", str(out))
+                              "--out-dir", str(out), "--ros-args", *NS)
     second.wait_for_log(r"^feedback ", timeout=120)
     # While it runs, a third goal is rejected (one fit at a time: it uses every core).
     third = start_executable("sma_identification", "fit", str(short_bag), "--mode", "fit",
-                             "--out-dir", str(tmp_path / "third_fit"))
+                             "--out-dir", str(tmp_path / "third_fit"), "--ros-args", *NS)
     assert third.wait(60) == 1, third.read_log()
     assert _fields(third.read_log())["status"] == "REJECTED"
     t_cancel = time.monotonic()
@@ -83,6 +89,6 @@ def test_fit_action_feedback_result_cancel_and_one_goal_at_a_time(start_executab
     assert took < 10.0, log2
     assert not out.exists() and not (tmp_path / "third_fit").exists()
     assert not list(tmp_path.glob(".cancelled_fit.*")), "a temporary directory is left"
-    assert "cancel requested" in recorder.read_log()
+    assert "/left/recorder/fit: cancel requested" in recorder.read_log()
     # the server serves the next goal after a cancel: the recorder lives on
     assert recorder.poll() is None
