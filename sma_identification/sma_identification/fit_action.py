@@ -6,7 +6,8 @@ subscriptions). The work is ``sma_core.fit_recording.fit_recording``; its progre
 lines are the feedback (stage, candidate k of N, elapsed, time left, the line); a
 cancel stops the worker pool and the goal ends canceled with nothing written. The
 result of a finished fit is also published on sma/identification/summary
-(sma_msgs/FitSummary, latched).
+(sma_msgs/FitSummary, latched). A record the checks refuse names the repair as the
+recorder's parameters (``fit_on_stuck``, ``fit_on_jump``).
 """
 
 import traceback

@@ -1,4 +1,4 @@
-"""recorder: the driver's topics to a rosbag2 bag, raw CDR, every message; and the ~/fit action.
+"""recorder: the driver's topics to a rosbag2 bag, raw CDR, every message; the ~/fit action.
 
 Executable ``recorder`` of sma_identification. Subscriptions are raw
 (``raw=True``: the serialized bytes as they came off the wire), under the node's
@@ -8,13 +8,8 @@ callback only queues the bytes (a full queue drops and counts, never waits).
 
 Services (sma_msgs/srv): ``~/start`` (StartRecording: a bag at ``path``, "" = a new
 directory in ``output_dir``); ``~/stop`` (StopRecording: drain, finalise, optionally
-write ``<bag>.csv``, return the counts). Action (sma_msgs/action): ``~/fit``
-(FitRecording: ``sma_core.fit_recording.fit_recording`` of a recording, with feedback
-(stage, candidate k of N, elapsed, time left) and cancel; the result also published on
-sma/identification/summary, sma_msgs/FitSummary, latched), served by a second node in a
-thread of its own (``fit_action``) so a fit lasting minutes never stalls the
-subscriptions. A record the checks refuse names the repair as this node's parameters
-(``fit_on_stuck``, ``fit_on_jump``).
+write ``<bag>.csv``, return the counts). Action ``~/fit`` (FitRecording, ``fit_action``:
+feedback, cancel; a second node and thread of its own: a fit never stalls the subscriptions).
 
 SIGINT and SIGTERM finalise the bag before the process exits; after a SIGKILL the
 chunks closed before it (one per ``chunk_seconds``) stay readable (``read_bag``).
