@@ -6,13 +6,15 @@ rclpy ActionClient, as the README shows it) as processes of their own. A first g
 stage and k of N, succeed, and name a report directory holding report.json; a second
 goal, cancelled (SIGINT to its client, which asks the server to cancel) after its first
 feedback, must end CANCELED within a few seconds and leave neither its report
-directory nor a temporary directory; a goal sent while one runs is rejected. All in a
+directory nor a temporary directory; a goal sent while one runs is rejected; a recorder
+stopped (SIGINT) during a goal ends it aborted, its worker pool gone with it. All in a
 namespace (``-r __ns:=/left``: the action is ``/left/recorder/fit``, found by the client
 under the same namespace; the plain ``/recorder/fit``: test_recorder_process).
 The record is the suite's simulation: this test is about the action, not the fit's
 findings (those are tested against independent data in src/test).
 """
 
+import os
 import re
 import signal
 import time
@@ -26,6 +28,14 @@ FEEDBACK = re.compile(r"^feedback (\S+)(?: (\d+)/(\d+))? \(([\d.]+) s, ([^)]*)\)
 
 
 NS = ("-r", "__ns:=/left")
+
+
+def _group_alive(pgid):
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
 
 
 def _fields(log):
@@ -72,7 +82,7 @@ def test_fit_action_feedback_result_cancel_and_one_goal_at_a_time(start_executab
     out = tmp_path / "cancelled_fit"
     second = start_executable("sma_identification", "fit", str(short_bag), "--mode", "fit",
                               "--out-dir", str(out), "--ros-args", *NS)
-    second.wait_for_log(r"^feedback ", timeout=120)
+    second.wait_for_log(r"(?m)^feedback ", timeout=120)
     # While it runs, a third goal is rejected (one fit at a time: it uses every core).
     third = start_executable("sma_identification", "fit", str(short_bag), "--mode", "fit",
                              "--out-dir", str(tmp_path / "third_fit"), "--ros-args", *NS)
@@ -90,5 +100,23 @@ def test_fit_action_feedback_result_cancel_and_one_goal_at_a_time(start_executab
     assert not out.exists() and not (tmp_path / "third_fit").exists()
     assert not list(tmp_path.glob(".cancelled_fit.*")), "a temporary directory is left"
     assert "/left/recorder/fit: cancel requested" in recorder.read_log()
-    # the server serves the next goal after a cancel: the recorder lives on
-    assert recorder.poll() is None
+    assert recorder.poll() is None, "the recorder lives on after a cancel"
+
+    # SIGINT to the recorder while a goal runs: the goal is stopped with its worker pool and
+    # ends aborted (the client told why), the recorder exits 0 leaving no process of its
+    # group, and nothing is written.
+    out4 = tmp_path / "shutdown_fit"
+    fourth = start_executable("sma_identification", "fit", str(short_bag), "--mode", "fit",
+                              "--out-dir", str(out4), "--timeout", "10", "--ros-args", *NS)
+    fourth.wait_for_log(r"(?m)^feedback ", timeout=120)
+    recorder.send_signal(signal.SIGINT)
+    assert recorder.wait(30) == 0, recorder.read_log()
+    deadline = time.monotonic() + 10
+    while _group_alive(recorder.pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _group_alive(recorder.pid), "a worker of the pool outlived the recorder"
+    assert fourth.wait(40) == 1, fourth.read_log()
+    result = _fields(fourth.read_log())
+    assert result["status"] == "ABORTED", result
+    assert result["message"].startswith("the node is shutting down: cancelled"), result
+    assert not out4.exists() and not list(tmp_path.glob(".shutdown_fit.*"))

@@ -9,8 +9,8 @@ left, the line) and SIGINT / SIGTERM asking the server to cancel the goal (it st
 the worker pool; nothing is written) instead of leaving it running. The action name
 is relative (``recorder/fit`` under this node's namespace: ``-r __ns:=/left`` asks
 ``/left/recorder/fit``). Prints ``status <NAME>`` and the result's fields; exit 0 when
-the goal succeeded, 1 otherwise (canceled, aborted: the message says why), 2 on a bad
-argument or no server.
+the goal succeeded, 1 otherwise (canceled, aborted, rejected: the message says why), 2
+on a bad argument, no server, or a server gone before the goal ended.
 """
 
 import argparse
@@ -42,7 +42,8 @@ def _parser():
     ap.add_argument('--action', default='recorder/fit',
                     help='the action (default: recorder/fit, relative to the namespace)')
     ap.add_argument('--timeout', type=float, default=30.0,
-                    help='s to wait for the action server (default 30)')
+                    help='s to wait for the action server, and to wait for it to come back '
+                    'when it is gone (default 30)')
     return ap
 
 
@@ -67,7 +68,7 @@ def main(args=None):
     try:
         status, result = send_goal(node, FitRecording, opts.action, goal, on_feedback=_show,
                                    stop=stop, server_timeout=opts.timeout)
-    except TimeoutError as exc:
+    except (TimeoutError, ConnectionError) as exc:
         print(f'fit: error: {exc}', file=sys.stderr, flush=True)
         return 2
     finally:

@@ -67,6 +67,9 @@ class JobServer(Node):
         self.action_name = host.resolve_service_name(name, only_expand=True)
         self._lock = threading.Lock()
         self._goal = self._cancel = None
+        self._idle = threading.Event()
+        self._idle.set()
+        self._closing = False
         self._server = ActionServer(self, action_type, self.action_name, self._execute,
                                     goal_callback=self._on_goal, cancel_callback=self._on_cancel,
                                     callback_group=ReentrantCallbackGroup())
@@ -85,6 +88,7 @@ class JobServer(Node):
                                           'goal is rejected (one at a time)')
                 return GoalResponse.REJECT
             self._cancel = threading.Event()
+            self._idle.clear()
         return GoalResponse.ACCEPT
 
     def _on_cancel(self, goal_handle):
@@ -110,7 +114,8 @@ class JobServer(Node):
                 result = self.run(goal_handle.request, progress, cancel)
                 stopped = False
             except self.cancelled as exc:
-                result = self.action_type.Result(success=False, message=str(exc))
+                why = 'the node is shutting down: ' if self._closing else ''
+                result = self.action_type.Result(success=False, message=f'{why}{exc}')
                 stopped = True
             result.elapsed = time.monotonic() - t0
             if stopped and goal_handle.is_cancel_requested:
@@ -124,13 +129,21 @@ class JobServer(Node):
         finally:
             with self._lock:
                 self._goal = self._cancel = None
+                self._idle.set()
 
-    def close(self):
-        """Cancel a running goal, stop the executor, join its thread, destroy the node."""
+    def close(self, timeout=10.0):
+        """Cancel a running goal and wait (``timeout`` s) until it has ended and its result
+        could be sent, then stop the executor, join its thread, destroy the node."""
         with self._lock:
+            self._closing = True
             if self._cancel is not None:
                 self._cancel.set()
-        self._executor.shutdown(timeout_sec=10.0)
+                running = True
+            else:
+                running = False
+        if running and self._idle.wait(timeout):
+            time.sleep(0.5)   # the executor answers the client's result request meanwhile
+        self._executor.shutdown(timeout_sec=timeout)
         self._thread.join(timeout=10.0)
         self._server.destroy()
         self.destroy_node()
@@ -148,7 +161,8 @@ def send_goal(node, action_type, name, goal, *, on_feedback=None, stop=None,
     ``on_feedback(feedback)`` gets each feedback message; when the :class:`threading.Event`
     ``stop`` is set, a cancel of the goal is requested (once) and the wait goes on until
     the server ends the goal. A goal the server rejects: ``('REJECTED', None)``.
-    TimeoutError when no server answers within ``server_timeout`` s."""
+    TimeoutError when no server answers within ``server_timeout`` s; ConnectionError when
+    the server is gone that long before the goal ended."""
     client = ActionClient(node, action_type, name)
     try:
         if not client.wait_for_server(timeout_sec=server_timeout):
@@ -165,12 +179,19 @@ def send_goal(node, action_type, name, goal, *, on_feedback=None, stop=None,
             return 'REJECTED', None
         done = handle.get_result_async()
         cancelling = False
+        seen = time.monotonic()
         while not done.done():
             rclpy.spin_once(node, timeout_sec=0.1)
             if stop is not None and stop.is_set() and not cancelling:
                 node.get_logger().info('cancel requested')
                 handle.cancel_goal_async()
                 cancelling = True
+            if client.server_is_ready():
+                seen = time.monotonic()
+            elif time.monotonic() - seen > server_timeout:
+                raise ConnectionError(f'the action server {node.resolve_service_name(name)} '
+                                      f'went away ({server_timeout:g} s without it) before '
+                                      'the goal ended')
         answer = done.result()
         return STATUS_NAMES.get(answer.status, str(answer.status)), answer.result
     finally:
