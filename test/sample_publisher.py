@@ -7,7 +7,9 @@ Waits until ``--subscribers`` (default 1) are matched on /sma/sample, publishes 
 stamped as docs/driver-contract.md has a real-time driver stamp them (the first
 sample's system time + sequence / rate: exactly periodic, whatever the timer's
 jitter; a late tick delays publication, never a stamp), prints
-``published N first_stamp_ns last_stamp_ns``, keeps spinning ``--linger`` s so
+``published N first_stamp_ns last_stamp_ns last_sent_ns`` (the last: the system time
+at which the last sample was actually published, later than its stamp when the
+machine is loaded), keeps spinning ``--linger`` s so
 reliable delivery can finish, then exits 0.
 """
 
@@ -46,7 +48,7 @@ def main() -> int:
             return 2
         rclpy.spin_once(node, timeout_sec=0.05)
     time.sleep(0.5)  # let the match settle on both sides
-    state = {"k": 0, "first": None, "last": None}
+    state = {"k": 0, "first": None, "last": None, "sent": None}
 
     def tick():
         k = state["k"]
@@ -72,12 +74,13 @@ def main() -> int:
         msg.safety = 0
         pub.publish(msg)
         state["last"] = ns
+        state["sent"] = node.get_clock().now().nanoseconds
         state["k"] = k + 1
 
     node.create_timer(1.0 / args.rate, tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
     while state["k"] < args.count:
         rclpy.spin_once(node, timeout_sec=0.1)
-    print(f"published {state['k']} {state['first']} {state['last']}", flush=True)
+    print(f"published {state['k']} {state['first']} {state['last']} {state['sent']}", flush=True)
     end = time.monotonic() + args.linger
     while time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)

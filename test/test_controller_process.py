@@ -185,7 +185,9 @@ def _stamp(msg):
 
 
 def _run_publisher(ros_env, count):
-    """test/sample_publisher.py in its own process: ``count`` samples at 500 Hz; (first, last) s.
+    """test/sample_publisher.py in its own process: ``count`` samples at 500 Hz; (first stamp,
+    last stamp, system time the last was sent) s: on a loaded machine the last is sent
+    after its stamp, and only then do the samples stop.
 
     It starts once both readers of /sma/sample, this test's probe and the controller, are
     matched: the samples are volatile, so a reader matched late misses the first of them
@@ -195,9 +197,9 @@ def _run_publisher(ros_env, count):
                           '--linger', '0.2', '--subscribers', '2'], env=ros_env,
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stdout + out.stderr
-    _, n, first, last = out.stdout.split()[-4:]
+    _, n, first, last, sent = out.stdout.split()[-5:]
     assert int(n) == count
-    return int(first) * 1e-9, int(last) * 1e-9
+    return int(first) * 1e-9, int(last) * 1e-9, int(sent) * 1e-9
 
 
 def test_stale_and_invalid_samples_put_the_output_in_the_safe_state(start_executable, probe,
@@ -206,19 +208,19 @@ def test_stale_and_invalid_samples_put_the_output_in_the_safe_state(start_execut
                             '-p', 'rig:=default', '-p', 'reference.kind:=sine',
                             '-p', f'reference.amplitude:={AMPLITUDE}')
     ctrl.wait_for_log(r'control at 500 Hz', timeout=60)
-    first1, last1 = _run_publisher(ros_env, 1000)       # 2 s of samples, then they stop
+    first1, last1, sent1 = _run_publisher(ros_env, 1000)  # 2 s of samples, then they stop
     time.sleep(0.5)
-    first2, last2 = _run_publisher(ros_env, 1000)       # and come back (seconds later)
+    first2, last2, _ = _run_publisher(ros_env, 1000)      # and come back (seconds later)
     time.sleep(0.5)
     limit = 25 * 0.002                                  # stale_periods (default) x period
     states = [m for _, m in probe.snapshot(probe.states)]
     commands = [m for _, m in probe.snapshot(probe.commands)]
     assert [c for c in commands if first1 <= _stamp(c) <= last1], 'commands while samples came'
-    gap = [s for s in states if last1 + limit + 0.1 < _stamp(s) < first2]
+    gap = [s for s in states if sent1 + limit + 0.1 < _stamp(s) < first2]
     assert gap, 'states published during the gap'
     assert all(s.safe_state and 'stale' in s.reason and math.isnan(s.u) for s in gap), \
         [s.reason for s in gap if not s.safe_state][:3]
-    assert not [c for c in commands if last1 + limit + 0.1 < _stamp(c) < first2], \
+    assert not [c for c in commands if sent1 + limit + 0.1 < _stamp(c) < first2], \
         'no command during the gap'
     back = [s for s in states if first2 + 0.1 < _stamp(s) <= last2]
     assert back and sum(not s.safe_state for s in back) > 0.5 * len(back), 'the loop resumed'
