@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from sma_core.cli.identify import main
+from sma_core.effects import EFFECTS
 from sma_core.identify import api
 from sma_core.identify.hidden import hidden_record
 
@@ -43,13 +44,21 @@ def _small_csv(path, n=400, **overrides):
     return path
 
 
+#: The foreign-CSV diagnosis offers the hidden effect and its two rivals of the heat balance
+#: (the whole catalogue is the hidden-effect study's job, test_identify_hidden -m study): the
+#: report's form and the verdict among rivals, at a quarter of the cost.
+RIVALS = ("latent_heat", "phase_dependent_resistance", "convection_temperature_dependence")
+WITHHELD = sorted(set(EFFECTS) - set(RIVALS))
+
+
 @pytest.mark.slow
 def test_a_foreign_csv_diagnoses_as_the_record_it_came_from(tmp_path):
     rec = hidden_record("latent_heat", duration=40.0)
     path = tmp_path / "bench_run.csv"
     _write_foreign_csv(path, rec)
     out = tmp_path / "report"
-    assert main(["diagnose", str(path), "--out", str(out), "--max-steps", "0", "--quiet"]) == 0
+    assert main(["diagnose", str(path), "--out", str(out), "--max-steps", "0", "--quiet",
+                 "--exclude", ",".join(WITHHELD), "--no-experiment"]) == 0
     rep = json.loads((out / "report.json").read_text())
     for key in SPEC_KEYS:
         assert key in rep
@@ -74,7 +83,8 @@ def test_a_foreign_csv_diagnoses_as_the_record_it_came_from(tmp_path):
     html = (out / "report.html").read_text()
     assert "latent_heat" in html and "data:image/png;base64," in html
 
-    same = api.diagnose(rec, tmp_path / "in_memory", max_steps=0)
+    assert sorted(c["effect"] for c in rep["candidates"]) == sorted(RIVALS)
+    same = api.diagnose(rec, tmp_path / "in_memory", max_steps=0, exclude=WITHHELD, design=False)
     assert same["verdict"]["missing_effect"] == rep["verdict"]["missing_effect"]
     for c in ("theta", "T_a", "T_b"):
         assert same["baseline"]["fit_percent"][c] == pytest.approx(base["fit_percent"][c], abs=0.05)

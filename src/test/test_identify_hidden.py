@@ -19,6 +19,11 @@ from sma_core.identify.problem import Data
 from sma_core.model import Model
 
 pytestmark = pytest.mark.slow
+#: Each test below but the first diagnoses records of this suite's own kernel (one per effect):
+#: a study, run on purpose (./sma test -m study: 22 min of the 36 the whole run took here). The
+#: default run's evidence is on records the suite did not make (test_identify_truth,
+#: test_identify_discovery: the independent bench).
+study = pytest.mark.study
 
 #: Seconds of record per experiment (the benchmarks use 150 s).
 DURATION = 40.0
@@ -51,6 +56,7 @@ def test_every_candidate_has_a_hidden_experiment():
         assert all(params[k] != defaults[k] for k in params), name
 
 
+@study
 def test_a_clean_record_is_given_no_effect():
     data, res, dg = diagnosis("clean")
     assert dg.verdict["missing_effect"] is None
@@ -58,6 +64,7 @@ def test_a_clean_record_is_given_no_effect():
     assert min(dg.comparison.fit_percent.values()) > 99.0
 
 
+@study
 @pytest.mark.parametrize("name", NAMED)
 def test_the_hidden_effect_is_named_and_adding_it_raises_the_held_out_fit(name):
     data, res, dg = diagnosis(name)
@@ -69,6 +76,7 @@ def test_the_hidden_effect_is_named_and_adding_it_raises_the_held_out_fit(name):
     assert cand.mean_gain > 0
 
 
+@study
 @pytest.mark.parametrize("name", [n for n in NAMED if EFFECTS[n].signature.link != "sensor"])
 def test_the_link_tests_point_at_the_hidden_effects_link(name):
     """Above the link tests' resolution (EXCESS_OK) the hidden effect's link is named; below
@@ -84,6 +92,7 @@ def test_the_link_tests_point_at_the_hidden_effects_link(name):
         assert loc.faulty == [] or EFFECTS[name].signature.link in loc.faulty, loc.links
 
 
+@study
 def test_wire_slack_never_acts_on_this_bench_and_is_not_claimed():
     from sma_core.simulate import simulate, uniform_time
     from sma_core.identify.excitation import random_steps
@@ -99,6 +108,7 @@ def test_wire_slack_never_acts_on_this_bench_and_is_not_claimed():
     assert dg.verdict["missing_effect"] is None, dg.verdict
 
 
+@study
 def test_two_hidden_effects_are_found_one_after_the_other():
     exp = EXPERIMENTS["latent_heat+coulomb_friction"]
     rec = hidden_record(exp, DURATION)
