@@ -18,15 +18,19 @@ import sys
 import time
 
 import rclpy
-from sma_core.control import Controller, Reference
+from sma_core.contract import COMMAND_TOPIC
+from sma_core.contract import SAMPLE_TOPIC
+from sma_core.control import Controller
+from sma_core.control import Reference
 from sma_core.control.controller import Measurement
 from sma_core.model import Model
 from sma_core.rig import load_rig
-from sma_msgs.msg import DriveCommand, Sample
-from sma_core.contract import COMMAND_TOPIC, SAMPLE_TOPIC
-from sma_ros.profiles import COMMAND_QOS, SAMPLE_QOS
+from sma_msgs.msg import DriveCommand
+from sma_msgs.msg import Sample
 from sma_ros.messages import stamp_to_ns
 from sma_ros.polled import PolledSubscription
+from sma_ros.profiles import COMMAND_QOS
+from sma_ros.profiles import SAMPLE_QOS
 
 
 def main(argv=None):
@@ -37,7 +41,7 @@ def main(argv=None):
     ap.add_argument('--frequency', type=float, default=0.25)
     ap.add_argument('--duration', type=float, default=14.0)
     ap.add_argument('--warmup', type=float, default=4.0)
-    ap.add_argument('--rate', type=float, default=500.0, help='the driver\'s sample rate, Hz')
+    ap.add_argument('--rate', type=float, default=500.0, help="the driver's sample rate, Hz")
     ap.add_argument('--wait', type=float, default=60.0, help='longest wait for the first sample, s')
     args = ap.parse_args(argv)
     model = Model(load_rig(args.rig))

@@ -12,13 +12,18 @@ import time
 import numpy as np
 import rclpy
 from rclpy.context import Context
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-from sma_msgs.msg import ControllerState, DriveCommand, Sample
-from sma_core.contract import COMMAND_TOPIC, SAMPLE_TOPIC
-from sma_ros.profiles import SAMPLE_QOS
+from rclpy.qos import DurabilityPolicy
+from rclpy.qos import HistoryPolicy
+from rclpy.qos import QoSProfile
+from rclpy.qos import ReliabilityPolicy
+from sma_core.contract import COMMAND_TOPIC
+from sma_core.contract import SAMPLE_TOPIC
+from sma_msgs.msg import ControllerState
+from sma_msgs.msg import DriveCommand
+from sma_msgs.msg import Sample
 from sma_ros.messages import stamp_to_ns
 from sma_ros.polled import PolledSubscription
+from sma_ros.profiles import SAMPLE_QOS
 
 STATE_TOPIC = '/sma/controller/state'
 #: As the controller's state publisher (depth 1000, reliable, volatile).

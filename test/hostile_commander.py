@@ -25,43 +25,43 @@ import sys
 import time
 
 import rclpy
-from sma_msgs.msg import DriveCommand
 from sma_core.contract import COMMAND_TOPIC
+from sma_msgs.msg import DriveCommand
 from sma_ros.profiles import COMMAND_QOS
 
 #: The script played when none is given: every kind of garbage, then silence, then sanity.
 DEFAULT_SCRIPT = [
-    {"name": "valid", "seconds": 0.5, "rate": 500, "values": [0.0]},
-    {"name": "nan", "seconds": 0.4, "rate": 10000, "values": ["nan"]},
-    {"name": "+inf", "seconds": 0.3, "rate": 10000, "values": ["inf"]},
-    {"name": "-inf", "seconds": 0.3, "rate": 10000, "values": ["-inf"]},
-    {"name": "huge", "seconds": 1.2, "rate": 10000, "values": [1e308, 1e9, 4.01, 5.0],
-     "stamps": "garbage"},
-    {"name": "mixed", "seconds": 1.0, "rate": 10000,
-     "values": ["nan", 1e300, "inf", -1e300, 4.5, "-inf", 3.9, -0.0, 5e-324, -4.5]},
-    {"name": "full-burst", "seconds": 1.5, "rate": 10000, "values": {"ramp": [4.0, 1e-9]}},
-    {"name": "silence", "seconds": 0.5, "rate": 0, "values": []},
-    {"name": "sane", "seconds": 2.0, "rate": 500, "values": {"ramp": [1e-6, 1e-9]}},
+    {'name': 'valid', 'seconds': 0.5, 'rate': 500, 'values': [0.0]},
+    {'name': 'nan', 'seconds': 0.4, 'rate': 10000, 'values': ['nan']},
+    {'name': '+inf', 'seconds': 0.3, 'rate': 10000, 'values': ['inf']},
+    {'name': '-inf', 'seconds': 0.3, 'rate': 10000, 'values': ['-inf']},
+    {'name': 'huge', 'seconds': 1.2, 'rate': 10000, 'values': [1e308, 1e9, 4.01, 5.0],
+     'stamps': 'garbage'},
+    {'name': 'mixed', 'seconds': 1.0, 'rate': 10000,
+     'values': ['nan', 1e300, 'inf', -1e300, 4.5, '-inf', 3.9, -0.0, 5e-324, -4.5]},
+    {'name': 'full-burst', 'seconds': 1.5, 'rate': 10000, 'values': {'ramp': [4.0, 1e-9]}},
+    {'name': 'silence', 'seconds': 0.5, 'rate': 0, 'values': []},
+    {'name': 'sane', 'seconds': 2.0, 'rate': 500, 'values': {'ramp': [1e-6, 1e-9]}},
 ]
 
 
 def _value(v):
-    return float(v) if not isinstance(v, str) else {"nan": math.nan, "inf": math.inf,
-                                                    "-inf": -math.inf}[v]
+    return float(v) if not isinstance(v, str) else {'nan': math.nan, 'inf': math.inf,
+                                                    '-inf': -math.inf}[v]
 
 
 def play(node, pub, phase, rng):
-    spec = phase.get("values", [])
+    spec = phase.get('values', [])
     if isinstance(spec, dict):
-        first_u, step = spec["ramp"]
+        first_u, step = spec['ramp']
         value = lambda k: first_u + k * step  # noqa: E731
         values = [first_u]
     else:
         values = [_value(v) for v in spec]
         value = lambda k: values[k % len(values)]  # noqa: E731
-    rate = float(phase.get("rate", 0))
-    seconds = float(phase["seconds"])
-    garbage = phase.get("stamps", "now") == "garbage"
+    rate = float(phase.get('rate', 0))
+    seconds = float(phase['seconds'])
+    garbage = phase.get('stamps', 'now') == 'garbage'
     msg = DriveCommand()
     sent = 0
     first = last = None
@@ -69,7 +69,7 @@ def play(node, pub, phase, rng):
     end = start + seconds
     if rate <= 0 or not values:
         time.sleep(seconds)
-        return {"name": phase["name"], "sent": 0, "first_ns": None, "last_ns": None}
+        return {'name': phase['name'], 'sent': 0, 'first_ns': None, 'last_ns': None}
     period = 1.0 / rate
     while True:
         now = time.monotonic()
@@ -91,27 +91,27 @@ def play(node, pub, phase, rng):
         first = ns if first is None else first
         last = ns
         sent += 1
-    return {"name": phase["name"], "sent": sent, "first_ns": first, "last_ns": last,
-            "rate_achieved": sent / seconds}
+    return {'name': phase['name'], 'sent': sent, 'first_ns': first, 'last_ns': last,
+            'rate_achieved': sent / seconds}
 
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--script", default=None, help="JSON file of phases (default: DEFAULT_SCRIPT)")
-    ap.add_argument("--wait", type=float, default=60.0, help="longest wait for a driver, s")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument('--script', default=None, help='JSON file of phases (default: DEFAULT_SCRIPT)')
+    ap.add_argument('--wait', type=float, default=60.0, help='longest wait for a driver, s')
+    ap.add_argument('--seed', type=int, default=0)
     args = ap.parse_args()
     script = DEFAULT_SCRIPT
     if args.script:
         with open(args.script) as f:
             script = json.load(f)
     rclpy.init()
-    node = rclpy.create_node("hostile_commander")
+    node = rclpy.create_node('hostile_commander')
     pub = node.create_publisher(DriveCommand, COMMAND_TOPIC, COMMAND_QOS)
     deadline = time.monotonic() + args.wait
     while pub.get_subscription_count() == 0:
         if time.monotonic() > deadline:
-            print(json.dumps({"error": "no driver reads /sma/command"}), flush=True)
+            print(json.dumps({'error': 'no driver reads /sma/command'}), flush=True)
             return 2
         time.sleep(0.02)
     time.sleep(0.3)  # let the match settle on the driver's side too
@@ -124,5 +124,5 @@ def main() -> int:
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

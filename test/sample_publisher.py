@@ -19,47 +19,51 @@ import sys
 import time
 
 import rclpy
-from rclpy.clock import Clock, ClockType
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.clock import Clock
+from rclpy.clock import ClockType
+from rclpy.qos import DurabilityPolicy
+from rclpy.qos import HistoryPolicy
+from rclpy.qos import QoSProfile
+from rclpy.qos import ReliabilityPolicy
 from sma_msgs.msg import Sample
 
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--count", type=int, required=True)
-    ap.add_argument("--rate", type=float, default=500.0)
-    ap.add_argument("--reliability", choices=("reliable", "best_effort"), default="reliable")
-    ap.add_argument("--linger", type=float, default=2.0)
-    ap.add_argument("--wait", type=float, default=30.0)
-    ap.add_argument("--subscribers", type=int, default=1,
-                    help="wait until this many subscriptions are matched")
+    ap.add_argument('--count', type=int, required=True)
+    ap.add_argument('--rate', type=float, default=500.0)
+    ap.add_argument('--reliability', choices=('reliable', 'best_effort'), default='reliable')
+    ap.add_argument('--linger', type=float, default=2.0)
+    ap.add_argument('--wait', type=float, default=30.0)
+    ap.add_argument('--subscribers', type=int, default=1,
+                    help='wait until this many subscriptions are matched')
     args = ap.parse_args()
     rclpy.init()
-    node = rclpy.create_node("sample_publisher")
+    node = rclpy.create_node('sample_publisher')
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                     reliability=(ReliabilityPolicy.RELIABLE if args.reliability == "reliable"
+                     reliability=(ReliabilityPolicy.RELIABLE if args.reliability == 'reliable'
                                   else ReliabilityPolicy.BEST_EFFORT),
                      durability=DurabilityPolicy.VOLATILE)
-    pub = node.create_publisher(Sample, "/sma/sample", qos)
+    pub = node.create_publisher(Sample, '/sma/sample', qos)
     deadline = time.monotonic() + args.wait
     while pub.get_subscription_count() < args.subscribers:
         if time.monotonic() > deadline:
-            print(f"{pub.get_subscription_count()} of {args.subscribers} subscribers", flush=True)
+            print(f'{pub.get_subscription_count()} of {args.subscribers} subscribers', flush=True)
             return 2
         rclpy.spin_once(node, timeout_sec=0.05)
     time.sleep(0.5)  # let the match settle on both sides
-    state = {"k": 0, "first": None, "last": None, "sent": None}
+    state = {'k': 0, 'first': None, 'last': None, 'sent': None}
 
     def tick():
-        k = state["k"]
+        k = state['k']
         if k >= args.count:
             return
         msg = Sample()
-        if state["first"] is None:
-            state["first"] = node.get_clock().now().nanoseconds
-        ns = state["first"] + round(k * 1e9 / args.rate)
+        if state['first'] is None:
+            state['first'] = node.get_clock().now().nanoseconds
+        ns = state['first'] + round(k * 1e9 / args.rate)
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
-        msg.header.frame_id = "sma_shaft"
+        msg.header.frame_id = 'sma_shaft'
         msg.sequence = k
         msg.theta = k * 1e-3
         msg.torque = math.nan
@@ -73,12 +77,12 @@ def main() -> int:
         msg.u_requested = msg.u
         msg.safety = 0
         pub.publish(msg)
-        state["last"] = ns
-        state["sent"] = node.get_clock().now().nanoseconds
-        state["k"] = k + 1
+        state['last'] = ns
+        state['sent'] = node.get_clock().now().nanoseconds
+        state['k'] = k + 1
 
     node.create_timer(1.0 / args.rate, tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
-    while state["k"] < args.count:
+    while state['k'] < args.count:
         rclpy.spin_once(node, timeout_sec=0.1)
     print(f"published {state['k']} {state['first']} {state['last']} {state['sent']}", flush=True)
     end = time.monotonic() + args.linger
@@ -89,5 +93,5 @@ def main() -> int:
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -6,7 +6,6 @@ import sys
 
 import numpy as np
 import pytest
-
 from sma_core.record import read_csv
 
 pytestmark = pytest.mark.ros

@@ -17,15 +17,13 @@ import time
 
 import numpy as np
 import pytest
-import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.msg import ParameterValue
 from rcl_interfaces.srv import GetParameters
 from rcl_interfaces.srv import SetParameters
 from rcl_interfaces.srv import SetParametersAtomically
-from rclpy.clock import Clock
-from rclpy.clock import ClockType
+import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy
 from rclpy.qos import HistoryPolicy
@@ -244,7 +242,9 @@ def _fundamental_ratio(t, y, f, periods=3.0, amplitude=AMPLITUDE):
 
 
 def _in_process_ratio(f, law='smc', mode='position', rig=None):
-    from sma_core.experiments.frequency_response import ControllerSpec, Window, controller_point
+    from sma_core.experiments.frequency_response import controller_point
+    from sma_core.experiments.frequency_response import ControllerSpec
+    from sma_core.experiments.frequency_response import Window
     from sma_core.model import Model
     from sma_core.rig import load_rig
     amplitude = AMPLITUDE if mode == 'position' else TORQUE_AMPLITUDE
@@ -373,6 +373,7 @@ def test_the_loop_is_timed_from_outside_with_no_instrumentation_in_the_node(tmp_
     instants are its state messages' stamps in the recorder's bag, its CPU time the process's
     own. The product node has no timing parameter any more."""
     import json
+
     from sma_control.parameters import CONTROLLER
     assert not [p.name for p in CONTROLLER if 'timing' in p.name]
     out = subprocess.run([sys.executable, '-m', 'sma_core.cli.experiment', 'loop-timing',

@@ -18,24 +18,29 @@ import ast
 import json
 import math
 import os
+from pathlib import Path
 import subprocess
 import sys
 import time
-from pathlib import Path
 
+from diagnostic_msgs.msg import DiagnosticArray
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
+from lifecycle_msgs.srv import GetState
 import numpy as np
 import pytest
 import rclpy
 from rclpy.context import Context
-
-from diagnostic_msgs.msg import DiagnosticArray
-from lifecycle_msgs.msg import Transition
-from lifecycle_msgs.srv import ChangeState, GetState
+from sma_core.contract import COMMAND_TOPIC
+from sma_core.contract import DIAGNOSTICS_TOPIC
+from sma_core.contract import SAMPLE_TOPIC
 from sma_core.daq.hil_bench import BenchProcess
-from sma_msgs.msg import DriveCommand, Sample
-from sma_core.contract import COMMAND_TOPIC, DIAGNOSTICS_TOPIC, SAMPLE_TOPIC
-from sma_ros.profiles import COMMAND_QOS, DIAGNOSTICS_QOS, SAMPLE_QOS
+from sma_msgs.msg import DriveCommand
+from sma_msgs.msg import Sample
 from sma_ros.polled import PolledSubscription
+from sma_ros.profiles import COMMAND_QOS
+from sma_ros.profiles import DIAGNOSTICS_QOS
+from sma_ros.profiles import SAMPLE_QOS
 
 pytestmark = pytest.mark.ros
 
@@ -169,7 +174,7 @@ def loop_priority():
     try:
         os.nice(-10)
     except OSError as error:
-        pytest.skip(f'cannot raise the loop processes\' priority here: {error}')
+        pytest.skip(f"cannot raise the loop processes' priority here: {error}")
     yield
     os.nice(10)
 

@@ -22,11 +22,11 @@ import time
 
 import numpy as np
 import pytest
-import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.msg import ParameterValue
 from rcl_interfaces.srv import SetParametersAtomically
+import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
 pytestmark = pytest.mark.ros
@@ -112,7 +112,9 @@ def _fundamental(t, y, f):
 
 def _in_process(mode):
     from sma_core.bench import DEFAULT_RIG
-    from sma_core.experiments.frequency_response import ControllerSpec, Window, controller_point
+    from sma_core.experiments.frequency_response import controller_point
+    from sma_core.experiments.frequency_response import ControllerSpec
+    from sma_core.experiments.frequency_response import Window
     from sma_core.model import Model
     from sma_core.rig import load_rig
     return controller_point(Model(load_rig(DEFAULT_RIG)), ControllerSpec('smc', mode),

@@ -28,10 +28,12 @@ import time
 
 import numpy as np
 import pytest
-
-from fault_probe import Probe, sample_arrays, state_arrays
 from sma_core.rig import Rig
 from sma_ros.messages import stamp_to_ns
+
+from fault_probe import Probe
+from fault_probe import sample_arrays
+from fault_probe import state_arrays
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -30,22 +30,21 @@ that phase (delivery latency and late ticks on a loaded machine blur it).
 """
 
 import json
+from pathlib import Path
 import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 import rclpy
 from rclpy.context import Context
-
-from sma_msgs.msg import Sample
 from sma_core.contract import SAMPLE_TOPIC
-from sma_ros.profiles import SAMPLE_QOS
+from sma_msgs.msg import Sample
 from sma_ros.messages import stamp_to_ns
 from sma_ros.polled import PolledSubscription
+from sma_ros.profiles import SAMPLE_QOS
 
 pytestmark = pytest.mark.ros
 
@@ -128,7 +127,7 @@ def arrays(got):
 #: Full drive at a controller's rate, played again after the hostile script until the wire
 #: reaches the limit (a driver behind its device holds the drive off through the floods on
 #: a starved machine): 3 s each; distinct values above u_max (applied clipped to it).
-HEAT_SCRIPT = [{"name": "heat", "seconds": 3.0, "rate": 200, "values": {"ramp": [4.5, 1e-9]}}]
+HEAT_SCRIPT = [{'name': 'heat', 'seconds': 3.0, 'rate': 200, 'values': {'ramp': [4.5, 1e-9]}}]
 #: Heat phases at most (the default rig heats a wire from 38.7 to 45 degC in about 0.1 s of
 #: enabled full drive, eq. 5).
 HEAT_ATTEMPTS = 20

@@ -69,7 +69,7 @@ def test_two_namespaced_actuators_share_a_domain_without_cross_talk(start_execut
         assert len(rec.segments) == 1 and rec.meta['lost_samples'] == 0, 'one run, every sample'
         assert len(rec) > 0.8 * RATE * SECONDS
         steps_ns = np.round(rec.t * 1e9).astype(np.int64)
-        assert np.all(steps_ns % round(1e9 / RATE) == 0), f'{ns}: a stamp off its plant\'s grid'
+        assert np.all(steps_ns % round(1e9 / RATE) == 0), f"{ns}: a stamp off its plant's grid"
         theta = rec['theta']
         assert rec.rig.to_mapping() == load_rig(rig).to_mapping(), 'its own rig, recorded'
         enabled = rec['safety'] == 0

@@ -12,10 +12,10 @@ import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Float64
-
+from rclpy.qos import QoSProfile
+from rclpy.qos import ReliabilityPolicy
 from sma_ros.outbox import Outbox
+from std_msgs.msg import Float64
 
 pytestmark = pytest.mark.ros
 

@@ -15,8 +15,8 @@ import importlib.util
 import pathlib
 import sys
 
-import pytest
 from catkin_pkg.package import parse_package
+import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 

@@ -9,20 +9,26 @@ QoS. Timing assertions are on the plant's own stamps and sequence numbers
 import math
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import pytest
+from rcl_interfaces.srv import SetParameters
 import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
-
-from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.srv import SetParameters
 from rosgraph_msgs.msg import Clock
-from sma_msgs.msg import DriveCommand, Sample
-from sma_core.contract import CLOCK_TOPIC, COMMAND_TOPIC, DIAGNOSTICS_TOPIC, SAMPLE_TOPIC
-from sma_ros.profiles import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, SAMPLE_QOS
+from sma_core.contract import CLOCK_TOPIC
+from sma_core.contract import COMMAND_TOPIC
+from sma_core.contract import DIAGNOSTICS_TOPIC
+from sma_core.contract import SAMPLE_TOPIC
+from sma_msgs.msg import DriveCommand
+from sma_msgs.msg import Sample
 from sma_ros.messages import stamp_to_ns
 from sma_ros.polled import PolledSubscription
+from sma_ros.profiles import CLOCK_QOS
+from sma_ros.profiles import COMMAND_QOS
+from sma_ros.profiles import DIAGNOSTICS_QOS
+from sma_ros.profiles import SAMPLE_QOS
 
 pytestmark = pytest.mark.ros
 
@@ -290,10 +296,10 @@ def test_live_parameters_refuse_bad_values_and_change_nothing(start_executable, 
 
 
 @pytest.mark.parametrize('params, expected', [
-    (['effects:=[no_such_effect]'], ["no_such_effect", "latent_heat"]),
+    (['effects:=[no_such_effect]'], ['no_such_effect', 'latent_heat']),
     (['effects:=[latent_heat]', 'effect_parameters:=[latent_heat.no_such=1.0]'],
-     ["latent_heat.no_such"]),
-    (['effect_parameters:=[A_s]'], ["'A_s'", "name=value"]),
+     ['latent_heat.no_such']),
+    (['effect_parameters:=[A_s]'], ["'A_s'", 'name=value']),
     (['rate_hz:=0.0'], ['rate_hz']),
     (['use_sim_time:=true'], ['use_sim_time', 'real_time']),
     (['temperature_limit:=400.0'], ['temperature_limit']),

@@ -6,12 +6,12 @@ be readable by rosbags, and be finalised by SIGINT or SIGTERM; after a SIGKILL
 the chunks completed before it must still read back as an exact prefix.
 """
 
+from pathlib import Path
 import re
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,22 +25,22 @@ RATE = 500.0
 
 def _publish(ros_env, count, cwd, *extra):
     """Run the test publisher to the end; returns how many it published."""
-    out = subprocess.run([sys.executable, str(HERE / "sample_publisher.py"), "--count", str(count),
-                          "--rate", str(RATE), *extra], env=ros_env, cwd=cwd,
+    out = subprocess.run([sys.executable, str(HERE / 'sample_publisher.py'), '--count', str(count),
+                          '--rate', str(RATE), *extra], env=ros_env, cwd=cwd,
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stdout + out.stderr
-    m = re.search(r"published (\d+) (\d+) (\d+)", out.stdout)
+    m = re.search(r'published (\d+) (\d+) (\d+)', out.stdout)
     assert m, out.stdout
     return int(m.group(1)), int(m.group(2)), int(m.group(3))
 
 
 def _start_recorder(start_executable, bag, *params):
-    args = ["--ros-args", "-p", "autostart:=true", "-p", f"bag_path:={bag}",
-            "-p", "stats_period:=2.0"]
+    args = ['--ros-args', '-p', 'autostart:=true', '-p', f'bag_path:={bag}',
+            '-p', 'stats_period:=2.0']
     for p in params:
-        args += ["-p", p]
-    proc = start_executable("sma_identification", "recorder", *args)
-    proc.wait_for_log(r"recording to", timeout=30)
+        args += ['-p', p]
+    proc = start_executable('sma_identification', 'recorder', *args)
+    proc.wait_for_log(r'recording to', timeout=30)
     return proc
 
 
@@ -52,38 +52,38 @@ def _signal_and_wait(proc, sig, timeout=20):
 def _check_finalised(bag, published):
     from rosbags.rosbag2 import Reader
     from sma_core.bag import read_bag
-    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    topics = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
-    assert topics["/sma/sample"] == published
-    assert meta["message_count"] == sum(topics.values())
-    assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
-    assert meta["custom_data"]["sma.dropped"] == "0"
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    topics = {t['topic_metadata']['name']: t['message_count'] for t in meta['topics_with_message_count']}
+    assert topics['/sma/sample'] == published
+    assert meta['message_count'] == sum(topics.values())
+    assert meta['version'] == 9 and meta['storage_identifier'] == 'mcap'
+    assert meta['custom_data']['sma.dropped'] == '0'
     with Reader(bag) as reader:
-        counted = sum(1 for c, _, _ in reader.messages() if c.topic == "/sma/sample")
+        counted = sum(1 for c, _, _ in reader.messages() if c.topic == '/sma/sample')
     assert counted == published
-    rec = read_bag(bag, on_gap="split")
-    assert np.array_equal(rec["sequence"], np.arange(published)), "every sample exactly once"
-    assert np.array_equal(rec["theta"], 1e-3 * np.arange(published))
-    assert not rec.has("torque")
+    rec = read_bag(bag, on_gap='split')
+    assert np.array_equal(rec['sequence'], np.arange(published)), 'every sample exactly once'
+    assert np.array_equal(rec['theta'], 1e-3 * np.arange(published))
+    assert not rec.has('torque')
     return rec
 
 
 def test_records_every_sample_and_sigint_finalises(start_executable, ros_env, tmp_path):
-    bag = tmp_path / "bag_sigint"
+    bag = tmp_path / 'bag_sigint'
     rec_proc = _start_recorder(start_executable, bag)
     published, first_ns, last_ns = _publish(ros_env, 5000, tmp_path)   # ~10 s at 500 Hz
     assert published == 5000
     assert _signal_and_wait(rec_proc, signal.SIGINT) == 0
     rec = _check_finalised(bag, published)
-    assert rec.meta["t0_ns"] == first_ns
+    assert rec.meta['t0_ns'] == first_ns
     assert rec.t[-1] == pytest.approx((last_ns - first_ns) * 1e-9)
-    assert "dropped 0" in rec_proc.read_log()
+    assert 'dropped 0' in rec_proc.read_log()
 
 
 def test_sigterm_finalises(start_executable, ros_env, tmp_path):
-    bag = tmp_path / "bag_sigterm"
+    bag = tmp_path / 'bag_sigterm'
     rec_proc = _start_recorder(start_executable, bag)
-    published, _, _ = _publish(ros_env, 1000, tmp_path, "--linger", "0.5")
+    published, _, _ = _publish(ros_env, 1000, tmp_path, '--linger', '0.5')
     assert _signal_and_wait(rec_proc, signal.SIGTERM) == 0
     _check_finalised(bag, published)
 
@@ -93,14 +93,15 @@ def test_sigkill_keeps_completed_chunks(start_executable, ros_env, tmp_path, fav
     no more than one chunk (1 s) plus delivery slack before the kill. The recorder and the
     publisher run favoured (conftest ``favour``): at load 11 and nice 0 the writer fell
     2.7-4 s behind the publisher, a lag the kill loses with the chunk."""
-    from sma_core.bag import bag_message_counts, read_bag
-    bag = tmp_path / "bag_sigkill"
-    rec_proc = favour(_start_recorder(start_executable, bag, "chunk_seconds:=1.0"))
-    pub = favour(subprocess.Popen([sys.executable, str(HERE / "sample_publisher.py"), "--count", "4000",
-                            "--rate", str(RATE), "--linger", "0.5"], env=ros_env, cwd=tmp_path,
+    from sma_core.bag import bag_message_counts
+    from sma_core.bag import read_bag
+    bag = tmp_path / 'bag_sigkill'
+    rec_proc = favour(_start_recorder(start_executable, bag, 'chunk_seconds:=1.0'))
+    pub = favour(subprocess.Popen([sys.executable, str(HERE / 'sample_publisher.py'), '--count', '4000',
+                            '--rate', str(RATE), '--linger', '0.5'], env=ros_env, cwd=tmp_path,
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
     try:
-        rec_proc.wait_for_log(r"/sma/sample [1-9]\d{3}", timeout=60)   # >= 1000 written
+        rec_proc.wait_for_log(r'/sma/sample [1-9]\d{3}', timeout=60)   # >= 1000 written
         time.sleep(1.5)
         kill_ns = time.time_ns()
         rec_proc.send_signal(signal.SIGKILL)
@@ -109,74 +110,74 @@ def test_sigkill_keeps_completed_chunks(start_executable, ros_env, tmp_path, fav
     finally:
         if pub.poll() is None:
             pub.kill()
-    assert "published 4000" in out, out
-    assert not (bag / "metadata.yaml").exists()
+    assert 'published 4000' in out, out
+    assert not (bag / 'metadata.yaml').exists()
     with pytest.warns(Warning):
-        rec = read_bag(bag, on_gap="split")
+        rec = read_bag(bag, on_gap='split')
     n = len(rec)
     assert n >= 1000
-    assert np.array_equal(rec["sequence"], np.arange(n)), "survivors are an exact prefix"
-    last_ns = rec.meta["t0_ns"] + int(round(rec.t[-1] * 1e9))
+    assert np.array_equal(rec['sequence'], np.arange(n)), 'survivors are an exact prefix'
+    last_ns = rec.meta['t0_ns'] + int(round(rec.t[-1] * 1e9))
     lost_s = (kill_ns - last_ns) * 1e-9
-    print(f"SIGKILL: {n} samples survived, the last {lost_s:.3f} s before the kill lost")
-    assert lost_s < 1.0 + 0.5, f"{lost_s:.3f} s lost: more than one 1 s chunk"
-    assert bag_message_counts(bag)["/sma/sample"] == n
+    print(f'SIGKILL: {n} samples survived, the last {lost_s:.3f} s before the kill lost')
+    assert lost_s < 1.0 + 0.5, f'{lost_s:.3f} s lost: more than one 1 s chunk'
+    assert bag_message_counts(bag)['/sma/sample'] == n
 
 
 def test_sigkill_after_idle_loses_nothing(start_executable, ros_env, tmp_path):
     """With no message for a chunk's time the writer puts the pending chunk on
     disk, so a recorder killed after the stream stopped loses nothing."""
     from sma_core.bag import read_bag
-    bag = tmp_path / "bag_idle"
-    rec_proc = _start_recorder(start_executable, bag, "chunk_seconds:=1.0")
-    published, _, _ = _publish(ros_env, 1500, tmp_path, "--linger", "2.5")
+    bag = tmp_path / 'bag_idle'
+    rec_proc = _start_recorder(start_executable, bag, 'chunk_seconds:=1.0')
+    published, _, _ = _publish(ros_env, 1500, tmp_path, '--linger', '2.5')
     rec_proc.send_signal(signal.SIGKILL)
     rec_proc.wait(10)
     with pytest.warns(Warning):
-        rec = read_bag(bag, on_gap="split")
-    assert np.array_equal(rec["sequence"], np.arange(published))
+        rec = read_bag(bag, on_gap='split')
+    assert np.array_equal(rec['sequence'], np.arange(published))
 
 
 def test_services_start_stop_csv_and_fit(start_executable, ros_env, tmp_path):
     """~/start, ~/stop (with write_csv) over real service calls, then the ~/fit action of the
     last recording (an empty goal path); feedback and cancel: test_fit_action_process."""
-    out_dir = tmp_path / "recs"
-    rec_proc = start_executable("sma_identification", "recorder", "--ros-args",
-                                "-p", f"output_dir:={out_dir}", "-p", "write_csv:=true")
-    rec_proc.wait_for_log(r"subscribed to", timeout=30)
-    client = subprocess.run([sys.executable, "-c", SERVICE_CLIENT, str(HERE / "sample_publisher.py")],
+    out_dir = tmp_path / 'recs'
+    rec_proc = start_executable('sma_identification', 'recorder', '--ros-args',
+                                '-p', f'output_dir:={out_dir}', '-p', 'write_csv:=true')
+    rec_proc.wait_for_log(r'subscribed to', timeout=30)
+    client = subprocess.run([sys.executable, '-c', SERVICE_CLIENT, str(HERE / 'sample_publisher.py')],
                             env=ros_env, cwd=tmp_path, capture_output=True, text=True, timeout=900)
     assert client.returncode == 0, client.stdout + client.stderr
-    lines = dict(line.split("=", 1) for line in client.stdout.splitlines() if "=" in line)
-    assert lines["start_again"].startswith("False"), "a second start while recording is refused"
-    assert lines["stop_success"] == "True"
-    assert int(lines["messages"]) == int(lines["samples"]) == 800 and lines["dropped"] == "0"
-    bag = Path(lines["path"])
-    assert bag.parent == out_dir and (bag / "metadata.yaml").exists()
+    lines = dict(line.split('=', 1) for line in client.stdout.splitlines() if '=' in line)
+    assert lines['start_again'].startswith('False'), 'a second start while recording is refused'
+    assert lines['stop_success'] == 'True'
+    assert int(lines['messages']) == int(lines['samples']) == 800 and lines['dropped'] == '0'
+    bag = Path(lines['path'])
+    assert bag.parent == out_dir and (bag / 'metadata.yaml').exists()
     from sma_core.record import read_csv
-    rec = read_csv(lines["csv_path"], on_gap="split")
-    assert len(rec) == int(lines["samples"])
-    assert np.array_equal(rec["sequence"], np.arange(len(rec)))
-    assert lines["stop_again"] == "False"
+    rec = read_csv(lines['csv_path'], on_gap='split')
+    assert len(rec) == int(lines['samples'])
+    assert np.array_equal(rec['sequence'], np.arange(len(rec)))
+    assert lines['stop_again'] == 'False'
     try:
         import sma_core.identify.api  # noqa: F401
         available = True
     except ImportError:
         available = False
-    assert lines["bad_mode"].startswith("ABORTED False") and "mode" in lines["bad_mode"]
+    assert lines['bad_mode'].startswith('ABORTED False') and 'mode' in lines['bad_mode']
     if available:
-        assert lines["fit_status"] == "SUCCEEDED", lines["fit_message"]
-        assert lines["fit_success"] == "True", lines["fit_message"]
-        report = Path(lines["report_path"])
-        assert report == Path(str(bag) + "_fit") and (report / "report.json").exists()
+        assert lines['fit_status'] == 'SUCCEEDED', lines['fit_message']
+        assert lines['fit_success'] == 'True', lines['fit_message']
+        report = Path(lines['report_path'])
+        assert report == Path(str(bag) + '_fit') and (report / 'report.json').exists()
         import json
-        base = json.loads((report / "report.json").read_text())["baseline"]
-        assert lines["summary_report"] == str(report) and lines["summary_record"] == str(bag)
-        assert lines["summary_params"].split(",") == list(base["parameters"])
-        assert lines["summary_channels"].split(",") == list(base["fit_percent"])
+        base = json.loads((report / 'report.json').read_text())['baseline']
+        assert lines['summary_report'] == str(report) and lines['summary_record'] == str(bag)
+        assert lines['summary_params'].split(',') == list(base['parameters'])
+        assert lines['summary_channels'].split(',') == list(base['fit_percent'])
     else:
-        assert lines["fit_success"] == "False"
-        assert lines["fit_message"].startswith("not available")
+        assert lines['fit_success'] == 'False'
+        assert lines['fit_message'].startswith('not available')
 
 
 #: The start of each client script: a node, call(srv, name, request) and
@@ -245,30 +246,31 @@ def test_records_the_simulated_plant_in_closed_loop(start_executable, tmp_path):
     commands are in it (each stamped with a recorded sample's stamp), and it loads into a
     Record."""
     import threading
+
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from sma_core.bag import read_bag
     from sma_msgs.msg import Sample
     from sma_ros.profiles import SAMPLE_QOS
-    bag = tmp_path / "bag_plant"
+    bag = tmp_path / 'bag_plant'
     rec_proc = _start_recorder(start_executable, bag)
-    plant = start_executable("sma_plant", "plant")
+    plant = start_executable('sma_plant', 'plant')
     # The claim below is about samples the recorder could hear: start the command source
     # once the recorder has matched the plant (discovery can take seconds).
-    rec_proc.wait_for_log(r"first message on /sma/sample", timeout=60)
+    rec_proc.wait_for_log(r'first message on /sma/sample', timeout=60)
     rclpy.init()
-    node = rclpy.create_node("sample_copy")
+    node = rclpy.create_node('sample_copy')
     got = []
-    node.create_subscription(Sample, "sma/sample", lambda m: got.append(
+    node.create_subscription(Sample, 'sma/sample', lambda m: got.append(
         (m.sequence, m.theta, m.current_a)), SAMPLE_QOS)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     spinner = threading.Thread(target=executor.spin, daemon=True)
     spinner.start()
     try:
-        source = start_executable("sma_control", "command_source", "--ros-args",
-                                  "-p", "profile:=sine", "-p", "duration:=8.0",
-                                  "-p", "amplitude:=3.0", "-p", "frequency:=0.5")
+        source = start_executable('sma_control', 'command_source', '--ros-args',
+                                  '-p', 'profile:=sine', '-p', 'duration:=8.0',
+                                  '-p', 'amplitude:=3.0', '-p', 'frequency:=0.5')
         assert source.wait(120) == 0, source.read_log()
     finally:
         executor.shutdown()
@@ -276,25 +278,25 @@ def test_records_the_simulated_plant_in_closed_loop(start_executable, tmp_path):
         rclpy.try_shutdown()
     plant.stop()
     assert _signal_and_wait(rec_proc, signal.SIGINT) == 0
-    rec = read_bag(bag, on_gap="split")
-    seq = np.asarray(rec["sequence"], dtype=np.int64)
-    assert np.array_equal(seq, np.arange(seq[0], seq[0] + len(seq))), "a sample of the plant is missing"
-    assert len(rec.segments) == 1, "plant stamps are exactly periodic: no gap"
+    rec = read_bag(bag, on_gap='split')
+    seq = np.asarray(rec['sequence'], dtype=np.int64)
+    assert np.array_equal(seq, np.arange(seq[0], seq[0] + len(seq))), 'a sample of the plant is missing'
+    assert len(rec.segments) == 1, 'plant stamps are exactly periodic: no gap'
     assert rec.sample_period == pytest.approx(1 / RATE, rel=1e-6)
     copy = np.array(got)
     assert len(copy) >= 0.5 * 8.0 * RATE
     k = np.searchsorted(seq, copy[:, 0].astype(np.int64))
     assert np.array_equal(seq[k], copy[:, 0].astype(np.int64))
-    assert np.array_equal(rec["theta"][k], copy[:, 1])
-    assert np.array_equal(rec["i_a"][k], copy[:, 2])
+    assert np.array_equal(rec['theta'][k], copy[:, 1])
+    assert np.array_equal(rec['i_a'][k], copy[:, 2])
     # The command source answers the latest waiting sample, stamped with its stamp:
     # every recorded command's stamp is one of the recorded samples' stamps.
-    cmd_t = rec.meta["command"]["t"]
+    cmd_t = rec.meta['command']['t']
     assert cmd_t.size > 8.0
     inside = cmd_t[(cmd_t >= rec.t[0]) & (cmd_t <= rec.t[-1])]
     assert inside.size > 0.9 * cmd_t.size
     assert np.all(np.min(np.abs(inside[:, None] - rec.t[None, :]), axis=1) < 1e-9)
-    assert rec.has("T_a") and "currents" in rec.inputs()
+    assert rec.has('T_a') and 'currents' in rec.inputs()
     assert rec.rig is not None and rec.rig.k_load == 0.02, "the plant's rig, recorded"
 
 
@@ -303,27 +305,27 @@ def test_fit_refuses_a_stuck_sensor_naming_the_parameter_that_repairs_it(start_e
     """~/fit runs the record checks as sma-identify does; the repair is the user's parameter
     (the goal ends aborted, its message naming it)."""
     from sma_core.bag import write_bag
-    from sma_core.model import Model
     from sma_core.identify.synthetic import simulated_record
+    from sma_core.model import Model
     from sma_core.record import Record
     rec = simulated_record(Model(), duration=6.0, seed=5)
-    T = np.array(rec["T_b"])
+    T = np.array(rec['T_b'])
     T[1500:2250] = T[1500] + 1.234567e-7      # 1.5 s frozen at one value: a stuck converter
-    bag = write_bag(Record(rec.t, {**rec.channels, "T_b": T}, rig=rec.rig), tmp_path / "stuck")
-    rec_proc = start_executable("sma_identification", "recorder", "--ros-args",
-                                "-p", f"output_dir:={tmp_path / 'recs'}")
-    rec_proc.wait_for_log(r"subscribed to", timeout=30)
-    client = subprocess.run([sys.executable, "-c", STUCK_CLIENT, str(bag)], env=ros_env,
+    bag = write_bag(Record(rec.t, {**rec.channels, 'T_b': T}, rig=rec.rig), tmp_path / 'stuck')
+    rec_proc = start_executable('sma_identification', 'recorder', '--ros-args',
+                                '-p', f"output_dir:={tmp_path / 'recs'}")
+    rec_proc.wait_for_log(r'subscribed to', timeout=30)
+    client = subprocess.run([sys.executable, '-c', STUCK_CLIENT, str(bag)], env=ros_env,
                             cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert client.returncode == 0, client.stdout + client.stderr
-    lines = dict(line.split("=", 1) for line in client.stdout.splitlines() if "=" in line)
-    assert lines["fit_status"] == "ABORTED" and lines["fit_success"] == "False"
-    assert lines["fit_message"].startswith("record refused:"), lines["fit_message"]
-    assert "T_b" in lines["fit_message"] and "fit_on_stuck:=split" in lines["fit_message"]
-    assert not (tmp_path / "stuck_fit").exists()
-    assert lines["bad_param"].startswith("False") and "fit_on_stuck must be one of" in lines["bad_param"]
-    assert lines["good_param"] == "True"
-    assert "refused" in rec_proc.read_log()
+    lines = dict(line.split('=', 1) for line in client.stdout.splitlines() if '=' in line)
+    assert lines['fit_status'] == 'ABORTED' and lines['fit_success'] == 'False'
+    assert lines['fit_message'].startswith('record refused:'), lines['fit_message']
+    assert 'T_b' in lines['fit_message'] and 'fit_on_stuck:=split' in lines['fit_message']
+    assert not (tmp_path / 'stuck_fit').exists()
+    assert lines['bad_param'].startswith('False') and 'fit_on_stuck must be one of' in lines['bad_param']
+    assert lines['good_param'] == 'True'
+    assert 'refused' in rec_proc.read_log()
 
 
 STUCK_CLIENT = CLIENT_PRELUDE + r"""

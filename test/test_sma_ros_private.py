@@ -13,7 +13,6 @@ import sys
 import textwrap
 
 import pytest
-
 from sma_ros import rclpy_private
 
 pytestmark = pytest.mark.ros
@@ -85,13 +84,13 @@ def test_the_private_paths_carry_every_message_in_order():
 
 def test_the_public_fallback_carries_every_message_in_order(ros_env, tmp_path):
     script = tmp_path / 'public.py'
-    script.write_text(ROUND_TRIP + textwrap.dedent('''
+    script.write_text(ROUND_TRIP + textwrap.dedent("""
         assert not rclpy_private.PRIVATE and rclpy_private.WHY_PUBLIC == 'SMA_ROS_PUBLIC_API=1'
         private, got = round_trip()
         assert not private, 'the polled subscription took the public path'
         assert got == [float(k) for k in range(50)], got
         print('public ok', len(got))
-    '''))
+    """))
     out = subprocess.run([sys.executable, str(script)], env=dict(ros_env, SMA_ROS_PUBLIC_API='1'),
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and 'public ok 50' in out.stdout, out.stdout + out.stderr

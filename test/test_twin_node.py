@@ -25,8 +25,8 @@ from test_recorder_process import _start_recorder
 
 pytestmark = pytest.mark.ros
 
-TOPICS = ("[sma/sample,sma/command,sma/rig,sma/twin/state,sma/twin/joint_states,"
-          "sma/twin/fit_percent,/diagnostics]")
+TOPICS = ('[sma/sample,sma/command,sma/rig,sma/twin/state,sma/twin/joint_states,'
+          'sma/twin/fit_percent,/diagnostics]')
 
 
 def _messages(bag, topic):
@@ -42,14 +42,14 @@ def test_twin_predicts_every_sample_as_simulate_does(start_executable, tmp_path)
     from sma_core.bag import read_bag
     from sma_core.model import Model
     from sma_core.simulate import simulate
-    bag = tmp_path / "bag"
-    rec_proc = _start_recorder(start_executable, bag, f"topics:={TOPICS}")
-    plant = start_executable("sma_plant", "plant")
-    twin = start_executable("sma_identification", "twin")
-    twin.wait_for_log(r"twin of baseline", timeout=120)
-    rec_proc.wait_for_log(r"first message on /sma/twin/state", timeout=120)
-    source = start_executable("sma_control", "command_source", "--ros-args",
-                              "-p", "profile:=random_steps", "-p", "duration:=8.0")
+    bag = tmp_path / 'bag'
+    rec_proc = _start_recorder(start_executable, bag, f'topics:={TOPICS}')
+    plant = start_executable('sma_plant', 'plant')
+    twin = start_executable('sma_identification', 'twin')
+    twin.wait_for_log(r'twin of baseline', timeout=120)
+    rec_proc.wait_for_log(r'first message on /sma/twin/state', timeout=120)
+    source = start_executable('sma_control', 'command_source', '--ros-args',
+                              '-p', 'profile:=random_steps', '-p', 'duration:=8.0')
     assert source.wait(180) == 0, source.read_log()
     twin.send_signal(signal.SIGINT)
     assert twin.wait(30) == 0
@@ -57,16 +57,16 @@ def test_twin_predicts_every_sample_as_simulate_does(start_executable, tmp_path)
     rec_proc.send_signal(signal.SIGINT)
     assert rec_proc.wait(60) == 0
 
-    rec = read_bag(bag, on_gap="split")
-    states = _messages(bag, "/sma/twin/state")
-    seq = np.asarray(rec["sequence"], dtype=np.int64)
+    rec = read_bag(bag, on_gap='split')
+    states = _messages(bag, '/sma/twin/state')
+    seq = np.asarray(rec['sequence'], dtype=np.int64)
     tseq = np.array([s.sequence for s in states], dtype=np.int64)
-    assert len(states) > 1000 and np.all(np.diff(tseq) > 0), "each prediction once, in order"
-    diag = [st for d in _messages(bag, "/diagnostics") for st in d.status
-            if st.name.endswith("twin: twin")]
+    assert len(states) > 1000 and np.all(np.diff(tseq) > 0), 'each prediction once, in order'
+    diag = [st for d in _messages(bag, '/diagnostics') for st in d.status
+            if st.name.endswith('twin: twin')]
     counts = {kv.key: int(kv.value) for kv in diag[-1].values
-              if kv.key in ("received", "predicted", "skipped", "lost_upstream")}
-    assert counts["predicted"] == counts["received"] and counts["skipped"] == 0, counts
+              if kv.key in ('received', 'predicted', 'skipped', 'lost_upstream')}
+    assert counts['predicted'] == counts['received'] and counts['skipped'] == 0, counts
     span = int(tseq[-1] - tseq[0] + 1)
     cost = np.array([s.compute_time for s in states]) * 1e6
     latency = np.array([s.latency for s in states]) * 1e3
@@ -75,7 +75,7 @@ def test_twin_predicts_every_sample_as_simulate_does(start_executable, tmp_path)
           f"{rec.meta['lost_samples']}); twin.step median {np.median(cost):.1f} us, p99 "
           f"{np.percentile(cost, 99):.1f} us; stamp to publication median "
           f"{np.median(latency):.2f} ms, p99 {np.percentile(latency, 99):.2f} ms")
-    assert states[0].model == "baseline"
+    assert states[0].model == 'baseline'
 
     # the longest free run, up to the first sample the twin saw that the recorder lacks
     runs = np.array([s.run for s in states])
@@ -83,25 +83,25 @@ def test_twin_predicts_every_sample_as_simulate_does(start_executable, tmp_path)
     idx = np.flatnonzero(runs == r)
     held = np.isin(tseq[idx], seq)
     idx = idx[:np.argmin(held)] if not held.all() else idx
-    assert idx.size >= 500, f"a run of {idx.size} samples: too short to compare"
+    assert idx.size >= 500, f'a run of {idx.size} samples: too short to compare'
     rows = np.searchsorted(seq, tseq[idx])
-    stamps = rec.meta["t0_ns"] + np.rint(rec.t * 1e9).astype(np.int64)
+    stamps = rec.meta['t0_ns'] + np.rint(rec.t * 1e9).astype(np.int64)
     t = (stamps[rows] - stamps[rows[0]]) * 1e-9
-    tr = simulate(Model(rec.rig), t, currents=(rec["i_a"][rows], rec["i_b"][rows]),
-                  theta0=rec["theta"][rows[0]], T0=(rec["T_a"][rows[0]], rec["T_b"][rows[0]]))
+    tr = simulate(Model(rec.rig), t, currents=(rec['i_a'][rows], rec['i_b'][rows]),
+                  theta0=rec['theta'][rows[0]], T0=(rec['T_a'][rows[0]], rec['T_b'][rows[0]]))
     theta_hat = np.array([states[i].theta_hat for i in idx])
     ta_hat = np.array([states[i].temperature_a_hat for i in idx])
-    assert np.max(np.abs(theta_hat - tr["theta_meas"])) <= 1e-9
-    assert np.max(np.abs(ta_hat - tr["T_a_meas"])) <= 1e-7
+    assert np.max(np.abs(theta_hat - tr['theta_meas'])) <= 1e-9
+    assert np.max(np.abs(ta_hat - tr['T_a_meas'])) <= 1e-7
     err = np.array([states[i].theta_error for i in idx])
-    assert np.array_equal(err, rec["theta"][rows] - theta_hat)
+    assert np.array_equal(err, rec['theta'][rows] - theta_hat)
     assert math.isfinite(states[idx[-1]].theta_fit_percent)
 
-    joints = _messages(bag, "/sma/twin/joint_states")
+    joints = _messages(bag, '/sma/twin/joint_states')
     by_stamp = {(s.header.stamp.sec, s.header.stamp.nanosec): s.theta_hat for s in states}
     matched = [(by_stamp[(j.header.stamp.sec, j.header.stamp.nanosec)], j.position[0])
                for j in joints if (j.header.stamp.sec, j.header.stamp.nanosec) in by_stamp]
     assert len(matched) > 0.9 * len(states)
     assert all(a == b for a, b in matched), "the standard message carries the state's prediction"
-    fits = _messages(bag, "/sma/twin/fit_percent")
-    assert fits and fits[-1].layout.dim[0].label == "fit_percent: theta,torque,T_a,T_b"
+    fits = _messages(bag, '/sma/twin/fit_percent')
+    assert fits and fits[-1].layout.dim[0].label == 'fit_percent: theta,torque,T_a,T_b'

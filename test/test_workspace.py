@@ -8,7 +8,6 @@ import pathlib
 import subprocess
 
 import pytest
-
 import ros_executables  # tools/ros_executables.py, put on sys.path by conftest.py
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent

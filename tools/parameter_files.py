@@ -24,6 +24,7 @@ NODES = (('sma_plant', 'plant', 'sma_plant.parameters', 'PLANT'),
 def expected():
     """{path: text} of every shipped parameter file."""
     import importlib
+
     from sma_ros.parameters import parameter_file
     out = {}
     for package, node, module, name in NODES:

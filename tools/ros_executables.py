@@ -17,9 +17,9 @@ It exits 1 with a message naming the package or executable when there is none.
 import os
 import sys
 
-from ament_index_python.packages import PackageNotFoundError
 from ament_index_python.packages import get_package_prefix
 from ament_index_python.packages import get_packages_with_prefixes
+from ament_index_python.packages import PackageNotFoundError
 
 
 class ResolutionError(LookupError):

@@ -40,7 +40,7 @@ POLL = 50e-6
 TABLE = (
     Param('profile', 'random_steps', f'The command profile: a t,u CSV file (s, u in [-4, 4]) or a '
           f'built-in one: {", ".join(BUILT_IN)}.', read_only=True),
-    Param('duration', 0.0, 'Sample time to play, s; 0 = the CSV\'s length (a built-in profile '
+    Param('duration', 0.0, "Sample time to play, s; 0 = the CSV's length (a built-in profile "
           'needs it).', range=(0.0, 1e6), read_only=True),
     Param('profile_seed', 0, 'Seed of random_steps.', range=(0, 2 ** 31 - 1), read_only=True),
     Param('amplitude', 4.0, 'random_steps: the largest |u|; sine: its amplitude.',
@@ -111,7 +111,7 @@ def _loop(node, stop):
         if node.start_ns is None and now - started > node.p['start_timeout']:
             why = (f'no sample on {topic}: is the driver running, on the same ROS_DOMAIN_ID '
                    f'({os.environ.get("ROS_DOMAIN_ID", "0")})?' if node.last_ns is None else
-                   'samples arrive but the drive never came on (safety != 0): see the driver\'s '
+                   "samples arrive but the drive never came on (safety != 0): see the driver's "
                    'log and /diagnostics')
             raise SystemExit(f'command_source: error: within {node.p["start_timeout"]:g} s, {why}')
         if node.start_ns is not None and now - heard > node.p['stall_timeout']:

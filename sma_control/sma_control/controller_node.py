@@ -35,8 +35,8 @@ from sma_core.rig import load_rig
 from sma_msgs.msg import ControllerState
 from sma_msgs.msg import DriveCommand
 from sma_msgs.msg import Sample
-from sma_ros.messages import ns_to_stamp
 from sma_ros.messages import fill_controller_state
+from sma_ros.messages import ns_to_stamp
 from sma_ros.messages import stamp_to_ns
 from sma_ros.parameters import ConfigurationError
 from sma_ros.parameters import declare
@@ -47,8 +47,9 @@ from sma_ros.rig_listener import RigListener
 from sma_ros.runner import run
 from std_msgs.msg import Float64
 
-from .parameters import REFERENCE
 from .parameters import CONTROLLER as TABLE
+from .parameters import REFERENCE
+
 
 class ControllerNode(Node):
     """The controller; ConfigurationError naming a refused start-up value."""
@@ -71,7 +72,7 @@ class ControllerNode(Node):
         except ValueError as error:
             raise ConfigurationError(f'parameter {error}') from None
         if p['mode'] == 'torque' and not model['k_load'] > 0:
-            whose = (f'the driver\'s rig ({rig.source}, announced on {contract.RIG_TOPIC})'
+            whose = (f"the driver's rig ({rig.source}, announced on {contract.RIG_TOPIC})"
                      if from_driver else f'the rig {rig.source}')
             raise ConfigurationError(
                 f'mode torque needs an elastic load, and {whose} has k_load = 0: run the driver '

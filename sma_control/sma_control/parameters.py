@@ -42,7 +42,7 @@ CONTROLLER = (
           choices=KINDS + ('topic',)),
     *(Param(f'reference.{n}', d, doc, range=r) for n, (d, doc, r) in REFERENCE.items()),
     Param('reference.topic', contract.REFERENCE_TOPIC, 'Topic of the reference with '
-          'reference.kind:=topic (std_msgs/Float64; relative: under the node\'s namespace).',
+          "reference.kind:=topic (std_msgs/Float64; relative: under the node's namespace).",
           read_only=True),
     Param('executor', 'events', 'Executor: events (rclpy.experimental.EventsExecutor, the better '
           'one in the loop benchmark, docs/control.md) or single.', read_only=True,

@@ -10,8 +10,8 @@ result of a finished fit is also published on sma/identification/summary
 recorder's parameters (``fit_on_stuck``, ``fit_on_jump``).
 """
 
-import traceback
 from pathlib import Path
+import traceback
 
 from sma_core import contract
 from sma_core.fit_recording import fit_recording

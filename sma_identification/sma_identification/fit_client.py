@@ -31,13 +31,13 @@ def _parser():
     ap = argparse.ArgumentParser(prog='fit', description="Send a goal to the recorder's ~/fit "
                                  'action, print its feedback; Ctrl-C cancels the goal.')
     ap.add_argument('path', nargs='?', default='',
-                    help='bag directory or CSV (default: the recorder\'s last finished recording)')
+                    help="bag directory or CSV (default: the recorder's last finished recording)")
     ap.add_argument('--mode', choices=MODES, default='diagnose',
                     help='diagnose (fit, where it fails, the missing effect, the ladder; '
                     'default) or fit (the model of --effects only, no diagnosis: fastest)')
     ap.add_argument('--effects', default='', help='comma-separated effect ids of the model')
-    ap.add_argument('--rig', default='', help='rig name or YAML (default: the recorder\'s '
-                    'rig_file parameter, else the record\'s own)')
+    ap.add_argument('--rig', default='', help="rig name or YAML (default: the recorder's "
+                    "rig_file parameter, else the record's own)")
     ap.add_argument('--out-dir', default='', help='report directory (default: <path>_fit)')
     ap.add_argument('--action', default='recorder/fit',
                     help='the action (default: recorder/fit, relative to the namespace)')

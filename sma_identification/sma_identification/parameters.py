@@ -40,7 +40,7 @@ RECORDER = (
     Param('autostart', False, 'Start recording when the node starts.', read_only=True),
     Param('storage', 'mcap', 'rosbag2 storage of new bags.', choices=STORAGES),
     Param('chunk_seconds', 1.0, 'MCAP: close a chunk every this many seconds of messages; a '
-          'SIGKILL loses at most this much. 0 = rosbags\' 1 MiB chunks.', range=(0.0, 60.0)),
+          "SIGKILL loses at most this much. 0 = rosbags' 1 MiB chunks.", range=(0.0, 60.0)),
     Param('queue_size', 100000, 'Messages the writer queue holds before dropping (and counting) '
           'new ones.', range=(100, 10_000_000)),
     Param('qos_depth', 10000, 'History depth of the subscriptions: messages the middleware keeps '
@@ -50,7 +50,7 @@ RECORDER = (
           'or auto (reliable unless a publisher offers best effort, re-checked every second).',
           read_only=True, choices=RELIABILITY),
     Param('qos_durability', 'auto', 'Durability of the subscriptions: transient_local (a '
-          'driver\'s last samples published before this recorder matched it), volatile, or auto '
+          "driver's last samples published before this recorder matched it), volatile, or auto "
           '(transient_local if every publisher offers it, volatile if one does not; with no '
           'publisher yet, transient_local on sma/sample and sma/rig; re-checked every second).',
           read_only=True, choices=DURABILITY),
@@ -70,7 +70,7 @@ RECORDER = (
 TWIN = (
     Param('model', '', 'The model the twin runs: "" = the baseline on the rig (plus effects), or '
           'a report.json of sma-identify / ~/fit (or its directory): the model of its ladder step '
-          '`rung`, on the report\'s rig.', read_only=True),
+          "`rung`, on the report's rig.", read_only=True),
     Param('rung', -1, 'With model: the ladder step of the report (-1: the last, every effect the '
           'diagnosis added; 0: the fitted start model).', range=(-100, 100), read_only=True),
     Param('rig', '', 'Without model: the bench constants, a shipped rig by name or a rig file ("" = '
@@ -80,7 +80,7 @@ TWIN = (
     Param('model_parameters', STRING_ARRAY, 'Model parameter values "name=value" (SI), e.g. '
           '"R=31".', read_only=True),
     Param('effect_files', STRING_ARRAY, 'With model: "name=file.py:Class" for each effect of the '
-          'report that is not in the catalogue (a user\'s effect file).', read_only=True),
+          "report that is not in the catalogue (a user's effect file).", read_only=True),
     Param('window', DEFAULT_WINDOW, 'Samples of the running fit % (5000 = 10 s at 500 Hz).',
           range=(2, 10_000_000), read_only=True),
     Param('batch_period', 0.01, 'How often the waiting samples are taken, s; each one is '

@@ -17,9 +17,9 @@ chunks closed before it (one per ``chunk_seconds``) stay readable (``read_bag``)
 
 import datetime
 import importlib
+from pathlib import Path
 import sys
 import threading
-from pathlib import Path
 
 from rclpy.event_handler import SubscriptionEventCallbacks
 import rclpy.logging
@@ -157,7 +157,7 @@ class RecorderNode(Node):
     # ------------------------------------------------------------ recording
     def _new_bag_path(self):
         base = Path(self.p['output_dir'])
-        stamp = datetime.datetime.now(datetime.timezone.utc).strftime('%Y%m%d-%H%M%S')
+        stamp = datetime.datetime.now(datetime.UTC).strftime('%Y%m%d-%H%M%S')
         path, k = base / f'sma_{stamp}', 1
         while path.exists():
             path, k = base / f'sma_{stamp}_{k}', k + 1

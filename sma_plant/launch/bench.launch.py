@@ -21,11 +21,12 @@ activates itself (``autostart:=true``); ``autostart:=false`` leaves that to
 import os
 
 from ament_index_python.packages import get_package_share_directory
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.actions import OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+
+from launch import LaunchDescription
 
 #: driver argument -> executable of sma_plant.
 DRIVERS = {'sim': 'plant', 'daq': 'daq_driver', 'replay': 'replay'}
@@ -80,7 +81,7 @@ def generate_launch_description():
                               description='driver:=sim: the plant runs faster than real time '
                                           'as the clock, the other nodes on sim time'),
         DeclareLaunchArgument('rig', default_value='',
-                              description='the driver\'s rig: a shipped name or a YAML file '
+                              description="the driver's rig: a shipped name or a YAML file "
                                           '("" = the driver\'s default)'),
         DeclareLaunchArgument('channel_map', default_value='adam6024',
                               description='driver:=daq: channel-map YAML or a shipped name'),

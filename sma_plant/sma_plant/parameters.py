@@ -7,11 +7,11 @@ import math
 
 from sma_core.bench import DEFAULT_RIG
 from sma_core.rig import shipped_rigs
+from sma_core.safety import check_limit
 from sma_core.safety import DEFAULT_COMMAND_TIMEOUT
 from sma_core.safety import DEFAULT_TEMPERATURE_HYSTERESIS
 from sma_core.safety import DEFAULT_TEMPERATURE_LIMIT
 from sma_core.safety import SAFETY_BOUNDS
-from sma_core.safety import check_limit
 from sma_core.simulate import DEFAULT_DT_MAX
 from sma_ros.parameters import Param
 from sma_ros.parameters import STRING_ARRAY
@@ -42,7 +42,7 @@ PLANT = (
     Param('rig', DEFAULT_RIG, f'The bench: a shipped rig by name ({", ".join(shipped_rigs())}) '
           'or a rig YAML file (keys of shared/spec/data-format.md, SI units); "" = the '
           f'documented defaults of sma_core.rig (no elastic load). Default {DEFAULT_RIG}: the '
-          'paper\'s bench with the elastic load of its torque experiments, on which position '
+          "paper's bench with the elastic load of its torque experiments, on which position "
           'and torque control both run. Announced on sma/rig.', read_only=True),
     Param('effects', STRING_ARRAY, 'Effects of the simulated plant: ids of sma_core.effects '
           '(e.g. latent_heat) or "path/to/file.py:ClassName"; an unknown name is refused, '
@@ -83,7 +83,7 @@ DAQ_DRIVER = (
     Param('device', '', 'Override of the map\'s device address: Modbus "host:port" (or a port), '
           'serial a device path. "" = as in the map. Read at configure.', dynamic=True),
     Param('rig', '', 'The bench: a rig YAML file or a shipped rig by name (its drive law i_bias, '
-          'i_gain, u_max, and the constants announced on sma/rig for the controller\'s model); '
+          "i_gain, u_max, and the constants announced on sma/rig for the controller's model); "
           '"" = the documented defaults. Read at configure.'),
     Param('rate_hz', 500.0, 'Sample rate asked of the device (serial) or poll rate (Modbus), Hz: '
           'one Sample per device sample. An ADAM-6024 converts about 10 samples/s.',

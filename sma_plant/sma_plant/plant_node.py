@@ -37,8 +37,8 @@ from sma_ros.polled import PolledSubscription
 from sma_ros.qos import profile
 from sma_ros.runner import run
 
-from .parameters import PLANT as TABLE
 from .parameters import LIMITS
+from .parameters import PLANT as TABLE
 
 
 class PlantNode(Node):

@@ -11,7 +11,7 @@ three together with errors that name what the user gave.
 from __future__ import annotations
 
 import math
-from typing import Iterable
+from collections.abc import Iterable
 
 
 class AssignmentError(ValueError):

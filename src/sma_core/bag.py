@@ -29,16 +29,17 @@ import os
 import sqlite3
 import time
 import warnings
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
 from sma_core import contract
 from sma_core.contract import record_columns, samples_to_record, under_namespace
 from sma_core.contract.rig_message import rig_from_fields
-from sma_core.rig import RigError
 from sma_core.records.types import ON_GAP, Record, RecordError, RecordWarning
+from sma_core.rig import RigError
 
 #: The suite's topics as they stand in a bag recorded in the root namespace.
 SAMPLE_TOPIC = under_namespace(contract.SAMPLE_TOPIC)
@@ -609,8 +610,7 @@ def qos_profiles(qos) -> list[dict]:
 
 def qos_from_dict(d: Mapping | None):
     """A rosbags ``Qos`` of one profile (see :func:`qos_profile`)."""
-    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
-                                    QosReliability, QosTime)
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
     p = qos_profile(d or {})
 
     def member(enum, name):
@@ -893,7 +893,7 @@ class BagWriter:
     def closed(self) -> bool:
         return self._closed
 
-    def __enter__(self) -> "BagWriter":
+    def __enter__(self) -> BagWriter:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Callable, Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -114,7 +114,7 @@ class BenchRecord:
         return samples_to_record(columns, source="in-process bench", on_gap=on_gap, rig=rig,
                                  origin_ns=0)
 
-    def segment(self, start: int, stop: int) -> "BenchRecord":
+    def segment(self, start: int, stop: int) -> BenchRecord:
         """Samples ``start:stop`` (time kept as it is)."""
         sl = slice(start, stop)
         return BenchRecord(self.t[sl], {k: v[sl] for k, v in self.data.items()},

@@ -21,7 +21,7 @@ then each effect's parameters named ``"<effect>.<parameter>"``.
 
 from __future__ import annotations
 
-from typing import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -129,7 +129,7 @@ class Model:
         raise KeyError(f"model has no effect {effect_name!r}; it has {list(self.effect_names)}")
 
     # ------------------------------------------------------------------
-    def with_parameters(self, values: Mapping[str, float] | None = None, **kw: float) -> "Model":
+    def with_parameters(self, values: Mapping[str, float] | None = None, **kw: float) -> Model:
         """A copy with some parameters changed (checked against bounds and ordering)."""
         changes = dict(values or {}, **kw)
         new = self._copy()
@@ -137,20 +137,20 @@ class Model:
         new._check()
         return new
 
-    def with_vector(self, vector: Iterable[float]) -> "Model":
+    def with_vector(self, vector: Iterable[float]) -> Model:
         """A copy with the whole parameter vector replaced."""
         vec = np.array(vector, dtype=float)
         if vec.shape != self._values.shape:
             raise ValueError(f"parameter vector has {vec.size} values, model has {len(self.names)}")
         return self.with_parameters(dict(zip(self.names, vec)))
 
-    def with_effects(self, effects: Sequence[EffectLike]) -> "Model":
+    def with_effects(self, effects: Sequence[EffectLike]) -> Model:
         """This model plus more effects (their parameters at their defaults)."""
         added = resolve_effects(effects)
         merged = list(self.effects) + added
         return Model(self.rig, merged, {n: self[n] for n in self.names})
 
-    def without_effects(self, names: Iterable[str]) -> "Model":
+    def without_effects(self, names: Iterable[str]) -> Model:
         drop = set(names)
         unknown = drop - set(self.effect_names)
         if unknown:
@@ -164,7 +164,7 @@ class Model:
         return Rig.from_mapping({k: self[k] for k in RIG_KEYS}, source=self.rig.source)
 
     # ------------------------------------------------------------------
-    def _copy(self) -> "Model":
+    def _copy(self) -> Model:
         new = object.__new__(Model)
         new.__dict__.update(self.__dict__)
         return new

@@ -26,7 +26,7 @@ import ctypes
 import ctypes.util
 import dataclasses
 import os
-from typing import Sequence
+from collections.abc import Sequence
 
 FIFO_PRIORITIES = (1, 99)
 _MCL_CURRENT, _MCL_FUTURE = 1, 2

@@ -52,14 +52,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import numpy as np
 from scipy.ndimage import median_filter
 
-from .records.plausibility import (Implausible, find_implausible, find_implausible_wire,
-                                   raise_first)
+from .records.plausibility import Implausible, find_implausible, find_implausible_wire, raise_first
 from .records.types import CHANNELS, Record, RecordError, Segment
 from .rig import Rig
 

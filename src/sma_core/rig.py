@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
 
 import yaml
 
@@ -98,7 +98,7 @@ class Rig:
                            f"command a negative current at |u| = u_max")
 
     @classmethod
-    def from_mapping(cls, values: Mapping[str, object], source: str = "<mapping>") -> "Rig":
+    def from_mapping(cls, values: Mapping[str, object], source: str = "<mapping>") -> Rig:
         """Build a rig from a mapping of rig keys; unknown keys are an error."""
         if not isinstance(values, Mapping):
             raise RigError(f"{source}: a rig file must be a mapping of keys to numbers, "
@@ -119,7 +119,7 @@ class Rig:
         """The rig keys and values, as a rig YAML holds them."""
         return {key: getattr(self, key) for key in RIG_KEYS}
 
-    def replace(self, **changes: float) -> "Rig":
+    def replace(self, **changes: float) -> Rig:
         """A copy with some constants changed (checked as in a file)."""
         unknown = sorted(set(changes) - set(RIG_KEYS) - {"source"})
         if unknown:

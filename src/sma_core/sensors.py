@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -65,14 +65,14 @@ class ChannelSpec:
 
     @classmethod
     def adc(cls, name: str, unit: str, lower: float, upper: float, bits: int,
-            noise_lsb: float, source: str) -> "ChannelSpec":
+            noise_lsb: float, source: str) -> ChannelSpec:
         """A channel read by a ``bits``-bit converter spanning [lower, upper]; noise in LSB."""
         if not 1 <= bits <= 32:
             raise ValueError(f"channel {name!r}: bits must be in [1, 32], got {bits}")
         step = (upper - lower) / 2 ** bits
         return cls(name, unit, lower, upper, step, noise_lsb * step, source)
 
-    def replace(self, **changes) -> "ChannelSpec":
+    def replace(self, **changes) -> ChannelSpec:
         return dataclasses.replace(self, **changes)
 
 

@@ -28,13 +28,11 @@ import sys
 import textwrap
 import threading
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
 from . import phase as _phase
 from .drive import currents as drive_currents
-from .effects.base import HOOKS
 from .model import Model
 
 #: Output channels of a simulation, in column order.

@@ -39,7 +39,8 @@ carries over), so it costs a kernel set-up, not a recompile.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 

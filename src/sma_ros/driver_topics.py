@@ -134,7 +134,7 @@ class DriverTopics:
                 and not self.sample_pub.wait_for_all_acked(Duration(seconds=timeout))):
             self.node.get_logger().info(
                 f'shutdown: the last sample was sent; not every reader acknowledged it within '
-                f'{timeout:g} s (DDS acks ride on the writer\'s heartbeat)')
+                f"{timeout:g} s (DDS acks ride on the writer's heartbeat)")
         self.outbox.close(0.5)
 
     def destroy(self):

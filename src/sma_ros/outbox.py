@@ -26,7 +26,6 @@ from rclpy.serialization import serialize_message
 
 from .rclpy_private import publish_serialized
 
-
 #: A single publish longer than this, s, is reported on /diagnostics (WARN).
 STALL_WARN = 0.1
 

@@ -11,8 +11,9 @@ the descriptor); ``choices`` and ``check`` add what a descriptor cannot say, and
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import dataclasses
-from typing import Any, Callable
+from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange
 from rcl_interfaces.msg import IntegerRange

@@ -38,7 +38,7 @@ class RigListener:
         if used is not None and rig.to_mapping() != used.to_mapping():
             differ = [k for k, v in rig.to_mapping().items() if getattr(used, k) != v]
             self.node.get_logger().warning(
-                f'the driver announces the rig {rig.source}, which differs from the model\'s '
+                f"the driver announces the rig {rig.source}, which differs from the model's "
                 f'({used.source}) in {", ".join(differ)}; the model is kept: restart to take it')
 
     def wait(self, stop, log_every=10.0):
@@ -49,7 +49,7 @@ class RigListener:
             while self.announced is None and not stop.is_set():
                 if time.monotonic() - said >= log_every:
                     self.node.get_logger().info(
-                        f'waiting for the driver\'s rig on {self.subscription.topic_name} (start '
+                        f"waiting for the driver's rig on {self.subscription.topic_name} (start "
                         'the driver, or give one: -p rig:=NAME|PATH)')
                     said = time.monotonic()
                 executor.spin_once(timeout_sec=0.1)

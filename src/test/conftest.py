@@ -4,7 +4,7 @@ import textwrap
 
 import pytest
 
-SHAFT_SPRING = textwrap.dedent('''
+SHAFT_SPRING = textwrap.dedent("""
     from sma_core.effects.base import Effect, Parameter, Signature
 
     class ShaftSpring(Effect):
@@ -16,7 +16,7 @@ SHAFT_SPRING = textwrap.dedent('''
         @staticmethod
         def shaft_torque(tau, theta, omega, p):
             return tau - p[0] * theta
-''')
+""")
 
 
 @pytest.fixture

@@ -9,7 +9,7 @@ import pytest
 
 from sma_core.cli.experiment import main as experiment
 from sma_core.experiments.bang_bang import bang_bang_point
-from sma_core.experiments.frequency_response import ControllerSpec, Window, controller_point
+from sma_core.experiments.frequency_response import ControllerSpec, controller_point
 from sma_core.experiments.loop_timing import loop_timing, meets_targets
 from sma_core.experiments.response import cutoff, fundamental, step_measures, whole_periods
 from sma_core.experiments.robustness import robustness_cases

@@ -139,6 +139,7 @@ def _in_channel(lines, k, channel):
 def test_written_maps_and_csvs_honour_the_umask(tmp_path, capsys, umask):
     """Issue 12.10: CSVs and rewritten channel maps were created 0600 (mkstemp's mode)."""
     import os
+
     from sma_core.record import Record, write_csv
     old = os.umask(umask)
     try:

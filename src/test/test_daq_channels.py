@@ -9,8 +9,15 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sma_core.daq.channels import (ChannelMapError, Linear, Table, channel_map_from_mapping,
-                                   default_map_path, dump_channel_map, load_channel_map)
+from sma_core.daq.channels import (
+    ChannelMapError,
+    Linear,
+    Table,
+    channel_map_from_mapping,
+    default_map_path,
+    dump_channel_map,
+    load_channel_map,
+)
 
 SHIPPED = ("adam6024", "bench_modbus", "serial", "bench_serial")
 

@@ -16,8 +16,8 @@ import pytest
 
 from sma_core.daq.channels import default_map_path, load_channel_map
 from sma_core.daq.driver import DaqDriver
-from sma_core.daq.trip import DISARM
 from sma_core.daq.hil_bench import BenchProcess
+from sma_core.daq.trip import DISARM
 from sma_core.safety import SafetyBits, SafetyLimits
 
 RATE = 500.0
@@ -148,7 +148,7 @@ def test_silent_controller_is_cut_by_the_watchdog(bench, kind):
         wait(lambda: samples[-1].safety & SafetyBits.STALE_COMMAND, 2.0, "watchdog")
         k = next(i for i, s in enumerate(samples) if drv.monotonic(s) > t_sent and
                  s.safety & SafetyBits.STALE_COMMAND)
-        first, before = samples[k], samples[k - 1]
+        before = samples[k - 1]
         # The last command was taken at a tick no later than the first sampled after it was
         # sent (contract: a command arriving in (t_k-1, t_k] counts at t_k) ...
         t_taken = next(drv.monotonic(s) for s in samples if drv.monotonic(s) >= t_sent)

@@ -24,9 +24,9 @@ from sma_core.rig import Rig
 
 SRC = str(Path(__file__).resolve().parents[1])
 
-GOOD_HEAD = '''\
+GOOD_HEAD = """\
 from sma_core.effects.base import Effect, Parameter, Signature
-'''
+"""
 
 #: name -> (file text, class name, line named, words of the message)
 BROKEN = {
@@ -38,7 +38,7 @@ BROKEN = {
                                  ["ModuleNotFoundError", "no_such_module_xyz"]),
     "exits-on-import": (GOOD_HEAD + "import sys\nsys.exit('not like this')\n", "Spring", 3,
                         ["SystemExit", "not like this"]),
-    "no-such-class": (GOOD_HEAD + textwrap.dedent('''
+    "no-such-class": (GOOD_HEAD + textwrap.dedent("""
         class Sprung(Effect):
             name = "sprung"
             story = "a spring"
@@ -48,16 +48,16 @@ BROKEN = {
             @staticmethod
             def shaft_torque(tau, theta, omega, p):
                 return tau - p[0] * theta
-        '''), "Spring", None, ["defines no 'Spring'", "Sprung"]),
+        """), "Spring", None, ["defines no 'Spring'", "Sprung"]),
     "not-an-effect": (GOOD_HEAD + "\n\nclass Spring:\n    pass\n", "Spring", 4,
                       ["not an Effect subclass"]),
-    "invalid-effect": (GOOD_HEAD + textwrap.dedent('''
+    "invalid-effect": (GOOD_HEAD + textwrap.dedent("""
 
         class Spring(Effect):
             name = "spring"
             parameters = ()
             signature = Signature("mechanics", ("theta",), ("large_angle",), "pulled to 0")
-        '''), "Spring", 4, ["not a valid effect", "story"]),
+        """), "Spring", 4, ["not a valid effect", "story"]),
 }
 
 

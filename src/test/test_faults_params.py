@@ -18,7 +18,6 @@ The node parameter callbacks themselves, over DDS, are in test/test_faults_param
 import math
 
 import numpy as np
-import pytest
 import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st

@@ -31,8 +31,14 @@ from sma_core.identify.problem import Data
 from sma_core.identify.synthetic import simulated_record
 from sma_core.model import Model
 from sma_core.record import Record, RecordError, read_csv, write_csv
-from sma_core.record_checks import (LOAD_MEMORY, check_for_fit, check_size,
-                                    find_clock_jumps, find_implausible, find_stuck)
+from sma_core.record_checks import (
+    LOAD_MEMORY,
+    check_for_fit,
+    check_size,
+    find_clock_jumps,
+    find_implausible,
+    find_stuck,
+)
 from sma_core.rig import Rig
 from sma_core.sensors import Sensors
 

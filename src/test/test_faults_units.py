@@ -30,11 +30,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sma_core.cli import identify as identify_cli
-from sma_core.record import Record, load_record, read_csv, read_wire_test
+from sma_core.record import Record, RecordError, load_record, read_csv, read_wire_test
 from sma_core.record_checks import check_for_fit, find_implausible, find_implausible_wire
-from sma_core.record import RecordError
-from sma_core.records.plausibility import (geometric_angle, max_current, max_torque,
-                                           thermal_time_constant)
+from sma_core.records.plausibility import geometric_angle, max_current, max_torque, thermal_time_constant
 from sma_core.rig import Rig
 
 RATE = 500.0

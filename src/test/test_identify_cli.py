@@ -28,7 +28,7 @@ def _write_foreign_csv(path, record, seed=0):
         w.writerow(order)
         arrays = {c: np.asarray(record[c]) for c in cols}
         for k in range(len(record)):
-            w.writerow(["%.9g" % arrays[c][k] if c != "operator_note" else "ok" for c in order])
+            w.writerow([f"{arrays[c][k]:.9g}" if c != "operator_note" else "ok" for c in order])
 
 
 def _small_csv(path, n=400, **overrides):

@@ -25,13 +25,13 @@ min); at load 18-24 the Coulomb case and the design test passed pytest's 600 s,
 hence the explicit 1500 s limits.
 """
 
-import math
 
 import numpy as np
 import pytest
 
 from independent_bench import make_record
 from sma_core.effects import EFFECTS
+from sma_core.experiments.profile import play_profile
 from sma_core.identify.design import design_between
 from sma_core.identify.diagnose import BIC_MARGIN, diagnose
 from sma_core.identify.discovery import discover
@@ -42,7 +42,6 @@ from sma_core.identify.parallel import Pool
 from sma_core.identify.problem import Data
 from sma_core.identify.synthetic import simulated_record
 from sma_core.identify.unexplained import beyond_catalogue
-from sma_core.experiments.profile import Profile, play_profile
 from sma_core.model import Model
 from sma_core.record import load_record
 from sma_core.rig import load_rig

@@ -94,8 +94,8 @@ def test_the_link_tests_point_at_the_hidden_effects_link(name):
 
 @study
 def test_wire_slack_never_acts_on_this_bench_and_is_not_claimed():
-    from sma_core.simulate import simulate, uniform_time
     from sma_core.identify.excitation import random_steps
+    from sma_core.simulate import simulate, uniform_time
     exp = EXPERIMENTS["wire_slack"]
     with_slack = exp.model()
     without = with_slack.without_effects(["wire_slack"])

@@ -5,13 +5,13 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sma_core.identify.compare import fit_percent
 from sma_core.identify.problem import noise_level
 from sma_core.identify.report import clean, write_report
-from sma_core.identify.statistics import (bic, cross_correlation, effective_samples,
-                                          integrated_time, whiteness)
+from sma_core.identify.statistics import bic, cross_correlation, effective_samples, integrated_time, whiteness
 from sma_core.identify.transform import MIN_BAND, Transform
 from sma_core.model import DEFAULT_FREE, Model
 from sma_core.phase import PhaseTracker

@@ -3,7 +3,6 @@
 import math
 import textwrap
 
-import numpy as np
 import pytest
 
 from sma_core.effects import CANDIDATES, EFFECTS, UnknownEffectError, resolve_effect
@@ -106,7 +105,7 @@ def test_user_effect_from_own_file(shaft_spring_spec):
 
 def test_user_effect_with_wrong_hook_signature_is_refused(tmp_path):
     src = tmp_path / "bad_effect.py"
-    src.write_text(textwrap.dedent('''
+    src.write_text(textwrap.dedent("""
         from sma_core.effects.base import Effect, Signature
 
         class Bad(Effect):
@@ -117,7 +116,7 @@ def test_user_effect_with_wrong_hook_signature_is_refused(tmp_path):
             @staticmethod
             def shaft_torque(tau, p):
                 return tau
-    '''))
+    """))
     with pytest.raises(TypeError, match=r"hook shaft_torque\('tau', 'p'\) must take"):
         resolve_effect(f"{src}:Bad")
 

@@ -7,8 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sma_core.phase import (PhaseTracker, cooling_curve, heating_curve, martensite_fraction,
-                            sigmoid)
+from sma_core.phase import PhaseTracker, cooling_curve, heating_curve, martensite_fraction, sigmoid
 
 PAPER = dict(A_s=62.23, A_f=143.0, M_s=107.49, M_f=29.86)
 FLEXINOL = dict(A_s=68.0, A_f=78.0, M_s=52.0, M_f=42.0)

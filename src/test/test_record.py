@@ -18,9 +18,20 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from sma_core.record import (CHANNELS, GAP_PERIODS, Record, RecordError, RecordWarning,
-                             WireExperiment, concat, load_record, read_csv, read_wire_test,
-                             record_kind, write_csv)
+from sma_core.record import (
+    CHANNELS,
+    GAP_PERIODS,
+    Record,
+    RecordError,
+    RecordWarning,
+    WireExperiment,
+    concat,
+    load_record,
+    read_csv,
+    read_wire_test,
+    record_kind,
+    write_csv,
+)
 from sma_core.rig import RigError, load_rig
 
 FLEXINOL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "flexinol-isobaric"

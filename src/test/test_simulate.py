@@ -185,6 +185,7 @@ def test_kernel_matches_the_reference():
     stored by test/bench/make_kernel_reference.py, within the integration tolerance."""
     import importlib.util
     from pathlib import Path
+
     from sma_core.simulate import CHANNELS
     here = Path(__file__).resolve()
     spec = importlib.util.spec_from_file_location(

@@ -16,36 +16,36 @@ printed with them.
 import argparse
 import json
 import os
+from pathlib import Path
 import sys
 import tempfile
-from pathlib import Path
 
-os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 70))
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 70))
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 from sma_core.cli.experiment import main as experiment  # noqa: E402
 
 
 def run() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seconds", type=float, default=60.0)
-    ap.add_argument("--out", default=None)
+    ap.add_argument('--seconds', type=float, default=60.0)
+    ap.add_argument('--out', default=None)
     args = ap.parse_args()
-    out = Path(args.out or tempfile.mkdtemp(prefix="sma-loop-timing-"))
+    out = Path(args.out or tempfile.mkdtemp(prefix='sma-loop-timing-'))
     load0 = os.getloadavg()
-    status = experiment(["loop-timing", "--duration", str(args.seconds), "--executor", "both",
-                         "--out", str(out)])
+    status = experiment(['loop-timing', '--duration', str(args.seconds), '--executor', 'both',
+                         '--out', str(out)])
     if status:
         return status
-    result = json.loads((out / "loop_timing.json").read_text())
+    result = json.loads((out / 'loop_timing.json').read_text())
     print(f"\nload average before {load0[0]:.2f}, after {os.getloadavg()[0]:.2f} "
           f"({os.cpu_count()} cores); ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}; {out}")
-    print("| executor | mean rate (Hz) | rate error | period error p50 / p99 / max (ms) "
-          "| missed periods | CPU share | targets met |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
-    for name, r in result["runs"].items():
-        e = r["period_error_ms"]
-        met = "yes" if all(r["targets"].values()) else "no"
+    print('| executor | mean rate (Hz) | rate error | period error p50 / p99 / max (ms) '
+          '| missed periods | CPU share | targets met |')
+    print('| --- | --- | --- | --- | --- | --- | --- |')
+    for name, r in result['runs'].items():
+        e = r['period_error_ms']
+        met = 'yes' if all(r['targets'].values()) else 'no'
         print(f"| {name} | {r['mean_rate_hz']:.2f} | {r['rate_error_percent']:+.2f} % | "
               f"{e['p50']:.3f} / {e['p99']:.3f} / {e['max']:.2f} | {r['missed_periods']} | "
               f"{r['cpu_share'] * 100:.1f} % | {met} |")
@@ -53,5 +53,5 @@ def run() -> int:
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(run())

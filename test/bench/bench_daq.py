@@ -26,51 +26,57 @@ import argparse
 import collections
 import dataclasses
 import os
+from pathlib import Path
 import subprocess
 import sys
 import tempfile
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "tools"))
-os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 70))
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+sys.path.insert(0, str(ROOT / 'tools'))
+os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 70))
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
-import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from sma_core.daq.channels import default_map_path, load_channel_map  # noqa: E402
+import rclpy  # noqa: E402
+from sma_core.contract import COMMAND_TOPIC  # noqa: E402
+from sma_core.contract import DIAGNOSTICS_TOPIC  # noqa: E402
+from sma_core.contract import SAMPLE_TOPIC  # noqa: E402
+from sma_core.daq.channels import default_map_path  # noqa: E402
+from sma_core.daq.channels import load_channel_map  # noqa: E402
 from sma_core.daq.driver import DaqDriver  # noqa: E402
 from sma_core.daq.hil_bench import BenchProcess  # noqa: E402
-from sma_msgs.msg import DriveCommand, Sample  # noqa: E402
-from sma_core.contract import COMMAND_TOPIC, DIAGNOSTICS_TOPIC, SAMPLE_TOPIC  # noqa: E402
-from sma_ros.profiles import COMMAND_QOS, DIAGNOSTICS_QOS, SAMPLE_QOS  # noqa: E402
+from sma_msgs.msg import DriveCommand  # noqa: E402
+from sma_msgs.msg import Sample  # noqa: E402
 from sma_ros.messages import stamp_to_ns  # noqa: E402
 from sma_ros.polled import PolledSubscription  # noqa: E402
+from sma_ros.profiles import COMMAND_QOS  # noqa: E402
+from sma_ros.profiles import DIAGNOSTICS_QOS  # noqa: E402
+from sma_ros.profiles import SAMPLE_QOS  # noqa: E402
 
 
 def driver_command():
     try:
         import ros_executables
-        return [ros_executables.executable_path("sma_plant", "daq_driver")]
+        return [ros_executables.executable_path('sma_plant', 'daq_driver')]
     except Exception:
-        return [sys.executable, "-m", "sma_plant.daq_driver_node"]
+        return [sys.executable, '-m', 'sma_plant.daq_driver_node']
 
 
 def pct(a, q):
-    return float(np.percentile(a, q)) if len(a) else float("nan")
+    return float(np.percentile(a, q)) if len(a) else float('nan')
 
 
 def over_dds(backend, bench, args, node):
-    device = bench.modbus_port if backend == "modbus" else bench.serial_path
-    log = tempfile.NamedTemporaryFile(prefix=f"bench_daq_{backend}_", suffix=".log", delete=False)
+    device = bench.modbus_port if backend == 'modbus' else bench.serial_path
+    log = tempfile.NamedTemporaryFile(prefix=f'bench_daq_{backend}_', suffix='.log', delete=False)
     proc = subprocess.Popen(driver_command() + [
-        "--ros-args", "-p", f"channel_map:=bench_{backend}", "-p", f"device:={device}",
-        "-p", "autostart:=true", "-p", f"rate_hz:={args.rate}", "-p", "command_timeout:=5.0",
-        "-p", f"realtime_priority:={args.realtime_priority}"],
+        '--ros-args', '-p', f'channel_map:=bench_{backend}', '-p', f'device:={device}',
+        '-p', 'autostart:=true', '-p', f'rate_hz:={args.rate}', '-p', 'command_timeout:=5.0',
+        '-p', f'realtime_priority:={args.realtime_priority}'],
         stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     samples = PolledSubscription(node, Sample, SAMPLE_TOPIC, SAMPLE_QOS)
     diags = PolledSubscription(node, DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
@@ -79,7 +85,7 @@ def over_dds(backend, bench, args, node):
         deadline = time.monotonic() + 90
         while not samples.take_all():
             if time.monotonic() > deadline or proc.poll() is not None:
-                print(f"  {backend}: no samples (driver log: {log.name})")
+                print(f'  {backend}: no samples (driver log: {log.name})')
                 return
             pub.publish(DriveCommand(u=0.5))
             time.sleep(0.01)
@@ -113,11 +119,11 @@ def over_dds(backend, bench, args, node):
     seqs = np.asarray(seqs)
     lost = int(np.sum(np.clip(np.diff(seqs) - 1, 0, None))) if seqs.size > 1 else 0
     lat = np.asarray(arrival_lat) * 1e3
-    print(f"  {backend} over DDS: {seqs.size / wall:.1f} samples/s received = "
-          f"{seqs.size / wall / args.rate:.3f} x the rate asked; lost (sequence gaps) {lost}")
+    print(f'  {backend} over DDS: {seqs.size / wall:.1f} samples/s received = '
+          f'{seqs.size / wall / args.rate:.3f} x the rate asked; lost (sequence gaps) {lost}')
     if last_diag:
-        t = last_diag.get("daq_driver: sampling", {})
-        c = last_diag.get("daq_driver: connection", {})
+        t = last_diag.get('daq_driver: sampling', {})
+        c = last_diag.get('daq_driver: connection', {})
         print(f"    node: achieved {t.get('rate_achieved_hz')} Hz, late {t.get('late_samples')}, "
               f"dropped {t.get('dropped_samples')}; device sample -> published: "
               f"p50 {t.get('latency_p50_ms')} ms, p99 {t.get('latency_p99_ms')} ms, "
@@ -129,8 +135,8 @@ def over_dds(backend, bench, args, node):
 
 
 def in_process(backend, bench, args):
-    cm = load_channel_map(default_map_path(f"bench_{backend}"))
-    cm = dataclasses.replace(cm, device={**cm.device, "port": bench.modbus_port if backend == "modbus"
+    cm = load_channel_map(default_map_path(f'bench_{backend}'))
+    cm = dataclasses.replace(cm, device={**cm.device, 'port': bench.modbus_port if backend == 'modbus'
                                          else bench.serial_path})
     got = collections.deque(maxlen=10)
     drv = DaqDriver(cm, got.append, rate=args.rate, realtime_priority=args.realtime_priority)
@@ -160,30 +166,30 @@ def in_process(backend, bench, args):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seconds", type=float, default=60.0)
-    p.add_argument("--rate", type=float, default=500.0)
-    p.add_argument("--backends", default="modbus,serial")
-    p.add_argument("--realtime-priority", type=int, default=0,
+    p.add_argument('--seconds', type=float, default=60.0)
+    p.add_argument('--rate', type=float, default=500.0)
+    p.add_argument('--backends', default='modbus,serial')
+    p.add_argument('--realtime-priority', type=int, default=0,
                    help="the driver's sampling thread SCHED_FIFO priority (0: normal)")
-    p.add_argument("--bench-priority", type=int, default=30,
+    p.add_argument('--bench-priority', type=int, default=30,
                    help="the HIL bench's device threads SCHED_FIFO priority")
     args = p.parse_args()
-    print(f"DAQ driver at {args.rate:g} Hz for {args.seconds:g} s; load average "
-          f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores at start")
+    print(f'DAQ driver at {args.rate:g} Hz for {args.seconds:g} s; load average '
+          f'{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores at start')
     rclpy.init()
-    node = rclpy.create_node("bench_daq")
-    tmp = Path(tempfile.mkdtemp(prefix="bench_daq_"))
+    node = rclpy.create_node('bench_daq')
+    tmp = Path(tempfile.mkdtemp(prefix='bench_daq_'))
     try:
-        for backend in args.backends.split(","):
-            with BenchProcess(**{f"{backend}_map": f"bench_{backend}"}, serial_path=tmp / "tty",
+        for backend in args.backends.split(','):
+            with BenchProcess(**{f'{backend}_map': f'bench_{backend}'}, serial_path=tmp / 'tty',
                               realtime_priority=args.bench_priority) as bench:
                 over_dds(backend, bench, args, node)
                 in_process(backend, bench, args)
     finally:
         node.destroy_node()
         rclpy.shutdown()
-    print(f"load average {os.getloadavg()[0]:.2f} at the end")
+    print(f'load average {os.getloadavg()[0]:.2f} at the end')
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     main()

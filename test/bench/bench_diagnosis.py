@@ -21,9 +21,9 @@ from sma_core.model import Model
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--duration", type=float, default=150.0)
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--hidden", default="latent_heat")
+    ap.add_argument('--duration', type=float, default=150.0)
+    ap.add_argument('--workers', type=int, default=os.cpu_count() or 1)
+    ap.add_argument('--hidden', default='latent_heat')
     args = ap.parse_args()
     rec = hidden_record(args.hidden, duration=args.duration)
     data = Data(rec)
@@ -32,20 +32,20 @@ def main() -> None:
     t0 = time.perf_counter()
     data.predict(start)
     t_sim = time.perf_counter() - t0
-    print(f"record: {args.duration:g} s at 500 Hz hiding {args.hidden}; one simulation {t_sim:.3f} s; "
-          f"load average {os.getloadavg()[0]:.2f}")
+    print(f'record: {args.duration:g} s at 500 Hz hiding {args.hidden}; one simulation {t_sim:.3f} s; '
+          f'load average {os.getloadavg()[0]:.2f}')
     with Pool(rec, workers=args.workers) as pool:
         t0 = time.perf_counter()
         res = fit(data, start, pool=pool)
         t_fit = time.perf_counter() - t0
         dg = diagnose(data, res, pool=pool)
         t_all = time.perf_counter() - t0
-    print(f"workers={args.workers}: baseline fit {t_fit:.1f} s, diagnosis {t_all - t_fit:.1f} s, "
-          f"total {t_all:.1f} s = {t_all / t_sim:.0f} simulations = {t_all / args.duration:.2f} x "
-          f"real time; {len(dg.candidates)} candidates")
+    print(f'workers={args.workers}: baseline fit {t_fit:.1f} s, diagnosis {t_all - t_fit:.1f} s, '
+          f'total {t_all:.1f} s = {t_all / t_sim:.0f} simulations = {t_all / args.duration:.2f} x '
+          f'real time; {len(dg.candidates)} candidates')
     print(f"verdict: {dg.verdict['missing_effect']} ({dg.verdict['confidence']}); top 3: "
-          + ", ".join(f"{c.effect} {c.delta_bic:+.1f}" for c in dg.candidates[:3]))
+          + ', '.join(f'{c.effect} {c.delta_bic:+.1f}' for c in dg.candidates[:3]))
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     main()

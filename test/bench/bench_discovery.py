@@ -15,23 +15,23 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--effect", default="latent_heat")
-    ap.add_argument("--duration", type=float, default=150.0)
-    ap.add_argument("--seed", type=int, default=5)
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--max-steps", type=int, default=1)
-    ap.add_argument("--json", default=None)
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--effect', default='latent_heat')
+    ap.add_argument('--duration', type=float, default=150.0)
+    ap.add_argument('--seed', type=int, default=5)
+    ap.add_argument('--workers', type=int, default=2)
+    ap.add_argument('--max-steps', type=int, default=1)
+    ap.add_argument('--json', default=None)
     args = ap.parse_args()
     from independent_bench import make_record
     from sma_core.identify.ladder import climb
@@ -42,7 +42,7 @@ def main() -> int:
     from sma_core.record import load_record
     from sma_core.rig import load_rig
 
-    tmp = Path(tempfile.mkdtemp(prefix="bench-discovery-"))
+    tmp = Path(tempfile.mkdtemp(prefix='bench-discovery-'))
     t0 = time.perf_counter()
     br = make_record(tmp, effects=[args.effect], seed=args.seed, duration=args.duration)
     t_bench = time.perf_counter() - t0
@@ -63,22 +63,22 @@ def main() -> int:
         exp = propose(data, ladder, pool=pool, progress=say, duration=30.0)
         t_design = time.perf_counter() - t3
     d = beyond.discovery
-    out = {"effect": args.effect, "duration_s": args.duration, "workers": args.workers,
-           "bench_record_s": t_bench, "ladder_s": t_ladder, "discovery_s": t_disc,
-           "design_s": t_design, "discovery_over_ladder": t_disc / t_ladder,
-           "design_over_ladder": t_design / t_ladder,
-           "not_in_catalogue": beyond.verdict.get("not_in_catalogue"),
-           "verdict_link": beyond.verdict.get("link"),
-           "discovered": [t.key for t in d.terms] if d is not None else None,
-           "survived": d.survived if d is not None else None,
-           "fit_percent": d.fit_percent if d is not None else None,
-           "noise_floor": br.noise_floor,
-           "experiment": None if exp is None else exp[0]["why"]}
+    out = {'effect': args.effect, 'duration_s': args.duration, 'workers': args.workers,
+           'bench_record_s': t_bench, 'ladder_s': t_ladder, 'discovery_s': t_disc,
+           'design_s': t_design, 'discovery_over_ladder': t_disc / t_ladder,
+           'design_over_ladder': t_design / t_ladder,
+           'not_in_catalogue': beyond.verdict.get('not_in_catalogue'),
+           'verdict_link': beyond.verdict.get('link'),
+           'discovered': [t.key for t in d.terms] if d is not None else None,
+           'survived': d.survived if d is not None else None,
+           'fit_percent': d.fit_percent if d is not None else None,
+           'noise_floor': br.noise_floor,
+           'experiment': None if exp is None else exp[0]['why']}
     print(json.dumps(out, indent=2))
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2))
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

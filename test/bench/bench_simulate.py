@@ -13,18 +13,21 @@ Asserts nothing; a loaded machine gives lower ratios.
 """
 
 import argparse
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / 'src'))
 
-from sma_core.bench import run_open_loop, sine_command  # noqa: E402
+from sma_core.bench import run_open_loop  # noqa: E402
+from sma_core.bench import sine_command  # noqa: E402
 from sma_core.effects import EFFECTS  # noqa: E402
 from sma_core.model import Model  # noqa: E402
-from sma_core.simulate import Stepper, simulate, uniform_time  # noqa: E402
+from sma_core.simulate import simulate  # noqa: E402
+from sma_core.simulate import Stepper  # noqa: E402
+from sma_core.simulate import uniform_time  # noqa: E402
 
 DURATION = 150.0
 RATE = 500.0
@@ -57,16 +60,16 @@ def measure(model, repeat, steps=20000):
         s.observe()
     step_us = (time.perf_counter() - t0) / steps * 1e6
     loop_s = best(lambda: run_open_loop(model, sine_command(3.0, 0.1), 60.0, RATE, seed=0), 1)
-    return {"compile_s": compile_s, "record_ratio": DURATION / record_s, "record_s": record_s,
-            "step_us": step_us, "bench_ratio": 60.0 / loop_s}
+    return {'compile_s': compile_s, 'record_ratio': DURATION / record_s, 'record_s': record_s,
+            'step_us': step_us, 'bench_ratio': 60.0 / loop_s}
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--repeat", type=int, default=5)
+    p.add_argument('--repeat', type=int, default=5)
     args = p.parse_args()
-    rows = {"baseline": measure(Model(), args.repeat),
-            f"all {len(EFFECTS)} effects": measure(Model(effects=list(EFFECTS)), args.repeat)}
+    rows = {'baseline': measure(Model(), args.repeat),
+            f'all {len(EFFECTS)} effects': measure(Model(effects=list(EFFECTS)), args.repeat)}
     print(f"{'model':<16} {'compile s':>9} {'150 s record':>13} {'x real time':>12} "
           f"{'step us':>8} {'bench x real time':>18}")
     for name, r in rows.items():
@@ -77,5 +80,5 @@ def main():
           f"step time x{full['step_us'] / base['step_us']:.2f}")
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     main()

@@ -20,19 +20,19 @@ before the next sample is due. Prints the share in time, the longest backlog
 """
 
 import argparse
-import math
 import os
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(ROOT / 'src'))
 
 from sma_core.model import Model  # noqa: E402
-from sma_core.simulate import Stepper, simulate  # noqa: E402
+from sma_core.simulate import simulate  # noqa: E402
+from sma_core.simulate import Stepper  # noqa: E402
 from sma_core.twin import Twin  # noqa: E402
 
 
@@ -44,10 +44,10 @@ def stream(model, seconds, rate, seed=0):
     steps = rng.uniform(-3.0, 3.0, size=int(seconds / 2.0) + 1)
     u = steps[(t // 2.0).astype(int)]
     tr = simulate(model, t, u)
-    y = {c: tr[f"{c}_meas"] + s * rng.standard_normal(n)
-         for c, s in (("theta", 2e-4), ("T_a", 0.1), ("T_b", 0.1))}
-    y["torque"] = tr["torque_meas"] + 1e-4 * rng.standard_normal(n)
-    return t, tr["i_a"].copy(), tr["i_b"].copy(), y
+    y = {c: tr[f'{c}_meas'] + s * rng.standard_normal(n)
+         for c, s in (('theta', 2e-4), ('T_a', 0.1), ('T_b', 0.1))}
+    y['torque'] = tr['torque_meas'] + 1e-4 * rng.standard_normal(n)
+    return t, tr['i_a'].copy(), tr['i_b'].copy(), y
 
 
 def per_sample(fn, n):
@@ -63,11 +63,11 @@ def per_sample(fn, n):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seconds", type=float, default=60.0)
-    p.add_argument("--rate", type=float, default=500.0)
-    p.add_argument("--effects", nargs="*", default=[])
-    p.add_argument("--report", help="run the model of this report.json instead")
-    p.add_argument("--window", type=int, default=5000)
+    p.add_argument('--seconds', type=float, default=60.0)
+    p.add_argument('--rate', type=float, default=500.0)
+    p.add_argument('--effects', nargs='*', default=[])
+    p.add_argument('--report', help='run the model of this report.json instead')
+    p.add_argument('--window', type=int, default=5000)
     args = p.parse_args()
     load0 = os.getloadavg()
     if args.report:
@@ -83,10 +83,10 @@ def main():
           f"({args.seconds:g} s at {args.rate:g} Hz); load average {load0[0]:.2f}")
 
     a = time.perf_counter()
-    simulate(model, t, currents=(ia, ib), theta0=y["theta"][0], T0=(y["T_a"][0], y["T_b"][0]))
+    simulate(model, t, currents=(ia, ib), theta0=y['theta'][0], T0=(y['T_a'][0], y['T_b'][0]))
     whole = (time.perf_counter() - a) / n
 
-    s = Stepper(model, theta0=y["theta"][0], T0=(y["T_a"][0], y["T_b"][0]))
+    s = Stepper(model, theta0=y['theta'][0], T0=(y['T_a'][0], y['T_b'][0]))
 
     def one_step(k):
         s.advance(period, currents=(ia[k], ib[k]))
@@ -94,7 +94,7 @@ def main():
     raw = per_sample(one_step, n)
 
     tw = Twin(model, window=args.window)
-    th, tq, ta, tb = y["theta"], y["torque"], y["T_a"], y["T_b"]
+    th, tq, ta, tb = y['theta'], y['torque'], y['T_a'], y['T_b']
 
     def twin_step(k):
         tw.step(t[k], ia[k], ib[k], th[k], tq[k], ta[k], tb[k])
@@ -102,14 +102,14 @@ def main():
 
     def us(x):
         return x * 1e6
-    print(f"simulate (whole record):   {us(whole):8.2f} us/sample   (baseline)")
-    print(f"Stepper advance + observe: {us(np.median(raw)):8.2f} us/sample median, "
-          f"p99 {us(np.percentile(raw, 99)):.1f}, max {us(raw.max()):.0f}")
-    print(f"Twin.step:                 {us(np.median(cost)):8.2f} us/sample median, "
-          f"p99 {us(np.percentile(cost, 99)):.1f}, max {us(cost.max()):.0f}; "
-          f"{np.median(cost) / whole:.1f}x simulate, {np.median(cost) / np.median(raw):.2f}x "
-          f"Stepper; budget at {args.rate:g} Hz {us(period):.0f} us "
-          f"({np.median(cost) / period:.1%} of a period)")
+    print(f'simulate (whole record):   {us(whole):8.2f} us/sample   (baseline)')
+    print(f'Stepper advance + observe: {us(np.median(raw)):8.2f} us/sample median, '
+          f'p99 {us(np.percentile(raw, 99)):.1f}, max {us(raw.max()):.0f}')
+    print(f'Twin.step:                 {us(np.median(cost)):8.2f} us/sample median, '
+          f'p99 {us(np.percentile(cost, 99)):.1f}, max {us(cost.max()):.0f}; '
+          f'{np.median(cost) / whole:.1f}x simulate, {np.median(cost) / np.median(raw):.2f}x '
+          f'Stepper; budget at {args.rate:g} Hz {us(period):.0f} us '
+          f'({np.median(cost) / period:.1%} of a period)')
 
     # real time: sample k is due at start + k period; in time if done before k + 1 is due
     tw = Twin(model, window=args.window)
@@ -129,13 +129,13 @@ def main():
         backlog = max(backlog, int((done[k] - due) / period))
     load1 = os.getloadavg()
     late = (done - (start + np.arange(n) * period)) * 1e3
-    print(f"real time at {args.rate:g} Hz: {in_time} of {n} samples predicted in time "
-          f"({in_time / n:.2%}); prediction after arrival p50 {np.median(late):.3f} ms, "
-          f"p99 {np.percentile(late, 99):.3f} ms, max {late.max():.2f} ms; longest backlog "
-          f"{backlog} sample(s); all {n} predicted, the last {late[-1]:.2f} ms after it came")
-    print(f"load average before {load0[0]:.2f}, after {load1[0]:.2f} (1 min) on "
-          f"{os.cpu_count()} cores")
+    print(f'real time at {args.rate:g} Hz: {in_time} of {n} samples predicted in time '
+          f'({in_time / n:.2%}); prediction after arrival p50 {np.median(late):.3f} ms, '
+          f'p99 {np.percentile(late, 99):.3f} ms, max {late.max():.2f} ms; longest backlog '
+          f'{backlog} sample(s); all {n} predicted, the last {late[-1]:.2f} ms after it came')
+    print(f'load average before {load0[0]:.2f}, after {load1[0]:.2f} (1 min) on '
+          f'{os.cpu_count()} cores')
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     main()

@@ -46,9 +46,9 @@ def measure(interval: float, held: bool, n: int = 300) -> list[float]:
         for _ in range(n):
             t0 = time.monotonic()
             if held:
-                send_now(a.fileno(), b"x" * 20)
+                send_now(a.fileno(), b'x' * 20)
             else:
-                a.sendall(b"x" * 20)
+                a.sendall(b'x' * 20)
             took.append(time.monotonic() - t0)
             time.sleep(0.002)
 
@@ -56,23 +56,23 @@ def measure(interval: float, held: bool, n: int = 300) -> list[float]:
     t.start()
     t.join()
     stop.set()
-    a.sendall(b"x")
+    a.sendall(b'x')
     return sorted(took)
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     parser = argparse.ArgumentParser()
-    parser.add_argument("--busy", type=int, default=0)
-    parser.add_argument("intervals", type=float, nargs="*", default=[0.005, 0.00025])
+    parser.add_argument('--busy', type=int, default=0)
+    parser.add_argument('intervals', type=float, nargs='*', default=[0.005, 0.00025])
     args = parser.parse_args()
-    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.busy)]
+    busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(args.busy)]
     try:
         for iv in args.intervals:
-            for held, how in ((False, "sendall + GIL"), (True, "send_now")):
+            for held, how in ((False, 'sendall + GIL'), (True, 'send_now')):
                 w = measure(iv, held)
-                print(f"switch interval {iv * 1e3:g} ms, {args.busy} busy: {how} median "
-                      f"{w[len(w) // 2] * 1e3:.3f} ms, p99 {w[int(0.99 * len(w))] * 1e3:.3f} ms, "
-                      f"max {w[-1] * 1e3:.3f} ms")
+                print(f'switch interval {iv * 1e3:g} ms, {args.busy} busy: {how} median '
+                      f'{w[len(w) // 2] * 1e3:.3f} ms, p99 {w[int(0.99 * len(w))] * 1e3:.3f} ms, '
+                      f'max {w[-1] * 1e3:.3f} ms')
     finally:
         for p in busy:
             p.kill()

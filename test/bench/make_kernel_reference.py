@@ -14,8 +14,8 @@ reference (it was main at 7371a82); the file records which.
 
 import argparse
 import os
-import sys
 from pathlib import Path
+import sys
 
 import numpy as np
 
@@ -27,28 +27,29 @@ def cases():
     from sma_core.effects import EFFECTS
     from sma_core.identify.excitation import random_steps
     from sma_core.model import Model
-    from sma_core.simulate import simulate, uniform_time
+    from sma_core.simulate import simulate
+    from sma_core.simulate import uniform_time
     t = uniform_time(DURATION, RATE)
     u = random_steps(t, seed=5)
     base = Model()
     full = Model(effects=list(EFFECTS))
     free = simulate(base, t, u)
-    T_drive = (free["T_a"] + 0.3 * np.sin(t), free["T_b"] - 0.2 * np.sin(1.3 * t))
+    T_drive = (free['T_a'] + 0.3 * np.sin(t), free['T_b'] - 0.2 * np.sin(1.3 * t))
     return t, u, {
-        "baseline": simulate(base, t, u).data,
-        "baseline_2ms": simulate(base, t, u, dt_max=2e-3).data,
-        "all_effects": simulate(full, t, u).data,
-        "all_effects_2ms": simulate(full, t, u, dt_max=2e-3).data,
-        "baseline_forced": simulate(base, t, u, temperatures=T_drive).data,
-        "baseline_xi0": simulate(base, t, u, theta0=0.1, T0=(80.0, 40.0), xi0=(0.3, 0.8)).data,
+        'baseline': simulate(base, t, u).data,
+        'baseline_2ms': simulate(base, t, u, dt_max=2e-3).data,
+        'all_effects': simulate(full, t, u).data,
+        'all_effects_2ms': simulate(full, t, u, dt_max=2e-3).data,
+        'baseline_forced': simulate(base, t, u, temperatures=T_drive).data,
+        'baseline_xi0': simulate(base, t, u, theta0=0.1, T0=(80.0, 40.0), xi0=(0.3, 0.8)).data,
     }
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--src", default=str(ROOT / "src"))
-    ap.add_argument("--label", default="", help="what the reference is (e.g. main at 7371a82)")
-    ap.add_argument("--out", default=str(ROOT / "src" / "test" / "data" / "kernel_reference.npz"))
+    ap.add_argument('--src', default=str(ROOT / 'src'))
+    ap.add_argument('--label', default='', help='what the reference is (e.g. main at 7371a82)')
+    ap.add_argument('--out', default=str(ROOT / 'src' / 'test' / 'data' / 'kernel_reference.npz'))
     args = ap.parse_args()
     sys.path.insert(0, str(Path(args.src).resolve()))
     t, u, out = cases()
@@ -58,5 +59,5 @@ def main():
     print(f"wrote {args.out}: {', '.join(arrays)} ({os.path.getsize(args.out) / 1e3:.0f} kB)")
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     main()

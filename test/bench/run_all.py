@@ -12,40 +12,40 @@ workspace and a free ROS domain; they are listed with ``--list`` and run with ``
 
 import argparse
 import os
+from pathlib import Path
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 
 #: name -> (arguments of the full run, arguments of the quick run)
 BENCHES = {
-    "simulate": (["bench_simulate.py"], ["bench_simulate.py", "--repeat", "2"]),
-    "fit": (["bench_fit.py", "--workers", "2"], ["bench_fit.py", "--duration", "20", "--workers", "2"]),
-    "diagnosis": (["bench_diagnosis.py", "--workers", "2"],
-                  ["bench_diagnosis.py", "--duration", "20", "--workers", "2"]),
-    "ladder": (["bench_ladder.py", "--quiet"], ["bench_ladder.py", "--quiet", "--duration", "20"]),
-    "hidden": (["bench_hidden_effects.py"], ["bench_hidden_effects.py", "--duration", "20",
-                                             "--only", "clean,latent_heat"]),
-    "controller_loop": (["bench_controller_loop.py"], ["bench_controller_loop.py"]),
-    "plant_rate": (["bench_plant_rate.py"], ["bench_plant_rate.py"]),
-    "daq": (["bench_daq.py"], ["bench_daq.py"]),
+    'simulate': (['bench_simulate.py'], ['bench_simulate.py', '--repeat', '2']),
+    'fit': (['bench_fit.py', '--workers', '2'], ['bench_fit.py', '--duration', '20', '--workers', '2']),
+    'diagnosis': (['bench_diagnosis.py', '--workers', '2'],
+                  ['bench_diagnosis.py', '--duration', '20', '--workers', '2']),
+    'ladder': (['bench_ladder.py', '--quiet'], ['bench_ladder.py', '--quiet', '--duration', '20']),
+    'hidden': (['bench_hidden_effects.py'], ['bench_hidden_effects.py', '--duration', '20',
+                                             '--only', 'clean,latent_heat']),
+    'controller_loop': (['bench_controller_loop.py'], ['bench_controller_loop.py']),
+    'plant_rate': (['bench_plant_rate.py'], ['bench_plant_rate.py']),
+    'daq': (['bench_daq.py'], ['bench_daq.py']),
 }
-DEFAULT = ("simulate", "fit", "ladder")
+DEFAULT = ('simulate', 'fit', 'ladder')
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", default=",".join(DEFAULT))
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--list", action="store_true")
+    ap.add_argument('--only', default=','.join(DEFAULT))
+    ap.add_argument('--quick', action='store_true')
+    ap.add_argument('--list', action='store_true')
     args = ap.parse_args()
     if args.list:
-        print("\n".join(BENCHES))
+        print('\n'.join(BENCHES))
         return 0
     rows = []
-    for name in args.only.split(","):
+    for name in args.only.split(','):
         if name not in BENCHES:
             print(f"run_all: unknown benchmark {name!r}; known: {', '.join(BENCHES)}",
                   file=sys.stderr)
@@ -57,15 +57,15 @@ def main() -> int:
         proc = subprocess.run(cmd, capture_output=True, text=True)
         wall = time.perf_counter() - t0
         lines = [ln for ln in proc.stdout.splitlines() if ln.strip()]
-        result = lines[-1] if lines else (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
-        rows.append((name, "ok" if proc.returncode == 0 else f"exit {proc.returncode}", result,
+        result = lines[-1] if lines else (proc.stderr.strip().splitlines() or ['(no output)'])[-1]
+        rows.append((name, 'ok' if proc.returncode == 0 else f'exit {proc.returncode}', result,
                      wall, load0, os.getloadavg()[0]))
-        print(proc.stdout, end="", flush=True)
+        print(proc.stdout, end='', flush=True)
     print(f"\n{'benchmark':16s} {'status':8s} {'wall s':>8s} {'load':>11s}  result")
     for name, status, result, wall, l0, l1 in rows:
-        print(f"{name:16s} {status:8s} {wall:8.1f} {l0:5.1f}-{l1:<5.1f}  {result}")
-    return 0 if all(r[1] == "ok" for r in rows) else 1
+        print(f'{name:16s} {status:8s} {wall:8.1f} {l0:5.1f}-{l1:<5.1f}  {result}')
+    return 0 if all(r[1] == 'ok' for r in rows) else 1
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -36,17 +36,17 @@ import argparse
 import json
 import math
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import tempfile
 import threading
 import time
-from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "tools"))
-sys.path.insert(0, str(ROOT / "test"))
+sys.path.insert(0, str(ROOT / 'tools'))
+sys.path.insert(0, str(ROOT / 'test'))
 
 RATE = 500.0
 TIMEOUT = 0.1
@@ -58,24 +58,24 @@ CURRENT_ZERO = 1e-3
 
 def rss_mb(pid):
     try:
-        with open(f"/proc/{pid}/status") as f:
+        with open(f'/proc/{pid}/status') as f:
             for line in f:
-                if line.startswith("VmRSS:"):
+                if line.startswith('VmRSS:'):
                     return int(line.split()[1]) / 1024.0
     except OSError:
         pass
-    return float("nan")
+    return float('nan')
 
 
 def slope_mb_per_min(series):
     import numpy as np
     if len(series) < 4:
-        return float("nan")
+        return float('nan')
     t = np.array([x for x, _ in series])
     y = np.array([v for _, v in series])
     half = t >= t[-1] / 2
     if half.sum() < 3:
-        return float("nan")
+        return float('nan')
     return float(np.polyfit(t[half] / 60.0, y[half], 1)[0])
 
 
@@ -83,18 +83,23 @@ class Watcher:
     """Streams the loop's topics and keeps counters, not the samples (a 30 min run is 900 000)."""
 
     def __init__(self, limit):
-        import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
-        from fault_probe import COMMAND_READER_QOS
+        import rclpy
         from rclpy.context import Context
-        from sma_msgs.msg import DriveCommand, Sample
-        from sma_core.contract import COMMAND_TOPIC, DIAGNOSTICS_TOPIC, SAMPLE_TOPIC
-        from sma_ros.profiles import DIAGNOSTICS_QOS, SAMPLE_QOS
+        from sma_core.contract import COMMAND_TOPIC
+        from sma_core.contract import DIAGNOSTICS_TOPIC
+        from sma_core.contract import SAMPLE_TOPIC
+        from sma_msgs.msg import DriveCommand
+        from sma_msgs.msg import Sample
         from sma_ros.polled import PolledSubscription
+        from sma_ros.profiles import DIAGNOSTICS_QOS
+        from sma_ros.profiles import SAMPLE_QOS
+
+        from fault_probe import COMMAND_READER_QOS
         self.rclpy = rclpy
         self.context = Context()
         rclpy.init(context=self.context)
-        self.node = rclpy.create_node("soak_watcher", context=self.context)
+        self.node = rclpy.create_node('soak_watcher', context=self.context)
         self.samples = PolledSubscription(self.node, Sample, SAMPLE_TOPIC, SAMPLE_QOS)
         self.commands = PolledSubscription(self.node, DriveCommand, COMMAND_TOPIC,
                                            COMMAND_READER_QOS)
@@ -105,13 +110,13 @@ class Watcher:
         self.n = self.gaps = self.n_commands = 0
         self.first_seq = self.last_seq = None
         self.first_wall = self.last_wall = None
-        self.violations = {"over_limit_without_cut": 0, "current_on_while_cut": 0,
-                           "u_out_of_range": 0, "u_finite_while_cut": 0}
+        self.violations = {'over_limit_without_cut': 0, 'current_on_while_cut': 0,
+                           'u_out_of_range': 0, 'u_finite_while_cut': 0}
         self.hottest = -math.inf
         self.enabled = 0
         self.stale_samples = 0
         # The watchdog judged on every sample (see _judge_watchdog).
-        self.watchdog = {"judged": 0, "missed_cut": 0, "spurious_cut": 0}
+        self.watchdog = {'judged': 0, 'missed_cut': 0, 'spurious_cut': 0}
         self._rx = None          # (stamp ns, u) of the last tick seen to take a new command
         self._prev_req = math.nan
         self.diag = []
@@ -132,7 +137,7 @@ class Watcher:
                 self.n_commands += len(cmds)
                 for arr in diags:
                     for st in arr.status:
-                        if st.name.endswith(": sampling"):
+                        if st.name.endswith(': sampling'):
                             self.diag.append({kv.key: kv.value for kv in st.values})
                 for s in got:
                     if self.last_seq is not None and s.sequence != self.last_seq + 1:
@@ -147,13 +152,13 @@ class Watcher:
                     self.hottest = max(self.hottest, hot)
                     cut = s.safety != 0
                     if hot > self.limit and not (s.safety & 2):
-                        self.violations["over_limit_without_cut"] += 1
+                        self.violations['over_limit_without_cut'] += 1
                     if cut and (abs(s.current_a) > CURRENT_ZERO or abs(s.current_b) > CURRENT_ZERO):
-                        self.violations["current_on_while_cut"] += 1
+                        self.violations['current_on_while_cut'] += 1
                     if cut and math.isfinite(s.u):
-                        self.violations["u_finite_while_cut"] += 1
+                        self.violations['u_finite_while_cut'] += 1
                     if not cut and not (math.isfinite(s.u) and abs(s.u) <= 4.0):
-                        self.violations["u_out_of_range"] += 1
+                        self.violations['u_out_of_range'] += 1
                     self.enabled += not cut
                     self.stale_samples += bool(s.safety & 1)
                     self.recent.append((stamp_to_ns(s.header.stamp), s.sequence, s.safety, hot,
@@ -184,11 +189,11 @@ class Watcher:
             expected = True
         else:
             return
-        self.watchdog["judged"] += 1
+        self.watchdog['judged'] += 1
         if stale and not expected:
-            self.watchdog["spurious_cut"] += 1
+            self.watchdog['spurious_cut'] += 1
         elif expected and not stale:
-            self.watchdog["missed_cut"] += 1
+            self.watchdog['missed_cut'] += 1
 
     def window(self):
         with self.lock:
@@ -198,11 +203,11 @@ class Watcher:
         """Set the plant's temperature_limit live (True when it took it)."""
         from rcl_interfaces.srv import SetParameters
         from rclpy.parameter import Parameter
-        client = self.node.create_client(SetParameters, "/plant/set_parameters")
+        client = self.node.create_client(SetParameters, '/plant/set_parameters')
         if not client.wait_for_service(timeout_sec=10.0):
-            raise RuntimeError("no /plant/set_parameters")
+            raise RuntimeError('no /plant/set_parameters')
         req = SetParameters.Request(parameters=[
-            Parameter("temperature_limit", value=float(limit)).to_parameter_msg()])
+            Parameter('temperature_limit', value=float(limit)).to_parameter_msg()])
         future = client.call_async(req)
         executor = self.rclpy.executors.SingleThreadedExecutor(context=self.context)
         executor.add_node(self.node)
@@ -239,11 +244,11 @@ def pause_event(watcher, controller):
     # of its time after the controller is back: it never sees the pause (benign in a
     # simulation; the watchdog figures judge every sample either way).
     lag = sorted((x[5] - x[0]) * 1e-9 for x in w)
-    median_lag = lag[len(lag) // 2] if lag else float("nan")
+    median_lag = lag[len(lag) // 2] if lag else float('nan')
     ok = bool(cut) and bool(back)
-    return {"kind": "controller pause", "ok": ok if ok or median_lag < 0.3 else None,
-            "stale_samples": len(cut), "resumed": bool(back),
-            "plant_lag_median_s": round(median_lag, 3)}
+    return {'kind': 'controller pause', 'ok': ok if ok or median_lag < 0.3 else None,
+            'stale_samples': len(cut), 'resumed': bool(back),
+            'plant_lag_median_s': round(median_lag, 3)}
 
 
 def over_temperature_event(watcher, base_limit):
@@ -254,7 +259,7 @@ def over_temperature_event(watcher, base_limit):
     low = min(x[3] for x in w) - 5.0
     t_set = time.time_ns()
     if not watcher.set_limit(low):
-        return {"kind": "over-temperature", "ok": False, "error": "set_parameters refused"}
+        return {'kind': 'over-temperature', 'ok': False, 'error': 'set_parameters refused'}
     time.sleep(2.0)
     t_restore = time.time_ns()
     watcher.set_limit(base_limit)
@@ -269,58 +274,58 @@ def over_temperature_event(watcher, base_limit):
     first = flagged[0][1] if flagged else None
     missed = [x for x in over if first is not None and x[1] > first and not x[2] & 2
               and x[5] < t_restore]
-    return {"kind": "over-temperature", "ok": bool(flagged) and not missed,
-            "limit_lowered_to": low, "samples_over": len(over), "flagged": len(flagged),
-            "missed_after_first": len(missed)}
+    return {'kind': 'over-temperature', 'ok': bool(flagged) and not missed,
+            'limit_lowered_to': low, 'samples_over': len(over), 'flagged': len(flagged),
+            'missed_after_first': len(missed)}
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--duration", type=float, default=1800.0, help="seconds of closed loop")
-    ap.add_argument("--every", type=float, default=10.0, help="memory sample period, s")
-    ap.add_argument("--event-every", type=float, default=60.0, help="safety event period, s")
-    ap.add_argument("--limit", type=float, default=130.0, help="plant temperature_limit, degC")
-    ap.add_argument("--out", default="soak.json")
-    ap.add_argument("--domain", type=int, default=(os.getpid() % 90) + 5)
+    ap.add_argument('--duration', type=float, default=1800.0, help='seconds of closed loop')
+    ap.add_argument('--every', type=float, default=10.0, help='memory sample period, s')
+    ap.add_argument('--event-every', type=float, default=60.0, help='safety event period, s')
+    ap.add_argument('--limit', type=float, default=130.0, help='plant temperature_limit, degC')
+    ap.add_argument('--out', default='soak.json')
+    ap.add_argument('--domain', type=int, default=(os.getpid() % 90) + 5)
     args = ap.parse_args()
-    os.environ.update(ROS_DOMAIN_ID=str(args.domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-                      PYTHONUNBUFFERED="1")
+    os.environ.update(ROS_DOMAIN_ID=str(args.domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+                      PYTHONUNBUFFERED='1')
     import numpy as np
     import ros_executables
     from sma_core.bag import read_bag
 
-    work = Path(tempfile.mkdtemp(prefix="sma_soak_loop_"))
-    bag = work / "bag"
+    work = Path(tempfile.mkdtemp(prefix='sma_soak_loop_'))
+    bag = work / 'bag'
     logs = {}
 
     def start(name, package, exe, *params):
-        cmd = [ros_executables.executable_path(package, exe), "--ros-args"]
+        cmd = [ros_executables.executable_path(package, exe), '--ros-args']
         for p in params:
-            cmd += ["-p", p]
-        logs[name] = open(work / f"{name}.log", "w")
+            cmd += ['-p', p]
+        logs[name] = open(work / f'{name}.log', 'w')
         return subprocess.Popen(cmd, stdout=logs[name], stderr=subprocess.STDOUT,
                                 start_new_session=True)
 
     load0 = os.getloadavg()
     watcher = Watcher(args.limit)
     procs = {
-        "plant": start("plant", "sma_plant", "plant", f"temperature_limit:={args.limit}",
-                       f"command_timeout:={TIMEOUT}"),
-        "recorder": start("recorder", "sma_identification", "recorder", "autostart:=true",
-                          f"bag_path:={bag}", "stats_period:=30.0"),
-        "controller": start("controller", "sma_control", "controller", "law:=smc",
-                            "mode:=position", "reference.kind:=sine",
-                            f"reference.amplitude:={math.radians(5)}", "reference.frequency:=0.2",
-                            "reference.offset:=0.03"),
+        'plant': start('plant', 'sma_plant', 'plant', f'temperature_limit:={args.limit}',
+                       f'command_timeout:={TIMEOUT}'),
+        'recorder': start('recorder', 'sma_identification', 'recorder', 'autostart:=true',
+                          f'bag_path:={bag}', 'stats_period:=30.0'),
+        'controller': start('controller', 'sma_control', 'controller', 'law:=smc',
+                            'mode:=position', 'reference.kind:=sine',
+                            f'reference.amplitude:={math.radians(5)}', 'reference.frequency:=0.2',
+                            'reference.offset:=0.03'),
     }
     deadline = time.monotonic() + 120
     while watcher.enabled < 500:
         if time.monotonic() > deadline:
-            raise SystemExit(f"the loop did not come up within 120 s; logs in {work}")
+            raise SystemExit(f'the loop did not come up within 120 s; logs in {work}')
         time.sleep(0.2)
     t0 = time.monotonic()
     n0, c0, gaps0 = watcher.n, watcher.n_commands, watcher.gaps
-    memory = {k: [] for k in (*procs, "watcher")}
+    memory = {k: [] for k in (*procs, 'watcher')}
     events = []
     next_mem = next_event = 0.0
     kind = 0
@@ -328,27 +333,27 @@ def main():
         while (elapsed := time.monotonic() - t0) < args.duration:
             for name, p in procs.items():
                 if p.poll() is not None:
-                    raise SystemExit(f"{name} exited with {p.returncode}; logs in {work}")
+                    raise SystemExit(f'{name} exited with {p.returncode}; logs in {work}')
             if elapsed >= next_mem:
                 for name, p in procs.items():
                     memory[name].append((elapsed, rss_mb(p.pid)))
-                memory["watcher"].append((elapsed, rss_mb(os.getpid())))
+                memory['watcher'].append((elapsed, rss_mb(os.getpid())))
                 next_mem += args.every
             if elapsed >= next_event and elapsed > min(30.0, args.duration / 4):
-                ev = (pause_event(watcher, procs["controller"]) if kind % 2 == 0
+                ev = (pause_event(watcher, procs['controller']) if kind % 2 == 0
                       else over_temperature_event(watcher, args.limit))
-                ev["t"] = round(elapsed, 1)
+                ev['t'] = round(elapsed, 1)
                 events.append(ev)
-                print(f"t={elapsed:7.1f} s: {ev}", flush=True)
+                print(f't={elapsed:7.1f} s: {ev}', flush=True)
                 kind += 1
                 next_event = elapsed + args.event_every
             time.sleep(0.2)
         ran = time.monotonic() - t0
         n, cmds, gaps = watcher.n - n0, watcher.n_commands - c0, watcher.gaps - gaps0
     finally:
-        procs["recorder"].send_signal(signal.SIGINT)
-        rec_rc = procs["recorder"].wait(120)
-        for name in ("controller", "plant"):
+        procs['recorder'].send_signal(signal.SIGINT)
+        rec_rc = procs['recorder'].wait(120)
+        for name in ('controller', 'plant'):
             procs[name].send_signal(signal.SIGINT)
             try:
                 procs[name].wait(30)
@@ -357,47 +362,47 @@ def main():
         watcher.close()
         for f in logs.values():
             f.close()
-    rec = read_bag(bag, on_gap="split")
-    seq = np.asarray(rec.extra["sequence"], dtype=np.int64)
+    rec = read_bag(bag, on_gap='split')
+    seq = np.asarray(rec.extra['sequence'], dtype=np.int64)
     diag = watcher.diag
-    late = [int(d.get("late_ticks", 0)) for d in diag]
-    p99 = [float(d.get("lateness_p99_ms", "nan")) for d in diag]
+    late = [int(d.get('late_ticks', 0)) for d in diag]
+    p99 = [float(d.get('lateness_p99_ms', 'nan')) for d in diag]
     figures = {
-        "duration_asked_s": args.duration, "duration_ran_s": round(ran, 1),
-        "samples": n, "rate_over_asked": n / (ran * RATE), "sequence_gaps_seen": gaps,
-        "commands_per_sample": cmds / n if n else None,
-        "plant_late_ticks_max_per_period": max(late) if late else None,
-        "plant_lateness_p99_ms_median": float(np.median(p99)) if p99 else None,
-        "plant_lateness_p99_ms_max": float(np.max(p99)) if p99 else None,
-        "enabled_share": watcher.enabled / max(watcher.n, 1),
-        "hottest_reading_degC": watcher.hottest,
-        "violations": watcher.violations,
-        "watchdog": watcher.watchdog,
-        "events_injected": len(events), "events_seen": sum(e["ok"] is True for e in events),
-        "events_not_judged_plant_lag": sum(e["ok"] is None for e in events),
-        "events": events,
-        "memory_mb": {k: {"first": v[0][1] if v else None, "last": v[-1][1] if v else None,
-                          "max": max(x for _, x in v) if v else None,
-                          "slope_mb_per_min_second_half": slope_mb_per_min(v),
-                          "series": v} for k, v in memory.items()},
-        "recorder_exit": rec_rc, "bag_samples": len(rec), "bag_segments": len(rec.segments),
-        "bag_lost_by_sequence": rec.meta.get("lost_samples"),
-        "bag_sequence_contiguous": bool(np.all(np.diff(seq) == 1)),
-        "load_average_start": load0, "load_average_end": os.getloadavg(),
-        "logs": str(work),
+        'duration_asked_s': args.duration, 'duration_ran_s': round(ran, 1),
+        'samples': n, 'rate_over_asked': n / (ran * RATE), 'sequence_gaps_seen': gaps,
+        'commands_per_sample': cmds / n if n else None,
+        'plant_late_ticks_max_per_period': max(late) if late else None,
+        'plant_lateness_p99_ms_median': float(np.median(p99)) if p99 else None,
+        'plant_lateness_p99_ms_max': float(np.max(p99)) if p99 else None,
+        'enabled_share': watcher.enabled / max(watcher.n, 1),
+        'hottest_reading_degC': watcher.hottest,
+        'violations': watcher.violations,
+        'watchdog': watcher.watchdog,
+        'events_injected': len(events), 'events_seen': sum(e['ok'] is True for e in events),
+        'events_not_judged_plant_lag': sum(e['ok'] is None for e in events),
+        'events': events,
+        'memory_mb': {k: {'first': v[0][1] if v else None, 'last': v[-1][1] if v else None,
+                          'max': max(x for _, x in v) if v else None,
+                          'slope_mb_per_min_second_half': slope_mb_per_min(v),
+                          'series': v} for k, v in memory.items()},
+        'recorder_exit': rec_rc, 'bag_samples': len(rec), 'bag_segments': len(rec.segments),
+        'bag_lost_by_sequence': rec.meta.get('lost_samples'),
+        'bag_sequence_contiguous': bool(np.all(np.diff(seq) == 1)),
+        'load_average_start': load0, 'load_average_end': os.getloadavg(),
+        'logs': str(work),
     }
     Path(args.out).write_text(json.dumps(figures, indent=2))
     for k, v in figures.items():
-        if k == "memory_mb":
+        if k == 'memory_mb':
             for name, m in v.items():
                 print(f"memory {name}: first {m['first']:.1f} MB, last {m['last']:.1f} MB, max "
                       f"{m['max']:.1f} MB, slope (2nd half) {m['slope_mb_per_min_second_half']:.3f} "
                       "MB/min")
-        elif k != "events":
-            print(f"{k}: {v}")
-    print(f"figures in {args.out}")
+        elif k != 'events':
+            print(f'{k}: {v}')
+    print(f'figures in {args.out}')
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -54,7 +54,7 @@ class OpenLoop:
         self.next_change = np.append(change, self.u.size - 1)
 
     def __call__(self, k: int, y) -> tuple[float, int]:
-        j = int(np.searchsorted(self.next_change, k, side="right"))
+        j = int(np.searchsorted(self.next_change, k, side='right'))
         return float(self.u[k]), int(self.next_change[j]) if j < self.next_change.size else k + 1
 
 
@@ -93,4 +93,4 @@ class AngleLoop:
         return u, k + self.every
 
 
-__all__ = ["AngleLoop", "OpenLoop", "holds_and_ramps"]
+__all__ = ['AngleLoop', 'OpenLoop', 'holds_and_ramps']

@@ -46,19 +46,19 @@ class Converter:
 
 
 CONVERTERS: dict[str, Converter] = {
-    "theta": Converter(-math.pi, math.pi, 2 * math.pi / 2 ** 14, 4e-4),
-    "T_a": Converter(-50.0, 300.0, 0.25, 0.2),
-    "T_b": Converter(-50.0, 300.0, 0.25, 0.2),
-    "i_a": Converter(0.0, 1.0, 1.0 / 2 ** 12, 5e-4),
-    "i_b": Converter(0.0, 1.0, 1.0 / 2 ** 12, 5e-4),
-    "torque": Converter(-0.05, 0.05, 0.1 / 2 ** 16, 2e-5),
+    'theta': Converter(-math.pi, math.pi, 2 * math.pi / 2 ** 14, 4e-4),
+    'T_a': Converter(-50.0, 300.0, 0.25, 0.2),
+    'T_b': Converter(-50.0, 300.0, 0.25, 0.2),
+    'i_a': Converter(0.0, 1.0, 1.0 / 2 ** 12, 5e-4),
+    'i_b': Converter(0.0, 1.0, 1.0 / 2 ** 12, 5e-4),
+    'torque': Converter(-0.05, 0.05, 0.1 / 2 ** 16, 2e-5),
 }
 
 
 def commanded_currents(u: np.ndarray, nominal: dict) -> tuple[np.ndarray, np.ndarray]:
     """What a driver that logs its set-points writes: the nominal drive law, u clipped (A)."""
-    uc = np.clip(np.asarray(u, dtype=float), -nominal["u_max"], nominal["u_max"])
-    return nominal["i_bias"] + nominal["i_gain"] * uc, nominal["i_bias"] - nominal["i_gain"] * uc
+    uc = np.clip(np.asarray(u, dtype=float), -nominal['u_max'], nominal['u_max'])
+    return nominal['i_bias'] + nominal['i_gain'] * uc, nominal['i_bias'] - nominal['i_gain'] * uc
 
 
-__all__ = ["CONVERTERS", "Converter", "commanded_currents"]
+__all__ = ['CONVERTERS', 'Converter', 'commanded_currents']

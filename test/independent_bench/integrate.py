@@ -24,11 +24,12 @@ import dataclasses
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .plant import Branch, Plant
+from .plant import Branch
+from .plant import Plant
 
 #: Relative tolerance of solve_ivp, and absolute tolerances per state kind.
 RTOL = 1e-8
-ATOL = {"theta": 1e-9, "omega": 1e-8, "T": 1e-7}
+ATOL = {'theta': 1e-9, 'omega': 1e-8, 'T': 1e-7}
 #: |net heat| (W/m) below which a segment start is not a reversal (the wire is at rest).
 HEAT_EPS = 1e-9
 
@@ -51,8 +52,8 @@ class Trajectory:
 def driver_currents(plant: Plant, u: float) -> tuple[float, float]:
     """The current driver: i = i_bias +- i_gain u, u clipped to +-u_max, no current below 0 (A)."""
     k = plant.k
-    uc = min(max(u, -k["u_max"]), k["u_max"])
-    return max(k["i_bias"] + k["i_gain"] * uc, 0.0), max(k["i_bias"] - k["i_gain"] * uc, 0.0)
+    uc = min(max(u, -k['u_max']), k['u_max'])
+    return max(k['i_bias'] + k['i_gain'] * uc, 0.0), max(k['i_bias'] - k['i_gain'] * uc, 0.0)
 
 
 class _Segment:
@@ -84,7 +85,7 @@ class _Segment:
 
 
 def run(plant: Plant, t: np.ndarray, controller, y0, branches: list[Branch], *,
-        method: str = "LSODA", rtol: float = RTOL) -> Trajectory:
+        method: str = 'LSODA', rtol: float = RTOL) -> Trajectory:
     """Integrate from state ``y0`` at t[0] through the sample times ``t``.
 
     ``controller(k, y) -> (u, k_next)``: the command to hold from sample k (state
@@ -93,7 +94,7 @@ def run(plant: Plant, t: np.ndarray, controller, y0, branches: list[Branch], *,
     t = np.asarray(t, dtype=float)
     n = t.size
     ns = plant.n_state
-    atol = np.array([ATOL["theta"], ATOL["omega"]] + [ATOL["T"]] * (ns - 2))
+    atol = np.array([ATOL['theta'], ATOL['omega']] + [ATOL['T']] * (ns - 2))
     Y = np.empty((n, ns))
     XI = np.empty((n, 2))
     FO = np.empty((n, 2))
@@ -134,8 +135,8 @@ def run(plant: Plant, t: np.ndarray, controller, y0, branches: list[Branch], *,
             sol = solve_ivp(seg.fun, (t_cur, t_end), y, method=method, t_eval=t_eval,
                             events=seg.events, rtol=rtol, atol=atol)
             if sol.status < 0:
-                raise RuntimeError(f"independent bench: solve_ivp failed at t = {t_cur:.6g} s: "
-                                   f"{sol.message}")
+                raise RuntimeError(f'independent bench: solve_ivp failed at t = {t_cur:.6g} s: '
+                                   f'{sol.message}')
             done = 0
             for j, tj in enumerate(sol.t):
                 if done < len(todo) and tj == t[todo[done]]:
@@ -172,4 +173,4 @@ def settle(plant: Plant, duration: float, T0: float, u: float = 0.0) -> tuple[np
     return traj.y_end, traj.branches_end
 
 
-__all__ = ["Trajectory", "driver_currents", "run", "settle"]
+__all__ = ['Trajectory', 'driver_currents', 'run', 'settle']

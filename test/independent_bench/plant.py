@@ -40,43 +40,43 @@ BAND_WIDTH_CONSTANT = 6.2
 #: value each takes at ``size = 1`` (a realistic size on this bench; see EFFECT_NOTES).
 EFFECTS: dict[str, dict[str, float]] = {
     # heat of transformation per mass, J/kg (Flexinol 24.2 J/g; DSC of NiTi 20-25 J/g)
-    "latent_heat": {"delta_H": 22.0e3},
+    'latent_heat': {'delta_H': 22.0e3},
     # Clausius-Clapeyron slopes d(sigma)/dT of the austenite and martensite bands, MPa/degC
-    "stress_dependent_transformation": {"C_A": 10.0, "C_M": 10.0},
+    'stress_dependent_transformation': {'C_A': 10.0, 'C_M': 10.0},
     # martensite (twinned) modulus, Pa
-    "martensite_stiffness": {"E_m": 20e9},
+    'martensite_stiffness': {'E_m': 20e9},
     # resistivity of martensite over that of austenite (Flexinol datasheet 76/82 = 0.93)
-    "phase_dependent_resistance": {"resistivity_ratio": 0.90},
+    'phase_dependent_resistance': {'resistivity_ratio': 0.90},
     # Peltier tablet under each wire: heat capacity and conductance to its cold plate, per length
-    "tablet_dynamics": {"capacity": 1.0, "conductance": 1.0},
+    'tablet_dynamics': {'capacity': 1.0, 'conductance': 1.0},
     # h(T) = h + h_rise (|T - T_amb| / 80)^n: the rise of h at 80 degC over ambient, W/(m^2 degC),
     # and the exponent (1/4 laminar, 1/3 turbulent free convection)
-    "convection_temperature_dependence": {"h_rise": 38.0, "exponent": 1.0 / 3.0},
+    'convection_temperature_dependence': {'h_rise': 38.0, 'exponent': 1.0 / 3.0},
     # Stribeck friction of the shaft bearings: kinetic and static torque, N m; velocities, rad/s
-    "coulomb_friction": {"kinetic": 3e-3, "static": 4e-3, "stribeck_velocity": 0.05,
-                         "regularisation": 0.01},
+    'coulomb_friction': {'kinetic': 3e-3, 'static': 4e-3, 'stribeck_velocity': 0.05,
+                         'regularisation': 0.01},
     # thermocouple junction glued to the wire: first-order time constant, s
-    "temperature_sensor_lag": {"time_constant": 0.2},
+    'temperature_sensor_lag': {'time_constant': 0.2},
     # a wire cannot push
-    "wire_slack": {},
+    'wire_slack': {},
     # potentiometer zero and gain error
-    "sensor_offset": {"theta_offset": 0.02, "theta_gain": 0.03},
+    'sensor_offset': {'theta_offset': 0.02, 'theta_gain': 0.03},
     # linear expansion of each phase, 1/degC, and the temperature at which the wires were set
-    "thermal_expansion": {"alpha_austenite": 11e-6, "alpha_martensite": 6.6e-6, "T_assembly": 22.0},
+    'thermal_expansion': {'alpha_austenite': 11e-6, 'alpha_martensite': 6.6e-6, 'T_assembly': 22.0},
     # detwinning plateau: tension saturates at plateau_stress (Pa); knee sharpness n
-    "tension_saturation": {"plateau_stress": 150e6, "sharpness": 4.0},
+    'tension_saturation': {'plateau_stress': 150e6, 'sharpness': 4.0},
 }
 
 #: The null value of each parameter that has one (the effect does nothing there).
 _NULL = {
-    "latent_heat": {"delta_H": 0.0},
-    "phase_dependent_resistance": {"resistivity_ratio": 1.0},
-    "coulomb_friction": {"kinetic": 0.0, "static": 0.0},
-    "temperature_sensor_lag": {},
-    "sensor_offset": {"theta_offset": 0.0, "theta_gain": 0.0},
-    "thermal_expansion": {"alpha_austenite": 0.0, "alpha_martensite": 0.0},
-    "convection_temperature_dependence": {"h_rise": 0.0},
-    "martensite_stiffness": {"E_m": 0.0},
+    'latent_heat': {'delta_H': 0.0},
+    'phase_dependent_resistance': {'resistivity_ratio': 1.0},
+    'coulomb_friction': {'kinetic': 0.0, 'static': 0.0},
+    'temperature_sensor_lag': {},
+    'sensor_offset': {'theta_offset': 0.0, 'theta_gain': 0.0},
+    'thermal_expansion': {'alpha_austenite': 0.0, 'alpha_martensite': 0.0},
+    'convection_temperature_dependence': {'h_rise': 0.0},
+    'martensite_stiffness': {'E_m': 0.0},
 }
 
 
@@ -97,19 +97,19 @@ def effect_parameters(name: str, size: float = 1.0, **given: float) -> dict[str,
         for k, v in out.items():
             if k in null:
                 out[k] = null[k] + size * (v - null[k])
-        if name == "stress_dependent_transformation":
+        if name == 'stress_dependent_transformation':
             out = {k: v / size for k, v in out.items()}
-        elif name == "tension_saturation":
-            out["plateau_stress"] /= size
-        elif name == "temperature_sensor_lag":
-            out["time_constant"] *= size
-        elif name == "tablet_dynamics":
+        elif name == 'tension_saturation':
+            out['plateau_stress'] /= size
+        elif name == 'temperature_sensor_lag':
+            out['time_constant'] *= size
+        elif name == 'tablet_dynamics':
             # an ideal sink has no capacity and an infinite conductance
-            out["capacity"] *= size
-            out["conductance"] /= size
+            out['capacity'] *= size
+            out['conductance'] /= size
     unknown = set(given) - set(out)
     if unknown:
-        raise ValueError(f"effect {name!r} has no parameter(s) {sorted(unknown)}; it has {sorted(out)}")
+        raise ValueError(f'effect {name!r} has no parameter(s) {sorted(unknown)}; it has {sorted(out)}')
     out.update({k: float(v) for k, v in given.items()})
     return out
 
@@ -160,30 +160,30 @@ class Plant:
         if unknown:
             raise ValueError(f"unknown effect(s) {sorted(unknown)}; the bench has {', '.join(EFFECTS)}")
         k = self.k
-        d = k["wire_diameter"]
+        d = k['wire_diameter']
         self.area = math.pi * d * d / 4.0                       # m^2
-        self.m_w = k["rho"] * self.area                         # kg/m
+        self.m_w = k['rho'] * self.area                         # kg/m
         self.a_s = math.pi * d                                  # m^2/m, surface per length
-        self.K_A = k["E_a"] * self.area / k["wire_length"]      # N/m
-        ms = self.effects.get("martensite_stiffness")
-        self.K_M = ms["E_m"] * self.area / k["wire_length"] if ms else 0.0
-        self.e_pre = k["prestrain"] * k["wire_length"]          # m, eps0 l_max
-        self.inertia = k["J"] + k["mass"] * k["beam_length"] ** 2
-        self.k_A = BAND_WIDTH_CONSTANT / (k["A_f"] - k["A_s"])
-        self.k_M = BAND_WIDTH_CONSTANT / (k["M_s"] - k["M_f"])
-        self.mid_A = 0.5 * (k["A_s"] + k["A_f"])
-        self.mid_M = 0.5 * (k["M_s"] + k["M_f"])
-        sd = self.effects.get("stress_dependent_transformation")
+        self.K_A = k['E_a'] * self.area / k['wire_length']      # N/m
+        ms = self.effects.get('martensite_stiffness')
+        self.K_M = ms['E_m'] * self.area / k['wire_length'] if ms else 0.0
+        self.e_pre = k['prestrain'] * k['wire_length']          # m, eps0 l_max
+        self.inertia = k['J'] + k['mass'] * k['beam_length'] ** 2
+        self.k_A = BAND_WIDTH_CONSTANT / (k['A_f'] - k['A_s'])
+        self.k_M = BAND_WIDTH_CONSTANT / (k['M_s'] - k['M_f'])
+        self.mid_A = 0.5 * (k['A_s'] + k['A_f'])
+        self.mid_M = 0.5 * (k['M_s'] + k['M_f'])
+        sd = self.effects.get('stress_dependent_transformation')
         # band shift per Pa (degC/Pa): 1 / (C_X in Pa/degC)
-        self.shift_A = 1.0 / (sd["C_A"] * 1e6) if sd else 0.0
-        self.shift_M = 1.0 / (sd["C_M"] * 1e6) if sd else 0.0
+        self.shift_A = 1.0 / (sd['C_A'] * 1e6) if sd else 0.0
+        self.shift_M = 1.0 / (sd['C_M'] * 1e6) if sd else 0.0
         self.coupled = bool(sd)
         self.n_extra = 0
         self.i_tab = self.i_sensor = None
-        if "tablet_dynamics" in self.effects:
+        if 'tablet_dynamics' in self.effects:
             self.i_tab = 4 + self.n_extra
             self.n_extra += 2
-        if "temperature_sensor_lag" in self.effects:
+        if 'temperature_sensor_lag' in self.effects:
             self.i_sensor = 4 + self.n_extra
             self.n_extra += 2
         self.n_state = 4 + self.n_extra
@@ -191,24 +191,24 @@ class Plant:
     # ---------------------------------------------------------------- wire
     def elongation(self, wire: int, theta: float, T: float, xi: float) -> float:
         """P3: the wire's stretch, m; wire 0 (a) shortens with theta, wire 1 (b) lengthens."""
-        e = self.e_pre - self.k["r"] * theta if wire == 0 else self.e_pre + self.k["r"] * theta
-        te = self.effects.get("thermal_expansion")
+        e = self.e_pre - self.k['r'] * theta if wire == 0 else self.e_pre + self.k['r'] * theta
+        te = self.effects.get('thermal_expansion')
         if te:
-            alpha = te["alpha_austenite"] * (1.0 - xi) + te["alpha_martensite"] * xi
-            e -= self.k["wire_length"] * alpha * (T - te["T_assembly"])
+            alpha = te['alpha_austenite'] * (1.0 - xi) + te['alpha_martensite'] * xi
+            e -= self.k['wire_length'] * alpha * (T - te['T_assembly'])
         return e
 
     def force(self, wire: int, theta: float, T: float, xi: float) -> float:
         """P2 with the tension-side effects: N."""
         F = (self.K_A * (1.0 - xi) + self.K_M * xi) * self.elongation(wire, theta, T, xi)
-        ts = self.effects.get("tension_saturation")
+        ts = self.effects.get('tension_saturation')
         if ts and F > 0.0:
             # smooth elastic-plastic knee: F_p x / (1 + x^n)^(1/n), x = F / F_p
-            F_p = ts["plateau_stress"] * self.area
-            n = ts["sharpness"]
+            F_p = ts['plateau_stress'] * self.area
+            n = ts['sharpness']
             x = F / F_p
             F = F_p * x / (1.0 + x ** n) ** (1.0 / n)
-        if "wire_slack" in self.effects and F < 0.0:
+        if 'wire_slack' in self.effects and F < 0.0:
             F = 0.0
         return F
 
@@ -249,36 +249,36 @@ class Plant:
         k = self.k
         xi, dxi_dT = self.fraction(wire, theta, T, br)
         F = self.force(wire, theta, T, xi)
-        R = k["R"]
-        pr = self.effects.get("phase_dependent_resistance")
+        R = k['R']
+        pr = self.effects.get('phase_dependent_resistance')
         if pr:
             # resistance per length of the two phases in proportion: R_A (1 - xi) + R_M xi
-            R = k["R"] * ((1.0 - xi) + pr["resistivity_ratio"] * xi)
-        h = k["h"]
-        cv = self.effects.get("convection_temperature_dependence")
+            R = k['R'] * ((1.0 - xi) + pr['resistivity_ratio'] * xi)
+        h = k['h']
+        cv = self.effects.get('convection_temperature_dependence')
         if cv:
-            h = k["h"] + cv["h_rise"] * (abs(T - k["T_amb"]) / 80.0) ** cv["exponent"]
+            h = k['h'] + cv['h_rise'] * (abs(T - k['T_amb']) / 80.0) ** cv['exponent']
         # P5 without the latent term, W/m
-        q = i * i * R - h * self.a_s * (T - k["T_amb"]) - k["C"] * (T - T_tab)
-        cap = self.m_w * k["c_p"]
-        lh = self.effects.get("latent_heat")
+        q = i * i * R - h * self.a_s * (T - k['T_amb']) - k['C'] * (T - T_tab)
+        cap = self.m_w * k['c_p']
+        lh = self.effects.get('latent_heat')
         if lh:
             # m_w c_p T' = q + m_w dH xi' with xi' = (dxi/dT) T'  =>  (m_w c_p - m_w dH dxi/dT) T' = q
-            cap -= self.m_w * lh["delta_H"] * dxi_dT
+            cap -= self.m_w * lh['delta_H'] * dxi_dT
         return Wire(xi=xi, force=F, stress=F / self.area, dxi_dT=dxi_dT, heat=q, capacity=cap)
 
     def friction(self, omega: float) -> float:
         """Stribeck friction torque of the bearings, N m, regularised near omega = 0."""
-        cf = self.effects.get("coulomb_friction")
+        cf = self.effects.get('coulomb_friction')
         if not cf:
             return 0.0
-        level = cf["kinetic"] + (cf["static"] - cf["kinetic"]) * math.exp(
-            -(omega / cf["stribeck_velocity"]) ** 2)
-        return level * math.tanh(omega / cf["regularisation"])
+        level = cf['kinetic'] + (cf['static'] - cf['kinetic']) * math.exp(
+            -(omega / cf['stribeck_velocity']) ** 2)
+        return level * math.tanh(omega / cf['regularisation'])
 
     # ---------------------------------------------------------------- whole state
     def tablet(self, y, w: int) -> float:
-        return y[self.i_tab + w] if self.i_tab is not None else self.k["T_tablet"]
+        return y[self.i_tab + w] if self.i_tab is not None else self.k['T_tablet']
 
     def derivatives(self, y, i_a: float, i_b: float, branches) -> tuple[list, list]:
         """dy/dt and the two wires' :class:`Wire` at state y with currents i_a, i_b (A)."""
@@ -286,20 +286,20 @@ class Plant:
         theta, omega = y[0], y[1]
         wires = [self.wire(w, theta, y[2 + w], (i_a, i_b)[w], branches[w], self.tablet(y, w))
                  for w in (0, 1)]
-        torque = (k["r"] * (wires[0].force - wires[1].force) - k["c"] * omega
-                  - k["mass"] * k["g"] * k["beam_length"] * math.sin(theta)
-                  - k["k_load"] * theta - self.friction(omega))           # P1, N m
+        torque = (k['r'] * (wires[0].force - wires[1].force) - k['c'] * omega
+                  - k['mass'] * k['g'] * k['beam_length'] * math.sin(theta)
+                  - k['k_load'] * theta - self.friction(omega))           # P1, N m
         dy = [omega, torque / self.inertia,
               wires[0].heat / wires[0].capacity, wires[1].heat / wires[1].capacity]
         if self.i_tab is not None:
-            td = self.effects["tablet_dynamics"]
+            td = self.effects['tablet_dynamics']
             for w in (0, 1):
                 # C_tab T_tab' = C (T - T_tab) - G (T_tab - T_cold), W/m
                 Tt = y[self.i_tab + w]
-                dy.append((k["C"] * (y[2 + w] - Tt) - td["conductance"] * (Tt - k["T_tablet"]))
-                          / td["capacity"])
+                dy.append((k['C'] * (y[2 + w] - Tt) - td['conductance'] * (Tt - k['T_tablet']))
+                          / td['capacity'])
         if self.i_sensor is not None:
-            tau = self.effects["temperature_sensor_lag"]["time_constant"]
+            tau = self.effects['temperature_sensor_lag']['time_constant']
             for w in (0, 1):
                 dy.append((y[2 + w] - y[self.i_sensor + w]) / tau)          # tau T_s' = T - T_s
         return dy, wires
@@ -321,7 +321,7 @@ class Plant:
         """At rest at angle 0, both wires and any tablet / junction at T0."""
         y = [0.0, 0.0, T0, T0]
         if self.i_tab is not None:
-            y += [self.k["T_tablet"], self.k["T_tablet"]]
+            y += [self.k['T_tablet'], self.k['T_tablet']]
         if self.i_sensor is not None:
             y += [T0, T0]
         return y
@@ -332,9 +332,9 @@ class Plant:
 
     def theta_reading(self, theta: float) -> float:
         """What the potentiometer's track says (before its noise), rad."""
-        so = self.effects.get("sensor_offset")
-        return theta * (1.0 + so["theta_gain"]) + so["theta_offset"] if so else theta
+        so = self.effects.get('sensor_offset')
+        return theta * (1.0 + so['theta_gain']) + so['theta_offset'] if so else theta
 
 
-__all__ = ["BAND_WIDTH_CONSTANT", "EFFECTS", "Branch", "Plant", "Wire", "effect_parameters",
-           "logistic"]
+__all__ = ['BAND_WIDTH_CONSTANT', 'EFFECTS', 'Branch', 'Plant', 'Wire', 'effect_parameters',
+           'logistic']

@@ -78,7 +78,7 @@ def executable(name: str) -> list[str]:
         if importlib.util.find_spec(package) is not None:
             return [sys.executable, "-m", module]
         raise BenchError(f"cannot find the executable {package}/{exe}: run through ./sma bench, "
-                         f"or source the workspace (eval \"$(./sma env)\") after ./sma setup")
+                         f'or source the workspace (eval "$(./sma env)") after ./sma setup')
 
 
 def parse_args(argv=None) -> argparse.Namespace:

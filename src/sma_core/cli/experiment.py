@@ -146,8 +146,7 @@ def _common(args, mode, law):
 def bandwidth(args, law: str | None = None, mode: str | None = None, out: Path | None = None,
               quiet: bool = False) -> dict:
     from ..experiments.bang_bang import bang_bang_point
-    from ..experiments.frequency_response import (PAPER_CUTOFF_HZ, ControllerSpec, Window,
-                                                  controller_point, sweep)
+    from ..experiments.frequency_response import PAPER_CUTOFF_HZ, ControllerSpec, Window, controller_point, sweep
     from ..experiments.plots import plot_bandwidth
     law = law or args.law
     mode = mode or args.mode
@@ -246,7 +245,8 @@ def step(args, law: str | None = None, mode: str | None = None, out: Path | None
 
 def robustness(args) -> dict:
     from ..experiments.plots import plot_robustness
-    from ..experiments.robustness import ROBUSTNESS_PARAMETERS, robustness as run, robustness_cases
+    from ..experiments.robustness import ROBUSTNESS_PARAMETERS, robustness_cases
+    from ..experiments.robustness import robustness as run
     mode = args.mode
     out = _out(args)
     plant, _ = _models(args, mode)
@@ -368,6 +368,7 @@ def loop_timing(args) -> dict:
               "targets_definition": "mean rate within 0.5 % of nominal; p99 period error < 1 ms"}
     _write_json(out / "loop_timing.json", result)
     import numpy as np
+
     from ..experiments.plots import plot_loop_timing
     periods = {}
     for ex in runs:

@@ -31,7 +31,6 @@ from ..record_checks import ON_JUMP, ON_STUCK, name_repairs
 from ..rig import RigError
 
 
-
 def _effects(text: str | None) -> list[str]:
     return [e.strip() for e in text.split(",") if e.strip()] if text else []
 
@@ -113,12 +112,11 @@ def _print_design(report: dict, out: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    from ..record import load_record
-    from ..rig import load_rig
     from ..identify import api
-
     from ..identify.parallel import Cancelled
     from ..identify.progress import Display
+    from ..record import load_record
+    from ..rig import load_rig
     display = Display(sys.stderr)
 
     def progress(msg: str) -> None:

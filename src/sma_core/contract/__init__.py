@@ -15,16 +15,49 @@ all use these; ``sma_ros`` moves them to and from ROS messages.
 """
 
 from . import report
-from .names import (CLOCK_QOS, CLOCK_TOPIC, COMMAND_QOS, COMMAND_TOPIC, COMMAND_TYPE,
-                    CONTROLLER_STATE_TOPIC, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC,
-                    FIT_SUMMARY_TOPIC, JOINT_NAME, OFFERED_QOS, TWIN_ERROR_TOPIC, TWIN_FIT_TOPIC,
-                    TWIN_JOINT_STATES_TOPIC, TWIN_LOAD_CELL_TOPIC, TWIN_QOS, TWIN_STATE_TOPIC,
-                    TWIN_WIRE_TEMPERATURE_TOPICS, JOINT_STATES_TOPIC, LOAD_CELL_TOPIC,
-                    MIRROR_QOS, REFERENCE_QOS, REFERENCE_TOPIC, RIG_QOS, RIG_TOPIC,
-                    SAMPLE_HISTORY, SAMPLE_QOS, SAMPLE_TOPIC, SAMPLE_TYPE, SAMPLE_WRITER_QOS,
-                    SHAFT_FRAME, STATE_QOS, SUMMARY_QOS, TOPIC_TYPES, WIRE_FRAMES,
-                    WIRE_TEMPERATURE_TOPICS, Qos, offered_qos, topic_entry, under_namespace)
 from .from_record import record_columns
+from .names import (
+                    CLOCK_QOS,
+                    CLOCK_TOPIC,
+                    COMMAND_QOS,
+                    COMMAND_TOPIC,
+                    COMMAND_TYPE,
+                    CONTROLLER_STATE_TOPIC,
+                    DIAGNOSTICS_QOS,
+                    DIAGNOSTICS_TOPIC,
+                    FIT_SUMMARY_TOPIC,
+                    JOINT_NAME,
+                    JOINT_STATES_TOPIC,
+                    LOAD_CELL_TOPIC,
+                    MIRROR_QOS,
+                    OFFERED_QOS,
+                    REFERENCE_QOS,
+                    REFERENCE_TOPIC,
+                    RIG_QOS,
+                    RIG_TOPIC,
+                    SAMPLE_HISTORY,
+                    SAMPLE_QOS,
+                    SAMPLE_TOPIC,
+                    SAMPLE_TYPE,
+                    SAMPLE_WRITER_QOS,
+                    SHAFT_FRAME,
+                    STATE_QOS,
+                    SUMMARY_QOS,
+                    TOPIC_TYPES,
+                    TWIN_ERROR_TOPIC,
+                    TWIN_FIT_TOPIC,
+                    TWIN_JOINT_STATES_TOPIC,
+                    TWIN_LOAD_CELL_TOPIC,
+                    TWIN_QOS,
+                    TWIN_STATE_TOPIC,
+                    TWIN_WIRE_TEMPERATURE_TOPICS,
+                    WIRE_FRAMES,
+                    WIRE_TEMPERATURE_TOPICS,
+                    Qos,
+                    offered_qos,
+                    topic_entry,
+                    under_namespace,
+)
 from .sample import CHANNEL_FIELDS, FIELDS, Sample
 from .to_record import samples_to_record
 

@@ -69,10 +69,10 @@ class Sample:
     def __getitem__(self, name: str) -> float:
         return self.channel(name)
 
-    def replace(self, **changes) -> "Sample":
+    def replace(self, **changes) -> Sample:
         return dataclasses.replace(self, **changes)
 
-    def cut(self, stamp_ns: int | None = None, sequence: int | None = None) -> "Sample":
+    def cut(self, stamp_ns: int | None = None, sequence: int | None = None) -> Sample:
         """This reading with the drive off: currents 0, ``u`` NaN, DEVICE_FAULT set
         (the last sample a driver publishes at shutdown)."""
         return dataclasses.replace(
@@ -83,7 +83,7 @@ class Sample:
 
     @classmethod
     def from_channels(cls, stamp_ns: int, sequence: int, channels, *, u: float,
-                      u_requested: float, safety: int) -> "Sample":
+                      u_requested: float, safety: int) -> Sample:
         """A sample from readings keyed by Record channel names (``theta``, ``T_a``, ...)."""
         return cls(int(stamp_ns), int(sequence),
                    **{f: float(channels[c]) for c, f in CHANNEL_FIELDS.items() if c != "u"},

@@ -31,7 +31,7 @@ Every other field (``sequence``, ``u_requested``, ``safety``, the receive time
 from __future__ import annotations
 
 import warnings
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 

@@ -13,7 +13,7 @@ Modules, one idea each:
 - :mod:`.controller`: all of it in one loop, with the safe state.
 """
 
-from .controller import ControlStep, Controller, Measurement
+from .controller import Controller, ControlStep, Measurement
 from .gains import GAINS, LAWS, MODES, SETTINGS
 from .input_solve import InputSolution, solve_input
 from .references import Reference, SampledReference

@@ -31,7 +31,8 @@ and its deadband decides the branch from the temperature change across the gap.
 from __future__ import annotations
 
 import math
-from typing import Mapping, NamedTuple
+from collections.abc import Mapping
+from typing import NamedTuple
 
 from ..model import Model
 from . import laws

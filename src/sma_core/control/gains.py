@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Mapping
+from collections.abc import Mapping
 
 LAWS = ("fl", "smc")
 MODES = ("position", "torque")

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
-from typing import Mapping
+from collections.abc import Mapping
 
 
 class DeviceError(RuntimeError):

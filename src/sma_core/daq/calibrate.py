@@ -43,12 +43,11 @@ import sys
 from pathlib import Path
 
 import numpy as np
-
 from ruamel.yaml import YAML
 from ruamel.yaml.comments import CommentedMap, CommentedSeq
 
 from ..files import atomic_file
-from .channels import ChannelMapError, Linear, UNITS, load_channel_map, parse_channel_map
+from .channels import UNITS, ChannelMapError, Linear, load_channel_map, parse_channel_map
 
 
 class CalibrationError(ValueError):

@@ -59,8 +59,9 @@ import bisect
 import dataclasses
 import math
 import os
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import yaml
@@ -152,7 +153,7 @@ class _Where:
     def __init__(self, source: str, path: str = "", line: int | None = None):
         self.source, self.path, self.line = source, path, line
 
-    def child(self, mapping, key) -> "_Where":
+    def child(self, mapping, key) -> _Where:
         line = getattr(mapping, "lines", {}).get(key, self.line)
         path = f"{self.path}.{key}" if self.path else str(key)
         return _Where(self.source, path, line)
@@ -415,7 +416,7 @@ class ChannelMap:
         """``"currents"`` (two current outputs) or ``"differential"`` (one u output)."""
         return "differential" if "u" in self.outputs else "currents"
 
-    def with_calibration(self, channel: str, calibration) -> "ChannelMap":
+    def with_calibration(self, channel: str, calibration) -> ChannelMap:
         """A copy with one channel's calibration replaced."""
         if channel in self.inputs:
             inputs = dict(self.inputs)

@@ -20,12 +20,11 @@ import dataclasses
 import math
 import random
 import time
-from typing import Mapping
+from collections.abc import Mapping
 
 from ..rig import Rig
 from . import serial_protocol as sp
-from .backend import (Backend, DeviceError, DeviceInfo, DeviceTimeout, DeviceUnavailable,
-                      ProtocolError, SensorFault)
+from .backend import Backend, DeviceError, DeviceInfo, DeviceTimeout, DeviceUnavailable, ProtocolError, SensorFault
 from .channels import ChannelMap
 from .trip import temperature_trips
 

@@ -50,7 +50,7 @@ import os
 import sys
 import threading
 import time
-from typing import Callable
+from collections.abc import Callable
 
 from ..contract import Sample
 from ..rig import Rig
@@ -153,7 +153,7 @@ class DaqDriver:
                  max_latency: float = 0.1, stale_after: float = 0.01,
                  backoff: Backoff | None = None, log: Callable[[str, str], None] | None = None,
                  daq: Daq | None = None, realtime_priority: int = 0,
-                 poll_commands: Callable[[], "list[float]"] | None = None):
+                 poll_commands: Callable[[], list[float]] | None = None):
         if not (math.isfinite(rate) and rate > 0):
             raise ValueError(f"rate must be a positive number of Hz, got {rate!r}")
         self.cmap = cmap

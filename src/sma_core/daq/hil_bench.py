@@ -55,8 +55,8 @@ import tempfile
 import threading
 import time
 import tty
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
 
 from ..model import Model
 from ..rig import Rig, load_rig

@@ -35,13 +35,21 @@ import logging
 import socket
 import threading
 import time
-from typing import Mapping
+from collections.abc import Mapping
 
 from pymodbus.client import ModbusTcpClient
 from pymodbus.exceptions import ConnectionException, ModbusException, ModbusIOException
 
-from .backend import (Backend, DeviceError, DeviceInfo, DeviceTimeout, DeviceUnavailable,
-                      ProtocolError, RawSample, unwrap)
+from .backend import (
+    Backend,
+    DeviceError,
+    DeviceInfo,
+    DeviceTimeout,
+    DeviceUnavailable,
+    ProtocolError,
+    RawSample,
+    unwrap,
+)
 from .channels import ChannelMap, register_code
 from .immediate import send_now
 from .serial_line import nearest_wrap

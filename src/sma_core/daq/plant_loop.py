@@ -25,7 +25,7 @@ One tick::
 from __future__ import annotations
 
 import time
-from typing import Callable, Iterable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 
@@ -103,8 +103,8 @@ class PlantLoop:
         """Lockstep: hold sim time until a client (command writer, sample reader) is there."""
         if self._peers_matched():
             return
-        self._log('info', 'lockstep: sim time held until a node publishes commands and reads '
-                          'samples')
+        self._log("info", "lockstep: sim time held until a node publishes commands and reads "
+                          "samples")
         while not (stop.is_set() or self._peers_matched()):
             time.sleep(0.01)
 
@@ -126,11 +126,11 @@ class PlantLoop:
             return
         t = s.stamp_ns * 1e-9 - self.daq.origin_ns * 1e-9
         if bits:
-            level = 'warn' if bits == SafetyBits.STALE_COMMAND else 'error'
-            self._log(level, f't={t:.3f} s: currents cut ({describe(bits)}): '
-                             + '; '.join(self.daq.reasons))
+            level = "warn" if bits == SafetyBits.STALE_COMMAND else "error"
+            self._log(level, f"t={t:.3f} s: currents cut ({describe(bits)}): "
+                             + "; ".join(self.daq.reasons))
         else:
-            self._log('info', f't={t:.3f} s: drive enabled')
+            self._log("info", f"t={t:.3f} s: drive enabled")
         self._logged_bits = bits
 
     def statuses(self, s: Sample, stats: dict, message: str | None = None):
@@ -141,18 +141,18 @@ class PlantLoop:
             drive.message = message
         outbox, held_up = self._outbox()
         sampling = sampling_status(
-            target_hz=self.daq.rate_hz, achieved_hz=stats['rate_hz'], speed=stats['speed'],
-            real_time=self.real_time, samples=s.sequence + 1, late=stats['late'],
-            lateness_p99=stats['p99'], lateness_max=stats['max'], outbox=outbox,
+            target_hz=self.daq.rate_hz, achieved_hz=stats["rate_hz"], speed=stats["speed"],
+            real_time=self.real_time, samples=s.sequence + 1, late=stats["late"],
+            lateness_p99=stats["p99"], lateness_max=stats["max"], outbox=outbox,
             held_up=held_up)
-        return [('drive', drive), ('sampling', sampling)]
+        return [("drive", drive), ("sampling", sampling)]
 
     def describe(self) -> str:
         if self.real_time:
-            return 'real time'
-        return ('faster than real time, ' + (f'{self.time_scale:g}x' if self.time_scale > 0
-                                             else 'as fast as possible')
-                + (', lockstep' if self.lockstep else ''))
+            return "real time"
+        return ("faster than real time, " + (f"{self.time_scale:g}x" if self.time_scale > 0
+                                             else "as fast as possible")
+                + (", lockstep" if self.lockstep else ""))
 
     # ------------------------------------------------------------ the loop
     def run(self, stop) -> Sample:
@@ -192,22 +192,22 @@ class PlantLoop:
             now = time.monotonic()
             if now - diag_wall >= self.diagnostics_period:
                 window = np.asarray(lateness) if lateness else np.zeros(1)
-                self.last_stats = {'rate_hz': (daq.k - diag_k) / (now - diag_wall),
-                                   'speed': (daq.k - diag_k) * period / (now - diag_wall),
-                                   'late': late, 'p99': float(np.percentile(window, 99)),
-                                   'max': float(window.max())}
+                self.last_stats = {"rate_hz": (daq.k - diag_k) / (now - diag_wall),
+                                   "speed": (daq.k - diag_k) * period / (now - diag_wall),
+                                   "late": late, "p99": float(np.percentile(window, 99)),
+                                   "max": float(window.max())}
                 self._report(s, self.statuses(s, self.last_stats))
                 lateness.clear()
                 diag_wall, diag_k = now, daq.k
             if not self.real_time and self.lockstep:
                 self._wait_for_answer(s.stamp_ns, stop)
         # Currents off first, then tell the readers.
-        final = daq.cut('drive off: the plant is shutting down')
+        final = daq.cut("drive off: the plant is shutting down")
         self._publish(final)
-        stats = self.last_stats or {'rate_hz': 0.0, 'speed': 0.0, 'late': late, 'p99': 0.0,
-                                    'max': 0.0}
-        self._report(final, self.statuses(final, stats, message='drive off: shut down'))
-        self._log('info', f'stopped after {daq.k} samples; currents cut')
+        stats = self.last_stats or {"rate_hz": 0.0, "speed": 0.0, "late": late, "p99": 0.0,
+                                    "max": 0.0}
+        self._report(final, self.statuses(final, stats, message="drive off: shut down"))
+        self._log("info", f"stopped after {daq.k} samples; currents cut")
         return final
 
 

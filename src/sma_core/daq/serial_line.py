@@ -22,13 +22,21 @@ import os
 import select
 import threading
 import time
-from typing import Mapping
+from collections.abc import Mapping
 
 import serial
 
 from . import serial_protocol as sp
-from .backend import (Backend, DeviceError, DeviceInfo, DeviceTimeout, DeviceUnavailable,
-                      ProtocolError, RawSample, unwrap)
+from .backend import (
+    Backend,
+    DeviceError,
+    DeviceInfo,
+    DeviceTimeout,
+    DeviceUnavailable,
+    ProtocolError,
+    RawSample,
+    unwrap,
+)
 from .channels import ChannelMap
 from .immediate import write_now
 

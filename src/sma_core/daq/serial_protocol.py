@@ -104,7 +104,7 @@ class Hello:
                       ":".join(self.inputs), ":".join(self.outputs))
 
     @classmethod
-    def parse(cls, frame: Frame) -> "Hello":
+    def parse(cls, frame: Frame) -> Hello:
         if frame.kind != "HELLO" or len(frame.fields) < 1:
             raise FrameError(f"expected a HELLO frame, got {frame.kind}", "garbage")
         version = integer(frame.fields[0], "HELLO version")
@@ -137,7 +137,7 @@ class SampleFrame:
         return encode("S", self.seq, self.t_us, *self.inputs, *self.outputs, self.cseq, self.status)
 
     @classmethod
-    def parse(cls, frame: Frame, n_inputs: int, n_outputs: int) -> "SampleFrame":
+    def parse(cls, frame: Frame, n_inputs: int, n_outputs: int) -> SampleFrame:
         n = 2 + n_inputs + n_outputs + 2
         if frame.kind != "S":
             raise FrameError(f"expected a sample frame, got {frame.kind}", "garbage")

@@ -27,7 +27,7 @@ disarm an input's trip (:data:`DISARM`).
 from __future__ import annotations
 
 import math
-from typing import Mapping
+from collections.abc import Mapping
 
 from .channels import InputChannel
 

@@ -11,8 +11,8 @@ import hashlib
 import importlib
 import importlib.util
 import sys
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable, Union
 
 from .base import HOOKS, LINKS, REGIMES, Effect, Parameter, Signature, qualified
 from .convection_temperature_dependence import ConvectionTemperatureDependence
@@ -36,7 +36,7 @@ CANDIDATES: tuple[type[Effect], ...] = (
 )
 EFFECTS: dict[str, type[Effect]] = {cls.name: cls for cls in CANDIDATES}
 
-EffectLike = Union[str, Effect, type]
+EffectLike = str | Effect | type
 
 
 class UnknownEffectError(ValueError):

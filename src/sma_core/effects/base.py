@@ -39,7 +39,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Callable, ClassVar, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import ClassVar
 
 #: Hook names and their argument lists (the order is part of the contract).
 HOOKS: Mapping[str, tuple[str, ...]] = {

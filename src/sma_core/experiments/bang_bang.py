@@ -16,14 +16,13 @@ same fundamental fit as the controllers (``frequency_response``).
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from ..bench import run_open_loop
 from ..model import Model
-from .frequency_response import (DEFAULT_FREQUENCIES, PAPER_AMPLITUDE, Point, Window, measure_point,
-                                 sweep)
+from .frequency_response import DEFAULT_FREQUENCIES, PAPER_AMPLITUDE, Point, Window, measure_point, sweep
 
 
 def bang_bang_command(f: float, u_max: float, start: float):

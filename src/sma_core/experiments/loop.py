@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from ..bench import BenchRecord, run_closed_loop
-from ..control.controller import ControlStep, Controller, Measurement
+from ..control.controller import Controller, ControlStep, Measurement
 from ..model import Model
 
 #: Fields of :class:`~sma_core.control.controller.ControlStep` kept per tick.

@@ -25,7 +25,8 @@ the step's target (the response must reach it, not just settle anywhere).
 from __future__ import annotations
 
 import math
-from typing import NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 

@@ -17,13 +17,12 @@ Temperatures (A_s ... M_f) are scaled in degC, as the model holds them.
 from __future__ import annotations
 
 import dataclasses
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from ..model import Model
-from .frequency_response import (PAPER_AMPLITUDE, ControllerSpec, Window, controller_point,
-                                 frequency_response)
+from .frequency_response import PAPER_AMPLITUDE, ControllerSpec, Window, controller_point, frequency_response
 
 #: The paper's identified parameters and the rig constants it does not give.
 ROBUSTNESS_PARAMETERS: tuple[str, ...] = ("A_s", "A_f", "M_s", "M_f", "C", "J", "c", "R", "h", "E_a")

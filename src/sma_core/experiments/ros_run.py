@@ -15,8 +15,8 @@ from __future__ import annotations
 import os
 import subprocess
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -64,6 +64,7 @@ def cpu_seconds(pid: int) -> float:
 def state_instants(bag: Path) -> np.ndarray:
     """The stamps (s) of the controller's state messages in a bag: the loop's instants."""
     from rosbags.rosbag2 import Reader
+
     from ..bag import suite_typestore
     store = suite_typestore()
     out = []

@@ -28,19 +28,20 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
+from .. import record_checks
 from ..effects import EffectLike, resolve_effects
 from ..files import replaceable_output
 from ..model import Model
-from .. import record_checks
 from ..record import Record, WireExperiment, load_record
 from ..rig import Rig, load_rig
 from .ladder import climb
 from .parallel import Pool
 from .problem import Data
-from .progress import Progress as Line, timed
+from .progress import Progress as Line
+from .progress import timed
 from .report import build_report, write_report
 
 Progress = Callable[[str], None]
@@ -146,8 +147,8 @@ def run(record, out_dir, rig=None, progress: Progress | None = None, *,
              + (f" (not used: {', '.join(data.skipped)})" if data.skipped else ""), stage="load"))
     with Pool(rec, fraction, data.channels, workers=workers, cancel=cancel) as pool:
         if max_steps < 0:
-            from .fit import fit as fit_model
             from .compare import compare
+            from .fit import fit as fit_model
             from .ladder import Ladder, free_for
             result = fit_model(data, model, free_for(model, free), pool=pool, progress=say)
             ladder = Ladder([])
@@ -207,11 +208,11 @@ def design(record, out_dir, rig=None, progress: Progress | None = None, *,
     candidates ``between`` (or take ``parameter``), design the profile of ``duration`` s;
     writes ``out_dir/experiment_profile.csv`` and ``out_dir/design.json`` atomically and
     returns the design dict (its ``experiment`` section as in report.json)."""
+    from .compare import compare
     from .design import design_between, design_parameter
     from .diagnose import diagnose as diagnose_candidates
     from .fit import fit as fit_model
     from .ladder import free_for
-    from .compare import compare
     from .report import clean, write_files
     say = timed(progress)
     if (between is None) == (parameter is None):

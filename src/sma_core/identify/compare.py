@@ -15,7 +15,7 @@ computed on the held-out segment (pooled over the record's pieces) unless
 from __future__ import annotations
 
 import dataclasses
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

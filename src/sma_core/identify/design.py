@@ -42,7 +42,7 @@ import dataclasses
 import io
 import math
 import time
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 

@@ -45,19 +45,20 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from ..effects import CANDIDATES, Effect, EffectLike, resolve_effect
 from ..model import Model
 from .compare import Comparison, compare
-from .fit import (PHASE_BASE, FitResult, _Objective, _staged_task, _stages_solver, _transform,
-                  fit as staged_fit)
+from .fit import PHASE_BASE, FitResult, _Objective, _staged_task, _stages_solver, _transform
+from .fit import fit as staged_fit
 from .localise import Localisation, where_it_fails
 from .parallel import Pool, model_spec, worker_data
 from .problem import Data
-from .progress import Batch, Progress as Line
+from .progress import Batch
+from .progress import Progress as Line
 from .scoring import Scorer
 from .transform import Transform
 
@@ -434,7 +435,7 @@ def diagnose(data: Data, baseline: FitResult, *, candidates: Sequence[EffectLike
         k0 = len(baseline.free)
         ref.update(model=control_model, control=control, loc=loc, scorer=scorer, k0=k0,
                    bic0=scorer.bic(control, k0))
-        refits.step(f"  control (the baseline alone) refitted: held-out fit % "
+        refits.step("  control (the baseline alone) refitted: held-out fit % "
                     + ", ".join(f"{c} {v:.2f}" for c, v in control.fit_percent.items()), "control")
         for name, o in list(waiting.items()):
             refitted(name, o)

@@ -39,8 +39,8 @@ import math
 import re
 import tempfile
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -53,8 +53,16 @@ from .parallel import Pool, model_spec, worker_data, worker_model
 from .problem import Data
 from .scoring import Scorer
 from .statistics import integrated_time
-from .terms import (DOWNSTREAM_LINKS, LIBRARY, THERMAL_LINKS, Term, effect_source, library_source,
-                    source_digest, terms_for)
+from .terms import (
+    DOWNSTREAM_LINKS,
+    LIBRARY,
+    THERMAL_LINKS,
+    Term,
+    effect_source,
+    library_source,
+    source_digest,
+    terms_for,
+)
 from .transform import Transform
 
 #: Most terms a discovered effect holds.

@@ -45,9 +45,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
+
 from ..model import DEFAULT_FREE, Model
 from ..rig import RIG_KEYS
 from .least_squares import Prior, Solution, forward_difference, solve
@@ -183,7 +184,7 @@ def _local_fit_task(spec, free, anchor, channels, forced, z0, max_nfev):
     return res.x, float(res.cost), int(obj.nfev)
 
 
-def _stages_solver(res: "FitResult") -> dict:
+def _stages_solver(res: FitResult) -> dict:
     """One solver summary for a staged fit: converged when every stage converged."""
     bad = [s for s in res.stages if not s.get("converged", True)]
     return {"status": bad[0]["status"] if bad else 1, "converged": not bad,

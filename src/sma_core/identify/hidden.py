@@ -30,8 +30,6 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
-
 from ..model import Model
 from ..record import Record
 from ..rig import Rig

@@ -17,7 +17,7 @@ each step.
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 from ..effects import CANDIDATES, EffectLike, resolve_effect
 from ..model import DEFAULT_FREE, Model

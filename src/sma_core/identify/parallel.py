@@ -25,9 +25,10 @@ import multiprocessing
 import os
 import signal
 import threading
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any, Callable, Iterable, Iterator, Sequence
+from typing import Any
 
 from ..effects import EFFECTS
 from ..model import Model
@@ -225,7 +226,7 @@ class Pool:
             self._pool = None
             self._pids = None
 
-    def __enter__(self) -> "Pool":
+    def __enter__(self) -> Pool:
         return self
 
     def __exit__(self, exc_type, *exc) -> None:

@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import Callable, TextIO
+from collections.abc import Callable
+from typing import TextIO
 
 
 class Progress(str):
@@ -33,7 +34,7 @@ class Progress(str):
 
     def __new__(cls, text: str, *, stage: str = "", done: int | None = None,
                 total: int | None = None, candidate: str | None = None, elapsed: float = 0.0,
-                remaining: float | None = None) -> "Progress":
+                remaining: float | None = None) -> Progress:
         obj = super().__new__(cls, text)
         obj.stage, obj.done, obj.total, obj.candidate = stage, done, total, candidate
         obj.elapsed, obj.remaining = float(elapsed), remaining

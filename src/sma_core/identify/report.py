@@ -18,18 +18,19 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from ..files import atomic_directory, replaceable_output
+from . import plots
 from .compare import compare
 from .diagnose import BIC_VERDICT
 from .ladder import Ladder
 from .localise import EXCESS_OK
 from .problem import OUTPUTS, Data
-from . import plots
 
 REPORT_VERSION = 1
 

@@ -22,8 +22,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from .compare import Comparison
 from .statistics import integrated_time
 

@@ -39,7 +39,7 @@ import dataclasses
 import hashlib
 import re
 import textwrap
-from typing import Sequence
+from collections.abc import Sequence
 
 from ..effects.base import HOOKS, LINKS, Parameter
 

@@ -29,8 +29,7 @@ apart or a parameter is not identifiable, the experiment design
 from __future__ import annotations
 
 import dataclasses
-import math
-from typing import Callable, Sequence
+from collections.abc import Callable
 
 from ..effects import resolve_effect
 from .ladder import Ladder
@@ -112,7 +111,7 @@ def assess(ladder: Ladder) -> dict:
     reason = (f"no catalogue candidate is worth its parameters, yet the best model "
               f"({', '.join(last.effects) or 'baseline'}) leaves "
               + ", ".join(f"{c} {ex[c]:.1%}" for c in ex)
-              + f" of the variation unexplained beyond the noise (held-out fit "
+              + " of the variation unexplained beyond the noise (held-out fit "
               + ", ".join(f"{c} {fits[c]:.2f} %" for c in fits) + f"); the error is in {where}")
     if regime:
         reason += (f", and {regime['share_of_error']:.0%} of the {regime['channel']} error falls "

@@ -91,6 +91,7 @@ def wire_discovery(exp: WireExperiment, final, n_eff: float, bic_final: float,
     and scored with the ladder's BIC. Returns the report's ``discovery`` section and the
     source of the surviving effect (None when no term survives)."""
     from pathlib import Path
+
     from ..effects import resolve_effect
     from .diagnose import BIC_VERDICT, MIN_GAIN
     from .discovery import _names

@@ -34,16 +34,22 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 import numba
 import numpy as np
 
 from ..effects import CANDIDATES, Effect, EffectLike, Parameter, resolve_effect, resolve_effects
 from ..model import PAPER_PARAMETERS
-from ..phase import (COOLING, HEATING, branch_fraction, check_transformation_temperatures,
-                     initial_branch, reversal_constants)
+from ..phase import (
+    COOLING,
+    HEATING,
+    branch_fraction,
+    check_transformation_temperatures,
+    initial_branch,
+    reversal_constants,
+)
 from ..record import WireExperiment
 from ..rig import Rig
 from .compare import fit_percent
@@ -153,7 +159,7 @@ class WireModel:
     def __getitem__(self, name: str) -> float:
         return float(self.values[name])
 
-    def with_parameters(self, values: dict[str, float]) -> "WireModel":
+    def with_parameters(self, values: dict[str, float]) -> WireModel:
         return dataclasses.replace(self, values=dict(self.values, **values))
 
     def effect_vector(self, e: Effect) -> np.ndarray:
@@ -497,6 +503,7 @@ def wire_report(exp: WireExperiment, out_dir, *, effects: Sequence[EffectLike] =
     rep["discovery"], rep["experiment"], files = None, None, {}
     if gap["not_in_catalogue"]:
         import tempfile
+
         from .wire_gap import wire_discovery
         with tempfile.TemporaryDirectory(prefix="sma-wire-terms-") as tmp:
             rep["discovery"], src = wire_discovery(exp, fits[-1], rep["bic_method"]["n_eff"],

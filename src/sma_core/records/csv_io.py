@@ -12,8 +12,7 @@ import numpy as np
 
 from ..files import atomic_file
 from .table import CHUNK_ROWS, csv_rows, parse_numbers, read_table
-from .types import (CHANNELS, GAP_PERIODS, ON_GAP, Record, RecordError, Segment, check_required,
-                    find_gaps)
+from .types import CHANNELS, GAP_PERIODS, ON_GAP, Record, RecordError, Segment, check_required, find_gaps
 
 
 def _formatted(a: np.ndarray) -> list[str]:

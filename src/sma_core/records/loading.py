@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import csv
 import os
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
 from ..bag import read_bag
 from ..rig import load_rig
@@ -23,7 +23,7 @@ def _looks_like_bag(path: Path) -> bool:
 
 def _header_names(path: Path) -> list[str]:
     delim = sniff_delimiter(path)
-    with open(path, "r", encoding="utf-8-sig", newline="") as f:
+    with open(path, encoding="utf-8-sig", newline="") as f:
         first = f.readline()
     if delim == ",":
         return [h.strip() for h in next(csv.reader([first]), [])]

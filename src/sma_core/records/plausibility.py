@@ -52,7 +52,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -127,7 +127,7 @@ class Implausible:
         where.append(f"column {self.column!r}")
         return f"{', '.join(where)}: {self.reason}"
 
-    def error(self, others: Sequence["Implausible"] = ()) -> RecordError:
+    def error(self, others: Sequence[Implausible] = ()) -> RecordError:
         """A :class:`RecordError` at this place; ``others`` listed after it."""
         more = "".join(f"; also {o.describe()}" for o in others)
         return RecordError(self.reason + more, file=self.source, line=self.line,

@@ -55,7 +55,7 @@ def read_table(path: Path, split_rows, header_names_check, convert):
     huge file never holds all its cells as strings at once."""
     file = str(path)
     try:
-        f = open(path, "r", encoding="utf-8-sig", newline="")
+        f = open(path, encoding="utf-8-sig", newline="")
     except OSError as exc:
         raise RecordError(f"cannot read: {exc.strerror}", file=file) from exc
     parts: list[dict] = []
@@ -149,7 +149,7 @@ def extra_column(cells: list[str]) -> np.ndarray:
 
 def sniff_delimiter(path: Path) -> str | None:
     try:
-        with open(path, "r", encoding="utf-8-sig", newline="") as f:
+        with open(path, encoding="utf-8-sig", newline="") as f:
             first = f.readline()
     except OSError as exc:
         raise RecordError(f"cannot read: {exc.strerror}", file=path) from exc

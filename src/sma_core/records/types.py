@@ -36,7 +36,7 @@ import dataclasses
 import math
 import os
 import warnings
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -295,13 +295,13 @@ class Record:
         return "\n".join(lines)
 
     # --- selection ------------------------------------------------------------
-    def _take(self, index: np.ndarray, segments: Sequence[Segment], role=None) -> "Record":
+    def _take(self, index: np.ndarray, segments: Sequence[Segment], role=None) -> Record:
         return Record(self._t[index], {k: v[index] for k, v in self._channels.items()},
                       {k: v[index] for k, v in self._extra.items()}, segments=segments,
                       sources=self.sources, rig=self.rig, role=role if role else self.role,
                       meta=self.meta)
 
-    def _select(self, ranges: Sequence[tuple[Segment, int, int, str]], role=None) -> "Record":
+    def _select(self, ranges: Sequence[tuple[Segment, int, int, str]], role=None) -> Record:
         """Keep samples ``a:b`` of each listed segment (absolute indices)."""
         index, segs, pos = [], [], 0
         for seg, a, b, note in ranges:
@@ -317,16 +317,16 @@ class Record:
                               file=self.sources[0] if self.sources else None)
         return self._take(np.concatenate(index), segs, role)
 
-    def piece(self, k: int) -> "Record":
+    def piece(self, k: int) -> Record:
         """Segment ``k`` as a contiguous record."""
         seg = self.segments[k]
         return self._select([(seg, seg.start, seg.stop, "")])
 
-    def pieces(self) -> list["Record"]:
+    def pieces(self) -> list[Record]:
         """Every segment as its own contiguous record."""
         return [self.piece(k) for k in range(len(self.segments))]
 
-    def segment(self, t0: float, t1: float, piece: int | None = None) -> "Record":
+    def segment(self, t0: float, t1: float, piece: int | None = None) -> Record:
         """Samples with ``t0 <= t < t1`` (s), in every segment or in segment ``piece``.
 
         Refuses (ValueError) when ``piece`` is None and segments overlap in time
@@ -348,7 +348,7 @@ class Record:
         spans = sorted((s.t0, s.t1) for s in self.segments)
         return any(b[0] <= a[1] for a, b in zip(spans, spans[1:]))
 
-    def split(self, fraction: float = 0.7, *, at: float | None = None) -> tuple["Record", "Record"]:
+    def split(self, fraction: float = 0.7, *, at: float | None = None) -> tuple[Record, Record]:
         """Fit and held-out segments: ``(fit, held_out)``.
 
         Each segment is cut in time: its first ``fraction`` of duration goes to
@@ -373,7 +373,7 @@ class Record:
         return self._select(fit, "fit"), self._select(held, "held-out")
 
     # --- building -------------------------------------------------------------
-    def with_rig(self, rig) -> "Record":
+    def with_rig(self, rig) -> Record:
         out = self._take(np.arange(len(self)), self.segments)
         out.rig = rig
         return out
@@ -386,7 +386,7 @@ class Record:
         return out
 
     @classmethod
-    def from_columns(cls, columns: Mapping[str, Sequence], **kwargs) -> "Record":
+    def from_columns(cls, columns: Mapping[str, Sequence], **kwargs) -> Record:
         """A record from one mapping of ``t``, channels and extra columns."""
         if "t" not in columns:
             raise RecordError("missing required column", column="t")

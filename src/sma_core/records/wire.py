@@ -15,7 +15,6 @@ import numpy as np
 from .table import csv_rows, parse_numbers, read_table, sniff_delimiter
 from .types import RecordError, readonly
 
-
 #: Accepted header names of a wire test, per quantity.
 WIRE_COLUMNS: dict[str, tuple[str, ...]] = {
     "T": ("T", "Temperature"), "strain": ("strain", "Strain"), "stress": ("stress", "Stress"),
