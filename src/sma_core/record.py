@@ -16,16 +16,16 @@ from __future__ import annotations
 from .records.csv_io import read_csv, write_csv
 from .records.loading import load_record, record_kind
 from .records.types import (
-                            CHANNELS,
-                            GAP_PERIODS,
-                            ON_GAP,
-                            UNITS,
-                            Record,
-                            RecordError,
-                            RecordWarning,
-                            Segment,
-                            concat,
-                            find_gaps,
+    CHANNELS,
+    GAP_PERIODS,
+    ON_GAP,
+    UNITS,
+    Record,
+    RecordError,
+    RecordWarning,
+    Segment,
+    concat,
+    find_gaps,
 )
 from .records.wire import WIRE_COLUMNS, WireExperiment, WireTest, read_wire_test, read_wire_test_file
 

@@ -18,14 +18,14 @@ No module here imports ROS.
 """
 
 from .backend import (
-                      Backend,
-                      DeviceError,
-                      DeviceInfo,
-                      DeviceTimeout,
-                      DeviceUnavailable,
-                      ProtocolError,
-                      RawSample,
-                      SensorFault,
+    Backend,
+    DeviceError,
+    DeviceInfo,
+    DeviceTimeout,
+    DeviceUnavailable,
+    ProtocolError,
+    RawSample,
+    SensorFault,
 )
 from .channels import ChannelMap, ChannelMapError, default_map_path, dump_channel_map, load_channel_map
 from .device import Daq, Measurement, make_backend
