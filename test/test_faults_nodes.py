@@ -287,6 +287,11 @@ def test_any_start_order_comes_up_and_the_bag_keeps_every_run(start_executable, 
     took = (time.time_ns() - began) * 1e-9
     rec_proc = running['recorder']
     rec_proc.wait_for_log(r'first message on /sma/sample', timeout=60)
+    # This probe (nice 0) can be starved for a second beside the SCHED_FIFO nodes (a recorder
+    # catching up on the driver's history takes a core): it must have seen the recording, a
+    # sample arriving past recording_from + 1 s, before the window of runs seen closes.
+    probe.wait_for(lambda: probe.messages('sample', recording_from + 1.5e9), 60,
+                   'a sample arriving 1.5 s after the recorder began')
     # The first messages may be a driver's transient-local history: stop only once the
     # recorder has written a sample as new as the newest this probe has seen by now.
     stopped = time.time_ns()

@@ -77,22 +77,39 @@ def test_twin_predicts_every_sample_as_simulate_does(start_executable, tmp_path)
           f"{np.median(latency):.2f} ms, p99 {np.percentile(latency, 99):.2f} ms")
     assert states[0].model == 'baseline'
 
-    # the longest free run, up to the first sample the twin saw that the recorder lacks
+    # The longest free run. The recorder may have matched the twin's publisher after the
+    # twin's first predictions: the run began ``index`` samples before its first state in the
+    # bag, at the sample the twin started from (if the twin lost none upstream before it).
     runs = np.array([s.run for s in states])
-    r = np.bincount(runs).argmax()
-    idx = np.flatnonzero(runs == r)
-    held = np.isin(tseq[idx], seq)
-    idx = idx[:np.argmin(held)] if not held.all() else idx
+    idx = np.flatnonzero(runs == np.bincount(runs).argmax())
+    first = states[idx[0]]
+    s0 = int(first.sequence) - int(first.index)
+    assert first.index == 0 or counts['lost_upstream'] == 0, (
+        f"the run's first {first.index} predictions are not in the bag and the twin lost "
+        f"{counts['lost_upstream']} samples upstream: its start is unknown")
+    # up to the first sample the twin lost upstream (its index stops following the sequence)
+    index = np.array([states[i].index for i in idx], dtype=np.int64)
+    follows = index == tseq[idx] - s0
+    idx = idx[:np.argmin(follows)] if not follows.all() else idx
+    # and up to the first sample of the run the recorder lacks
+    wanted = np.arange(s0, tseq[idx[-1]] + 1) if idx.size else np.array([], dtype=np.int64)
+    held = np.isin(wanted, seq)
+    if not held.all():
+        idx = idx[tseq[idx] < wanted[np.argmin(held)]]
     assert idx.size >= 500, f'a run of {idx.size} samples: too short to compare'
-    rows = np.searchsorted(seq, tseq[idx])
+    rows = np.searchsorted(seq, np.arange(s0, tseq[idx[-1]] + 1))
     stamps = rec.meta['t0_ns'] + np.rint(rec.t * 1e9).astype(np.int64)
     t = (stamps[rows] - stamps[rows[0]]) * 1e-9
     tr = simulate(Model(rec.rig), t, currents=(rec['i_a'][rows], rec['i_b'][rows]),
                   theta0=rec['theta'][rows[0]], T0=(rec['T_a'][rows[0]], rec['T_b'][rows[0]]))
+    at = tseq[idx] - s0                      # each compared state's row in the simulation
+    rows = rows[at]
     theta_hat = np.array([states[i].theta_hat for i in idx])
     ta_hat = np.array([states[i].temperature_a_hat for i in idx])
-    assert np.max(np.abs(theta_hat - tr['theta_meas'])) <= 1e-9
-    assert np.max(np.abs(ta_hat - tr['T_a_meas'])) <= 1e-7
+    print(f'compared {idx.size} predictions of run {first.run} (it began {first.index} samples '
+          'before its first state in the bag)')
+    assert np.max(np.abs(theta_hat - tr['theta_meas'][at])) <= 1e-9
+    assert np.max(np.abs(ta_hat - tr['T_a_meas'][at])) <= 1e-7
     err = np.array([states[i].theta_error for i in idx])
     assert np.array_equal(err, rec['theta'][rows] - theta_hat)
     assert math.isfinite(states[idx[-1]].theta_fit_percent)

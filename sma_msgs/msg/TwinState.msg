@@ -8,6 +8,7 @@ std_msgs/Header header          # stamp: the sample's stamp (the instant predict
 uint64 sequence                 # the sample's sequence
 string model                    # the model run: "baseline" or the report.json it was read from
 uint32 run                      # free run (0, 1, ...): a driver restart or a gap starts a new one
+uint32 index                    # the sample's place in its free run: 0 for the sample the run started from
 
 # measured (the sample), predicted (the model on the measured currents), error = measured - predicted
 float64 theta                   # rad

@@ -76,6 +76,7 @@ class TwinTopics:
         s.header.stamp = msg.header.stamp
         s.sequence = msg.sequence
         s.run = step.run
+        s.index = step.index
         s.window = window
         for names, y, p, e, f in zip(_FIELDS, (msg.theta, msg.torque, msg.temperature_a,
                                                msg.temperature_b), step.predicted, step.error,
