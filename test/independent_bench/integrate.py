@@ -30,7 +30,8 @@ from .plant import Plant
 #: Relative tolerance of solve_ivp, and absolute tolerances per state kind.
 RTOL = 1e-8
 ATOL = {'theta': 1e-9, 'omega': 1e-8, 'T': 1e-7}
-#: |net heat| (W/m) below which a segment start is not a reversal (the wire is at rest).
+#: |net heat| (W/m) below which a wire is at rest: no reversal at a segment start, and a
+#: reversal inside one only once the net heat has passed this far through 0.
 HEAT_EPS = 1e-9
 
 
@@ -76,10 +77,15 @@ class _Segment:
         return self._eval(y)[0]
 
     def _event(self, w):
+        # A heating wire ends its branch when its net heat falls through -HEAT_EPS, a cooling
+        # one when it rises through +HEAT_EPS: a wire settling at its heat balance (net heat
+        # -> 0) would otherwise cross 0 back and forth on round-off (1e-16 W/m), a reversal
+        # each time at the same instant, and the integration would never end.
+        eps = HEAT_EPS if self.branches[w].heating else -HEAT_EPS
+
         def ev(t, y):
-            return self._eval(y)[1][w].heat
+            return self._eval(y)[1][w].heat + eps
         ev.terminal = True
-        # a heating wire ends its branch when its net heat falls through 0, a cooling one when it rises
         ev.direction = -1.0 if self.branches[w].heating else 1.0
         return ev
 
