@@ -4,7 +4,7 @@ The recorder runs as a process; goals are sent by the ``fit`` client executable 
 rclpy ActionClient, as the README shows it) as processes of their own. A first goal
 (the fastest the goal offers: ``mode fit``, a 4 s record) must send feedback with a
 stage and k of N, succeed, and name a report directory holding report.json; a second
-goal, cancelled (SIGINT to its client, which asks the server to cancel) after its first
+goal (a diagnosis, long enough to be cancelled mid-job), cancelled (SIGINT to its client, which asks the server to cancel) after its first
 feedback, must end CANCELED within a few seconds and leave neither its report
 directory nor a temporary directory; a goal sent while one runs is rejected; a recorder
 stopped (SIGINT) during a goal ends it aborted, its worker pool gone with it. All in a
@@ -80,7 +80,9 @@ def test_fit_action_feedback_result_cancel_and_one_goal_at_a_time(start_executab
     assert json.loads((report / 'report.json').read_text())['baseline']['parameters']
 
     out = tmp_path / 'cancelled_fit'
-    second = start_executable('sma_identification', 'fit', str(short_bag), '--mode', 'fit',
+    # A diagnosis (every candidate refitted: tens of seconds), so the cancel lands mid-job: a
+    # 4 s fit was over before the rejected client below had started (CI, a loaded machine).
+    second = start_executable('sma_identification', 'fit', str(short_bag), '--mode', 'diagnose',
                               '--out-dir', str(out), '--ros-args', *NS)
     second.wait_for_log(r'(?m)^feedback ', timeout=120)
     # While it runs, a third goal is rejected (one fit at a time: it uses every core).
@@ -106,7 +108,7 @@ def test_fit_action_feedback_result_cancel_and_one_goal_at_a_time(start_executab
     # ends aborted (the client told why), the recorder exits 0 leaving no process of its
     # group, and nothing is written.
     out4 = tmp_path / 'shutdown_fit'
-    fourth = start_executable('sma_identification', 'fit', str(short_bag), '--mode', 'fit',
+    fourth = start_executable('sma_identification', 'fit', str(short_bag), '--mode', 'diagnose',
                               '--out-dir', str(out4), '--timeout', '10', '--ros-args', *NS)
     fourth.wait_for_log(r'(?m)^feedback ', timeout=120)
     recorder.send_signal(signal.SIGINT)
