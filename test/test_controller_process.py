@@ -148,10 +148,39 @@ def test_bad_parameter_values_are_refused_with_their_reason(start_executable, pr
     assert probe.get_parameter('position.smc.k_sm') != 100.0
 
 
-def test_a_bad_start_up_value_stops_the_node_with_its_reason(start_executable):
-    ctrl = start_executable('sma_control', 'controller', '--ros-args', '-p', 'law:=pid')
+@pytest.mark.parametrize('value, name', [('law:=pid', 'law'),
+                                         ('cpu_affinity:=[4096]', 'cpu_affinity'),
+                                         ('fifo_priority:=120', 'fifo_priority')])
+def test_a_bad_start_up_value_stops_the_node_with_its_reason(start_executable, value, name):
+    ctrl = start_executable('sma_control', 'controller', '--ros-args', '-p', 'rig:=default',
+                            '-p', value)
     assert ctrl.wait(timeout=60) == 2
-    assert 'law' in ctrl.read_log()
+    log = ctrl.read_log()
+    assert f'parameter {name}' in log and 'Traceback' not in log, log
+
+
+def test_the_real_time_knobs_are_in_force_or_refused_with_the_reason(start_executable):
+    """cpu_affinity, fifo_priority and lock_memory (sma_ros.realtime), as the kernel sees the
+    running controller: its CPUs, the scheduler of every thread, its locked memory; or, where
+    the system refuses one (no CAP_SYS_NICE, no memlock limit), the reason in the log."""
+    cpu = sorted(os.sched_getaffinity(0))[-1]
+    ctrl = start_executable('sma_control', 'controller', '--ros-args', '-p', 'rig:=default',
+                            '-p', f'cpu_affinity:=[{cpu}]', '-p', 'fifo_priority:=2',
+                            '-p', 'lock_memory:=true')
+    ctrl.wait_for_log(r'control at 500 Hz', timeout=60)
+    log = ctrl.read_log()
+    status = dict(line.split(':', 1) for line in
+                  pathlib.Path(f'/proc/{ctrl.pid}/status').read_text().splitlines() if ':' in line)
+    assert status['Cpus_allowed_list'].strip() == str(cpu), status['Cpus_allowed_list']
+    policies = {os.sched_getscheduler(int(t)) for t in os.listdir(f'/proc/{ctrl.pid}/task')}
+    if 'real time: fifo_priority 2:' in log:
+        assert policies == {os.SCHED_OTHER}, log
+    else:
+        assert 'SCHED_FIFO priority 2' in log and policies == {os.SCHED_FIFO}, (policies, log)
+    if 'real time: lock_memory:' in log:
+        assert int(status['VmLck'].split()[0]) == 0, log
+    else:
+        assert int(status['VmLck'].split()[0]) > 50_000, status['VmLck']  # kB: the whole process
 
 
 def _publish_samples(probe, seconds, theta=0.0, T=38.7, rate=500.0):

@@ -28,3 +28,5 @@
     reference.sweep_duration: 20.0
     reference.topic: sma/reference
     executor: events
+    fifo_priority: 0
+    lock_memory: false

@@ -43,6 +43,7 @@ from sma_ros.parameters import declare
 from sma_ros.parameters import on_change
 from sma_ros.polled import PolledSubscription
 from sma_ros.qos import profile
+from sma_ros.realtime import apply as apply_realtime
 from sma_ros.rig_listener import RigListener
 from sma_ros.runner import run
 from std_msgs.msg import Float64
@@ -90,6 +91,7 @@ class ControllerNode(Node):
         self._state_pub = self.create_publisher(ControllerState, contract.CONTROLLER_STATE_TOPIC,
                                                 profile(contract.STATE_QOS))
         self._was_safe = None
+        apply_realtime(self, p)   # after the warm-up's compile, before the loop
         qos = profile(contract.SAMPLE_QOS)
         if self.sim_time:
             self.create_subscription(Sample, contract.SAMPLE_TOPIC, self._on_sample, qos)

@@ -11,6 +11,7 @@ from sma_core.control.references import KINDS
 from sma_core.rig import load_rig
 from sma_ros.parameters import Param
 from sma_ros.parameters import STRING_ARRAY
+from sma_ros.realtime import REALTIME
 
 LIVE = ' May change live.'
 REFERENCE = {  # reference generator parameters: name -> (default, description, range)
@@ -47,4 +48,5 @@ CONTROLLER = (
     Param('executor', 'events', 'Executor: events (rclpy.experimental.EventsExecutor, the better '
           'one in the loop benchmark, docs/control.md) or single.', read_only=True,
           choices=('events', 'single')),
+    *REALTIME,
 )

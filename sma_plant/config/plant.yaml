@@ -18,4 +18,6 @@
     lockstep: true
     lockstep_timeout: 1.0
     publish_mirrors: true
+    fifo_priority: 0
+    lock_memory: false
     diagnostics_period: 1.0

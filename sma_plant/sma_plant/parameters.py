@@ -15,6 +15,7 @@ from sma_core.safety import SAFETY_BOUNDS
 from sma_core.simulate import DEFAULT_DT_MAX
 from sma_ros.parameters import Param
 from sma_ros.parameters import STRING_ARRAY
+from sma_ros.realtime import REALTIME
 
 LIVE = ' May change live.'
 #: The safety thresholds, checked together (sma_core.safety.SafetyLimits).
@@ -73,6 +74,7 @@ PLANT = (
           + LIVE, range=(1e-3, 60.0)),
     Param('publish_mirrors', True, 'Publish the standard-message mirrors besides sma/sample.'
           + LIVE),
+    *REALTIME,
     Param('diagnostics_period', 1.0, 'Period of /diagnostics, wall s.', range=(0.1, 60.0),
           read_only=True),
 )

@@ -35,6 +35,7 @@ from sma_ros.parameters import on_change
 from sma_ros.parameters import Param
 from sma_ros.polled import PolledSubscription
 from sma_ros.qos import profile
+from sma_ros.realtime import apply as apply_realtime
 from sma_ros.runner import run
 
 from .parameters import LIMITS
@@ -47,6 +48,7 @@ class PlantNode(Node):
     def __init__(self, **kwargs):
         super().__init__('plant', **kwargs)
         c = declare(self, TABLE)
+        self.realtime = {n: c[n] for n in ('cpu_affinity', 'fifo_priority', 'lock_memory')}
         if c['real_time'] and self.get_parameter('use_sim_time').value:
             raise ConfigurationError(
                 'parameter use_sim_time: true is refused with real_time:=true: the plant is a '
@@ -137,6 +139,7 @@ class PlantNode(Node):
 
 
 def _loop(node, stop):
+    apply_realtime(node, node.realtime)
     node.get_logger().info(f'publishing {node.description}')
     node.loop.run(stop)
 

@@ -6,7 +6,9 @@ controller, a DAQ driver), each one optional and each reported:
 - ``cpu_affinity``: the CPUs the process may run on (``os.sched_setaffinity``),
   e.g. one core kept for the loop with ``isolcpus`` on the kernel command line;
 - ``fifo_priority``: 1..99 puts the process under ``SCHED_FIFO`` at that priority
-  (``os.sched_setscheduler``): it preempts every normal process. Needs
+  (``os.sched_setscheduler``, every thread it has and so every thread it makes:
+  the middleware's threads deliver the samples the loop waits for): it preempts
+  every normal process. Needs
   CAP_SYS_NICE or an ``rtprio`` limit (``/etc/security/limits.conf``); refused
   otherwise, with the reason, and the process runs on under SCHED_OTHER;
 - ``lock_memory``: ``mlockall(MCL_CURRENT | MCL_FUTURE)`` (libc through ctypes:
@@ -26,6 +28,7 @@ import ctypes
 import ctypes.util
 import dataclasses
 import os
+import threading
 from collections.abc import Sequence
 
 FIFO_PRIORITIES = (1, 99)
@@ -59,6 +62,16 @@ def check(cpu_affinity: Sequence[int] = (), fifo_priority: int = 0) -> None:
                          "(0 = leave the normal scheduler)")
 
 
+def _threads() -> list[int]:
+    """This process's thread ids (Linux: /proc/self/task), the calling thread first."""
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        return [0]
+    own = threading.get_native_id()
+    return [0] + [t for t in tids if t != own]
+
+
 def _mlockall() -> str | None:
     """None when memory is locked, else the reason it is not."""
     name = ctypes.util.find_library("c")
@@ -86,7 +99,8 @@ def apply(cpu_affinity: Sequence[int] = (), fifo_priority: int = 0,
             out.refused.append(f"cpu_affinity {cpus}: {exc.strerror}")
     if fifo_priority:
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(fifo_priority)))
+            for tid in _threads():
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(int(fifo_priority)))
             out.scheduler = f"SCHED_FIFO priority {int(fifo_priority)}"
         except (OSError, AttributeError) as exc:
             out.scheduler = "SCHED_OTHER (unchanged)"

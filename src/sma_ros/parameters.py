@@ -30,6 +30,10 @@ class ConfigurationError(ValueError):
 
 #: ``Param.default`` of a string array whose default is empty (rclpy cannot type ``[]``).
 STRING_ARRAY = Parameter.Type.STRING_ARRAY
+#: ``Param.default`` of an integer array whose default is empty.
+INTEGER_ARRAY = Parameter.Type.INTEGER_ARRAY
+#: Each empty-array default and the Python type of its items.
+_ARRAYS = {STRING_ARRAY: str, INTEGER_ARRAY: int}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,11 +93,12 @@ def declare(node, table) -> dict:
             value = None
         except TypeError as error:
             raise ConfigurationError(f'parameter {p.name}: wrong type: {error}') from None
-        if p.default is STRING_ARRAY:
+        item = _ARRAYS.get(p.default) if isinstance(p.default, Parameter.Type) else None
+        if item is not None:
             value = list(value or [])
-            if not all(isinstance(v, str) for v in value):
-                raise ConfigurationError(f'parameter {p.name}: must be a list of strings, '
-                                         f'got {value!r}')
+            if not all(isinstance(v, item) and not isinstance(v, bool) for v in value):
+                raise ConfigurationError(f'parameter {p.name}: must be a list of '
+                                         f'{item.__name__}s, got {value!r}')
         try:
             p.validate(value)
         except ValueError as error:
@@ -127,14 +132,14 @@ def on_change(node, table, *, check: Callable[[dict], None] | None = None,
             lambda parameters: apply({q.name: q.value for q in parameters}))
 
 
-__all__ = ['ConfigurationError', 'Param', 'STRING_ARRAY', 'declare', 'defaults', 'on_change',
-           'parameter_file']
+__all__ = ['ConfigurationError', 'INTEGER_ARRAY', 'Param', 'STRING_ARRAY', 'declare', 'defaults',
+           'on_change', 'parameter_file']
 
 
 def defaults(table) -> dict:
     """The start-up defaults of a table, as a ``ros__parameters`` file holds them (a string
     array whose default is empty is left out: a parameter file cannot type ``[]``)."""
-    return {p.name: p.default for p in table if p.default is not STRING_ARRAY}
+    return {p.name: p.default for p in table if not isinstance(p.default, Parameter.Type)}
 
 
 def parameter_file(table, node: str, package: str) -> str:

@@ -59,3 +59,35 @@ def test_wrong_values_are_refused_naming_them():
         realtime.check(cpu_affinity=[(os.cpu_count() or 1) + 3])
     with pytest.raises(ValueError, match="1..99"):
         realtime.check(fifo_priority=120)
+
+
+THREADS = """
+import json, os, sys, threading
+sys.path.insert(0, {src!r})
+from sma_core import realtime
+started, stop = threading.Event(), threading.Event()
+def idle():
+    started.set()
+    stop.wait()
+t = threading.Thread(target=idle)
+t.start()
+started.wait()
+a = realtime.apply(fifo_priority=3)
+names = {{os.SCHED_OTHER: "SCHED_OTHER", os.SCHED_FIFO: "SCHED_FIFO"}}
+print(json.dumps({{"refused": a.refused, "thread": names.get(os.sched_getscheduler(t.native_id)),
+                  "priority": os.sched_getparam(t.native_id).sched_priority}}))
+stop.set()
+"""
+
+
+def test_fifo_priority_covers_the_threads_the_process_has():
+    """The middleware's threads (started before the knob is applied) deliver the samples the
+    loop waits on: they get the priority too."""
+    out = subprocess.run([sys.executable, "-c", THREADS.format(src=SRC)], capture_output=True,
+                         text=True, timeout=60, check=True)
+    r = json.loads(out.stdout)
+    if r["refused"]:
+        assert "fifo_priority 3" in r["refused"][0]
+        assert r["thread"] == "SCHED_OTHER"
+    else:
+        assert (r["thread"], r["priority"]) == ("SCHED_FIFO", 3)

@@ -351,6 +351,10 @@ def loop_timing(args) -> dict:
         extra += ["-p", f"reference.amplitude:={math.radians(10.0)}"]
     else:
         extra += ["-p", "reference.amplitude:=0.0035"]
+    for assignment in args.param or []:
+        if ":=" not in assignment or not assignment.split(":=", 1)[0]:
+            raise UsageError(f"--param {assignment!r}: give NAME:=VALUE (a controller parameter)")
+        extra += ["-p", assignment]
     runs = {}
     for ex in executors:
         print(f"loop timing: {ex} executor, {args.duration:g} s ...", file=sys.stderr, flush=True)
@@ -363,6 +367,7 @@ def loop_timing(args) -> dict:
     best = min(runs, key=lambda k: (runs[k]["period_error_ms"]["p99"], runs[k]["missed_periods"]))
     result = {"experiment": "loop-timing", "duration_s": args.duration, "law": args.law,
               "mode": args.mode, "with_plant": not args.no_plant,
+              "controller_parameters": list(args.param or []),
               "load_average": list(os.getloadavg()), "cpu_count": os.cpu_count(),
               "runs": runs, "better": best, **runs[best],
               "targets_definition": "mean rate within 0.5 % of nominal; p99 period error < 1 ms"}
@@ -478,6 +483,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="controlled output: position (theta) or torque (T_l = k_load theta, needs a rig with k_load > 0, e.g. --rig torque); default position")
     t.add_argument("--frequency", type=float, default=0.5, help="reference sine, Hz")
     t.add_argument("--no-plant", action="store_true", help="controller alone (safe state)")
+    t.add_argument("--param", action="append", metavar="NAME:=VALUE",
+                   help="a controller parameter, e.g. fifo_priority:=50 or cpu_affinity:=[1] "
+                        "(repeatable)")
     t.add_argument("--out", required=True)
     pr = sub.add_parser("profile", help="play a t,u command profile open-loop on the simulated "
                                         "bench (as sma-identify design writes it); record.csv")
