@@ -16,6 +16,7 @@
     real_time: true
     time_scale: 0.0
     lockstep: true
+    lockstep_readers: 1
     lockstep_timeout: 1.0
     publish_mirrors: true
     fifo_priority: 0

@@ -70,6 +70,9 @@ PLANT = (
           'possible.' + LIVE, range=(0.0, 1000.0)),
     Param('lockstep', True, 'With real_time:=false: each tick waits for the command answering '
           'the previous sample while a command publisher is matched.' + LIVE),
+    Param('lockstep_readers', 1, 'With lockstep: sim time is held until this many readers of '
+          'sma/sample are matched (and a command writer); a recorder beside the client '
+          'makes it 2, so it misses no sample of the start.', range=(1, 100), read_only=True),
     Param('lockstep_timeout', 1.0, 'Longest wait of a lockstep tick for its command, wall s.'
           + LIVE, range=(1e-3, 60.0)),
     Param('publish_mirrors', True, 'Publish the standard-message mirrors besides sma/sample.'

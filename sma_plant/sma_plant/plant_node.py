@@ -99,7 +99,8 @@ class PlantNode(Node):
 
     def _peers_matched(self):
         return (self.commands.publisher_count() > 0
-                and self.topics.sample_pub.get_subscription_count() > 0)
+                and self.topics.sample_pub.get_subscription_count()
+                >= self.get_parameter('lockstep_readers').value)
 
     def _publish(self, sample):
         if self._clock_pub is not None:  # /clock just before the sample of the same time

@@ -63,6 +63,7 @@ PLOT_CHANNELS = (("u", "u (-)"), ("i_a", "i_a (A)"), ("i_b", "i_b (A)"), ("theta
 #: What the recorder's and the command source's logs say (their own formats).
 NEWEST = r"newest sample stamp (\d+)\.(\d{9})"
 PLAYED = r"profile played: last sample stamp (\d+)\.(\d{9})"
+STARTED = r"drive enabled at sequence (\d+)"
 
 
 class BenchError(RuntimeError):
@@ -170,7 +171,8 @@ def plant_arguments(args) -> list[str]:
         "command_timeout": repr(BENCH_COMMAND_TIMEOUT),
     }
     if args.fast:
-        params.update(time_scale="0.0", lockstep="true", publish_mirrors="false")
+        params.update(time_scale="0.0", lockstep="true", publish_mirrors="false",
+                      lockstep_readers="2")    # the command source and the recorder
     params["rig"] = str(rig_path(args.rig).resolve())
     if args.effects:
         params["effects"] = _ros_list(args.effects)
@@ -218,9 +220,10 @@ def _stamp(found: list) -> int:
     return int(sec) * 1_000_000_000 + int(nsec)
 
 
-def run_processes(args, workdir: Path, bag: Path) -> float:
+def run_processes(args, workdir: Path, bag: Path) -> tuple[float, int]:
     """Recorder, plant and command source as processes, until the profile is played and the
-    recorder holds all of it; then the bag finalised. Returns the wall time of the run, s."""
+    recorder holds all of it; then the bag finalised. Returns the wall time of the run, s, and
+    the sequence number of the run's first sample (the command source's start)."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     # A guard against a hang, not a speed test: lockstep ran 1.2x real time on a quiet
     # machine and under 0.5x at load 13.
@@ -241,6 +244,7 @@ def run_processes(args, workdir: Path, bag: Path) -> float:
         procs["plant"] = _start("plant", plant_arguments(args), workdir, env)
         procs["command_source"] = _start("command_source", source, workdir, env)
         played = _stamp(_wait_for(workdir, "command_source", PLAYED, timeout, procs))
+        first = int(_wait_for(workdir, "command_source", STARTED, 1.0, procs)[0])
         wall = time.monotonic() - t0
         # The recorder holds every sample once its progress names one at least that new.
         deadline = time.monotonic() + 120.0
@@ -256,23 +260,26 @@ def run_processes(args, workdir: Path, bag: Path) -> float:
         if not (bag / "metadata.yaml").is_file():
             raise BenchError(f"the recorder did not finalise {bag}:\n"
                              f"{_tail(workdir / 'recorder.log')}")
-        return wall
+        return wall, first
     finally:
         for proc in procs.values():
             if proc.poll() is None:
                 stop(proc)
 
 
-def bag_to_record(bag: Path, duration: float):
-    """The run in the bag: its drive-enabled stretch of ``duration`` s from the first enabled
-    sample (t from 0), with the bag's rig; and facts about the whole recording."""
+def bag_to_record(bag: Path, duration: float, first: int):
+    """The run in the bag: ``duration`` s from the sample of sequence number ``first`` (where
+    the command source started the profile; t from 0), with the bag's rig; and facts about
+    the whole recording. BenchError if the bag lacks that sample or the drive was cut."""
     from ..bag import read_bag
     from ..record import Record
     whole = read_bag(bag, on_gap="split")
-    enabled = np.flatnonzero(whole["safety"] == 0)
-    if enabled.size < 2:
-        raise BenchError(f"the drive was never enabled in {bag}")
-    t0 = float(whole.t[enabled[0]])
+    start = np.flatnonzero(whole["sequence"] == first)
+    if start.size != 1:
+        held = whole["sequence"]
+        raise BenchError(f"{bag} lacks the run's first sample (sequence {first}; it holds "
+                         f"{int(held[0])} to {int(held[-1])}): the recorder missed the start")
+    t0 = float(whole.t[start[0]])
     run = whole.segment(t0, t0 + duration - 0.5 * whole.sample_period)
     cut = int(np.count_nonzero(run["safety"] != 0))
     if cut:
@@ -339,8 +346,8 @@ def main(argv=None) -> int:
         print(f"sma bench: plant at {args.rate:g} Hz, {mode}, effects {args.effects or 'none'} "
               f"(hidden from the fitter), {args.command} for {args.duration:g} s; recorder, "
               f"plant and command source as processes", file=sys.stderr)
-        wall = run_processes(args, workdir, bag)
-        record, facts = bag_to_record(bag, args.duration)
+        wall, first = run_processes(args, workdir, bag)
+        record, facts = bag_to_record(bag, args.duration, first)
         csv_path = write_csv(record, args.out / "record.csv")
         title = f"simulated plant, {args.command}, effects {args.effects or 'none'}, {mode}"
         png_path = plot_channels(record, args.out / "channels.png", title)
