@@ -21,7 +21,10 @@ Figures, written to the JSON file and printed:
   plant's own late ticks and lateness (from /diagnostics), commands per sample;
 * memory: resident size of each process (plant, controller, recorder, this
   watcher) every ``--every`` s; first, last, max and the slope over the second
-  half (MB/min);
+  half (MB/min); and where it lives (``/proc/PID/smaps``, resident MB by kind of
+  mapping: the brk heap, anonymous mappings (malloc's thread arenas, numba's and
+  Python's pools), shared memory (Fast DDS's /dev/shm segments), libraries,
+  other files, stacks), so a step names the region that grew;
 * safety: events injected / events seen, every sample checked (a reading
   above the limit without the bit, a cut with a current on, an enabled sample
   with u out of range, and the watchdog: STALE_COMMAND exactly when no new
@@ -65,6 +68,39 @@ def rss_mb(pid):
     except OSError:
         pass
     return float('nan')
+
+
+def region_of(path):
+    """The kind of a mapping in /proc/PID/smaps, by its path."""
+    if not path:
+        return 'anonymous'
+    if path == '[heap]':
+        return 'heap'
+    if path.startswith('[stack'):
+        return 'stack'
+    if path.startswith('/dev/shm'):
+        return 'shared memory'
+    if path.startswith('['):
+        return 'other'
+    if '.so' in Path(path).name:
+        return 'libraries'
+    return 'files'
+
+
+def regions_mb(pid):
+    """Resident MB of process ``pid`` by kind of mapping (:func:`region_of`)."""
+    out, region = {}, 'other'
+    try:
+        with open(f'/proc/{pid}/smaps') as f:
+            for line in f:
+                head = line.split(None, 5)
+                if len(head) >= 5 and '-' in head[0] and not head[0].endswith(':'):
+                    region = region_of(head[5].strip() if len(head) == 6 else '')
+                elif line.startswith('Rss:'):
+                    out[region] = out.get(region, 0.0) + int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return out
 
 
 def slope_mb_per_min(series):
@@ -326,6 +362,7 @@ def main():
     t0 = time.monotonic()
     n0, c0, gaps0 = watcher.n, watcher.n_commands, watcher.gaps
     memory = {k: [] for k in (*procs, 'watcher')}
+    regions = {k: [] for k in procs}
     events = []
     next_mem = next_event = 0.0
     kind = 0
@@ -337,6 +374,7 @@ def main():
             if elapsed >= next_mem:
                 for name, p in procs.items():
                     memory[name].append((elapsed, rss_mb(p.pid)))
+                    regions[name].append((elapsed, regions_mb(p.pid)))
                 memory['watcher'].append((elapsed, rss_mb(os.getpid())))
                 next_mem += args.every
             if elapsed >= next_event and elapsed > min(30.0, args.duration / 4):
@@ -385,6 +423,9 @@ def main():
                           'max': max(x for _, x in v) if v else None,
                           'slope_mb_per_min_second_half': slope_mb_per_min(v),
                           'series': v} for k, v in memory.items()},
+        'memory_regions_mb': {k: {'first': v[0][1] if v else None,
+                                  'last': v[-1][1] if v else None, 'series': v}
+                              for k, v in regions.items()},
         'recorder_exit': rec_rc, 'bag_samples': len(rec), 'bag_segments': len(rec.segments),
         'bag_lost_by_sequence': rec.meta.get('lost_samples'),
         'bag_sequence_contiguous': bool(np.all(np.diff(seq) == 1)),
@@ -398,6 +439,11 @@ def main():
                 print(f"memory {name}: first {m['first']:.1f} MB, last {m['last']:.1f} MB, max "
                       f"{m['max']:.1f} MB, slope (2nd half) {m['slope_mb_per_min_second_half']:.3f} "
                       "MB/min")
+        elif k == 'memory_regions_mb':
+            for name, m in v.items():
+                kinds = sorted(set(m['first'] or {}) | set(m['last'] or {}))
+                print(f'regions {name}: ' + ', '.join(
+                    f"{r} {m['first'].get(r, 0):.1f} -> {m['last'].get(r, 0):.1f}" for r in kinds))
         elif k != 'events':
             print(f'{k}: {v}')
     print(f'figures in {args.out}')
