@@ -12,7 +12,9 @@ CSV file (``--profile experiment.csv``, what the discovery writes). When the
 profile is played it stops them and writes, in ``--out DIR``:
 
 - ``bag/``: the recording, a rosbag2 bag (MCAP) as ``ros2 bag info`` reads it;
-- ``record.csv``: its drive-enabled stretch of ``--duration`` s, in the format of
+- ``record.csv``: the run, ``--duration`` s from the sample the command source
+  started the profile at (the bag must hold it: faster than real time the plant
+  waits for the recorder as well, ``lockstep_readers:=2``), in the format of
   ``shared/spec/data-format.md`` (t from 0);
 - ``channels.png``: one subplot per channel, units on the axes;
 - ``diagnosis/``: the diagnosis of the bag (``sma_core.identify.api.diagnose``,
