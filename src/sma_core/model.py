@@ -28,7 +28,7 @@ import numpy as np
 from .effects import Effect, EffectLike, Parameter, resolve_effects
 from .effects.base import parameter_table
 from .phase import check_transformation_temperatures
-from .rig import RIG_CONSTANTS, RIG_KEYS, Rig, RigError
+from .rig import FITTED_RIG, RIG_CONSTANTS, RIG_KEYS, Rig, RigError
 
 #: The paper's identified parameters (values of the source paper, section 5).
 PAPER_PARAMETERS: tuple[Parameter, ...] = (
@@ -41,8 +41,10 @@ PAPER_PARAMETERS: tuple[Parameter, ...] = (
     Parameter("c", 0.0112, 1e-5, 1.0, "N*m*s", "shaft viscous damping, paper"),
 )
 PAPER_NAMES: tuple[str, ...] = tuple(p.name for p in PAPER_PARAMETERS)
-#: The parameters a fit frees by default: the ones the paper identified.
-DEFAULT_FREE: tuple[str, ...] = PAPER_NAMES
+#: The parameters a fit frees by default: the ones the paper identified, and the rig constants a
+#: lab knows only to a few percent (:data:`sma_core.rig.FITTED_RIG`; each fitted with its
+#: tolerance as a prior, :mod:`sma_core.identify.rig_prior`).
+DEFAULT_FREE: tuple[str, ...] = PAPER_NAMES + FITTED_RIG
 N_BASELINE = len(PAPER_PARAMETERS) + len(RIG_CONSTANTS)
 
 
@@ -159,9 +161,13 @@ class Model:
         keep_values = {n: self[n] for n in self.names if n.split(".")[0] not in drop}
         return Model(self.rig, kept, keep_values)
 
+    def default_free(self) -> tuple[str, ...]:
+        """:data:`DEFAULT_FREE` less the rig constants the rig file states exact (tolerance 0)."""
+        return tuple(n for n in DEFAULT_FREE if n not in RIG_KEYS or self.rig.tolerance(n) > 0)
+
     def rig_with_values(self) -> Rig:
-        """The rig with the model's (possibly fitted) rig constants."""
-        return Rig.from_mapping({k: self[k] for k in RIG_KEYS}, source=self.rig.source)
+        """The rig with the model's (possibly fitted) rig constants (source and tolerances kept)."""
+        return self.rig.replace(**{k: self[k] for k in RIG_KEYS})
 
     # ------------------------------------------------------------------
     def _copy(self) -> Model:

@@ -7,6 +7,7 @@ from sma_core.identify.compare import compare
 from sma_core.identify.fit import fit
 from sma_core.identify.hidden import EXPERIMENTS, HiddenExperiment, hidden_record
 from sma_core.identify.problem import Data
+from sma_core.identify.rig_prior import findings
 from sma_core.model import DEFAULT_FREE, Model
 from sma_core.record import Record
 
@@ -70,6 +71,11 @@ def test_a_rig_constant_can_be_freed():
     start = Model()  # default rig: R = 30 ohm/m
     res = fit(Data(rec), start, list(DEFAULT_FREE) + ["R"])
     assert res.model["R"] == pytest.approx(32.5, rel=0.01)
+    # 2.5 ohm/m is beyond R's tolerance (0.9 ohm/m): the prior yields to the record, which
+    # names the constant off
+    said = {f["name"]: f for f in findings(res.model, res.free, res.std)}
+    assert said["R"]["off"] and said["R"]["deviation_in_tolerances"] > 2.0
+    assert not said["h"]["off"]
 
 
 def test_a_poor_start_does_not_decide(clean):

@@ -48,8 +48,9 @@ def _parser() -> argparse.ArgumentParser:
     common.add_argument("--effects", metavar="a,b", default="",
                         help="effects in the model to start from (ids or file.py:Class)")
     common.add_argument("--free", metavar="p,q", default="",
-                        help="parameters to fit (default: A_s,A_f,M_s,M_f,C,J,c and every effect "
-                             "parameter); rig constants such as R or h may be freed too")
+                        help="parameters to fit (default: A_s,A_f,M_s,M_f,C,J,c, the rig constants "
+                             "R,h,wire_length,prestrain with their tolerances as priors, and every "
+                             "effect parameter); other rig constants may be freed too")
     common.add_argument("--fraction", type=float, default=0.7,
                         help="share of each segment's duration fitted; the rest is held out "
                              "(default 0.7)")
@@ -178,6 +179,9 @@ def main(argv: list[str] | None = None) -> int:
     if report["mode"] != "fit" or report.get("candidates"):
         print(f"missing effect: {v.get('missing_effect') or 'none'}"
               + (f" ({v.get('confidence')} confidence)" if v.get("missing_effect") else ""))
+    for finding in report.get("rig_constants", []):
+        if finding["off"]:
+            print("rig constant " + finding["text"])
     ladder = report.get("ladder", [])
     if len(ladder) > 1:
         print("ladder: " + " -> ".join(

@@ -49,19 +49,24 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from ..model import DEFAULT_FREE, Model
+from ..model import Model
 from ..rig import RIG_KEYS
 from .least_squares import Prior, Solution, forward_difference, solve
 from .parallel import Pool, model_spec, worker_data, worker_model
 from .problem import Data
 from .progress import Batch
-from .statistics import integrated_time
+from .rig_prior import RigPrior, residual_weight, rig_prior
 from .transform import Transform
 
 #: A parameter whose standard deviation exceeds this share of its value is not identifiable.
 UNIDENTIFIABLE_REL_STD = 0.5
 #: Singular values below this share of the largest mark near-null directions of the Jacobian.
 NULL_DIRECTION = 1e-4
+#: The rig prior's weight (R1) is renewed from the solution's residual while it falls under
+#: this fraction of the one solved with ...
+REWEIGHT = 0.8
+#: ... at most this many times per solve.
+REWEIGHTS = 3
 #: Rig constants that set the heat balance (stage "thermal").
 THERMAL_RIG = frozenset({"C", "R", "h", "c_p", "rho", "T_amb", "T_tablet", "i_bias", "i_gain",
                          "wire_diameter", "u_max"})
@@ -119,9 +124,10 @@ class FitResult:
     their standard deviations (same units); ``correlation``: their correlation
     matrix; ``identifiable``: name -> bool; ``warnings``: sentences naming
     every parameter the record does not determine, and every stage that stopped at its
-    evaluation budget; ``stages``: per stage, its free parameters, cost before and after,
-    evaluations, seconds and the solver's ``status``, ``converged`` and ``message``; ``cost``:
-    1/2 the sum of squared scaled fit-segment residuals; ``n_residuals``.
+    evaluation budget; ``stages``: per stage, its free parameters, cost before and after (its
+    objective: the data term and the rig prior), evaluations, seconds and the solver's
+    ``status``, ``converged`` and ``message``; ``cost``: 1/2 the sum of squared scaled
+    fit-segment residuals (the data term); ``n_residuals``.
     """
 
     model: Model
@@ -207,8 +213,10 @@ class _Objective:
     """Residual function of one stage and the parallel columns of its Jacobian, solved by the
     suite's one least-squares core (:func:`sma_core.identify.least_squares.solve`).
 
-    ``prior``: an extra residual block on ``z`` (:data:`~sma_core.identify.least_squares.Prior`),
-    e.g. a rig constant known to a tolerance; it enters the cost and the Jacobian."""
+    ``prior``: an extra residual block on ``z`` (:data:`~sma_core.identify.least_squares.Prior`);
+    by default the tolerances of the free rig constants (:mod:`sma_core.identify.rig_prior`,
+    weighted from the residual where each solve starts). It enters the solved cost and the
+    Jacobian, not the reported ``cost`` (the data term)."""
 
     def __init__(self, data: Data, tf: Transform, channels, forced: bool, pool: Pool | None,
                  prior: Prior | None = None):
@@ -223,6 +231,7 @@ class _Objective:
             self.pool = None
         self.nfev = 0
         self._last: tuple[np.ndarray, np.ndarray] | None = None
+        self.used_prior: Prior | None = None
 
     def fun(self, z: np.ndarray) -> np.ndarray:
         if self._last is not None and np.array_equal(self._last[0], z):
@@ -244,21 +253,63 @@ class _Objective:
     def jac(self, z: np.ndarray) -> np.ndarray:
         return forward_difference(self.fun, z, self.fun(z), self.tf.upper, columns=self.columns)
 
+    @property
+    def blocks(self) -> int:
+        """Parts of the residual vector (one per channel and segment)."""
+        return len(self.channels) * len(self.data.pieces)
+
     def solve(self, z0: np.ndarray, max_nfev: int | None = None) -> Solution:
-        return solve(self.fun, z0, self.tf.lower, self.tf.upper, max_nfev=max_nfev,
-                     columns=self.columns, prior=self.prior)
+        """Solve from ``z0``. The default prior's weight (R1) is the residual's where the solve
+        starts; a start far from the fit overweights it, so while the weight at the solution is
+        under :data:`REWEIGHT` of the one solved with, the solve is repeated from there with it
+        (at most :data:`REWEIGHTS` times)."""
+        prior = self.prior
+        if prior is not None:
+            self.used_prior = prior
+            return solve(self.fun, z0, self.tf.lower, self.tf.upper, max_nfev=max_nfev,
+                         columns=self.columns, prior=prior)
+        z0 = np.clip(np.asarray(z0, dtype=float), self.tf.lower, self.tf.upper)
+        prior = rig_prior(self.tf, self.fun(z0), self.blocks)
+        self.used_prior = prior
+        res = solve(self.fun, z0, self.tf.lower, self.tf.upper, max_nfev=max_nfev,
+                    columns=self.columns, prior=prior)
+        nfev, njev, evaluations = res.nfev, res.njev, res.evaluations
+        for _ in range(REWEIGHTS):
+            if prior is None:
+                break
+            w = residual_weight(res.fun, self.blocks)
+            if w >= REWEIGHT * prior.weight:
+                break
+            prior = RigPrior(self.tf, w)
+            self.used_prior = prior
+            res = solve(self.fun, res.x, self.tf.lower, self.tf.upper, max_nfev=max_nfev,
+                        columns=self.columns, prior=prior)
+            nfev, njev, evaluations = nfev + res.nfev, njev + res.njev, evaluations + res.evaluations
+        return dataclasses.replace(res, nfev=nfev, njev=njev, evaluations=evaluations)
+
+    def prior_cost(self, z: np.ndarray) -> float:
+        """1/2 the prior block's sum of squares at ``z`` (of the last solve's prior)."""
+        if self.used_prior is None:
+            return 0.0
+        r = self.used_prior(np.clip(np.asarray(z, dtype=float), self.tf.lower, self.tf.upper))[0]
+        return 0.5 * float(r @ r)
 
 
 def _uncertainty(tf: Transform, z: np.ndarray, J: np.ndarray, r: np.ndarray, data: Data,
                  channels: Sequence[str]):
-    """Standard deviations, correlations and identifiability of the free parameters."""
+    """Standard deviations, correlations and identifiability of the free parameters (given
+    the record and the rig constants' tolerances: their prior rows join ``J``)."""
     m, n = J.shape
     dof = max(m - n, 1)
     s2 = float(r @ r) / dof
-    # residual correlation: tau of each channel's block, averaged (samples of the decimated series)
-    per = max(m // max(len(channels) * len(data.pieces), 1), 1)
-    taus = [integrated_time(r[i:i + per]) for i in range(0, m - per + 1, per)] or [1.0]
-    tau = float(np.mean(taus))
+    # residual correlation: tau of each channel's block, averaged (samples of the decimated
+    # series); the prior rows (R1) carry the weight sqrt(s2 tau), so cov_z = s2 tau (J^T J)^-1
+    # below is the posterior covariance
+    w = residual_weight(r, len(channels) * len(data.pieces))
+    tau = max(w * w / max(float(r @ r) / max(m, 1), 1e-300), 1.0)
+    prior = RigPrior(tf, w)
+    if prior:
+        J = np.vstack([J, prior(z)[1]])
     D = tf.jacobian(z)
     values = tf.values(z)
     p = np.array([values[nm] for nm in tf.free])
@@ -377,7 +428,9 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
     ----------
     data : :class:`~sma_core.identify.problem.Data` (a record cut into fit / held-out segments).
     model : the start model (its values start the fit; its effects are part of the model).
-    free : names to fit; default :data:`sma_core.model.DEFAULT_FREE` plus every effect parameter.
+    free : names to fit; default :meth:`sma_core.model.Model.default_free` (the paper's seven
+        and the rig constants known to a tolerance, each with its prior) plus every effect
+        parameter.
     staged : run the thermal / phase / mechanics stages before the joint fit.
     multistart : several starting bands in the phase stage.
     pool : a :class:`~sma_core.identify.parallel.Pool` holding the same record (both cores).
@@ -386,7 +439,7 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
     """
     t_start = time.perf_counter()
     if free is None:
-        free = list(DEFAULT_FREE) + [n for n in model.names if "." in n]
+        free = list(model.default_free()) + [n for n in model.names if "." in n]
     free = tuple(dict.fromkeys(free))
     for name in free:
         model.index(name)
@@ -416,8 +469,11 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
         res = obj.solve(best_z, max_nfev)
         nfev += obj.nfev
         current = tf.to_model(res.x)
+        # the stage's objective: the data term and the rig constants' prior (R1)
+        cost0 += obj.prior_cost(z0)
         stages.append({"stage": name, "free": list(names), "channels": list(chans),
-                       "temperature_driven": forced, "cost_start": cost0, "cost": float(res.cost),
+                       "temperature_driven": forced, "cost_start": cost0,
+                       "cost": float(res.cost + res.prior_cost), "prior_cost": res.prior_cost,
                        "evaluations": obj.nfev, "seconds": time.perf_counter() - t0,
                        "starts": n_starts, "status": res.status, "converged": res.converged,
                        "message": res.message})
@@ -468,4 +524,29 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
                      seconds=time.perf_counter() - t_start, nfev=nfev, tau=tau)
 
 
-__all__ = ["FitResult", "PHASE_STARTS", "fit", "stage_of"]
+def temperature_driven_fit(data: Data, model: Model, *, pool: Pool | None = None,
+                           max_nfev: int = 30) -> Model:
+    """The downstream links' own best: ``model`` with its phase, tension and mechanics
+    parameters (of :meth:`~sma_core.model.Model.default_free` and its effects) refitted, from
+    their values in ``model``, to the angle (and torque) of simulations driven by the measured
+    temperatures (the staged fit's temperature-driven stages at once). A free-run fit bends
+    these parameters to make up for an error in the heat balance; driven by the measured
+    temperatures they need not. ``model`` itself when the record has no temperatures or the
+    refit does not lower the cost."""
+    mech = tuple(c for c in data.channels if c in ("theta", "torque"))
+    if not (data.has_temperatures and mech):
+        return model
+    names = [n for n in dict.fromkeys(list(model.default_free())
+                                       + [n for n in model.names if "." in n])
+             if stage_of(model, n) != "thermal"]
+    anchor = (data.working_stress(model)
+              if any("phase_temperature" in type(e).hooks() for e in model.effects) else None)
+    tf = Transform(model, names, anchor)
+    obj = _Objective(data, tf, mech, True, pool)
+    z0 = tf.coordinates()
+    res = obj.solve(z0, max_nfev)
+    cost0 = 0.5 * float(np.sum(obj.fun(z0) ** 2)) + obj.prior_cost(z0)
+    return tf.to_model(res.x) if res.cost + res.prior_cost <= cost0 else model
+
+
+__all__ = ["FitResult", "PHASE_STARTS", "fit", "stage_of", "temperature_driven_fit"]

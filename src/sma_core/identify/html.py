@@ -63,6 +63,25 @@ def _parameters(unc: dict, warnings) -> list[str]:
     return out
 
 
+def _rig_constants(rows: list[dict]) -> list[str]:
+    """The rig constants fitted with their tolerances as priors: file, fit, verdict."""
+    if not rows:
+        return []
+    out = ["<h3>Rig constants (as the final model fits them; each known to a tolerance, fitted with it "
+           "as a prior)</h3>",
+           "<table><tr><th class=l>constant</th><th>rig file</th><th>tolerance</th><th>fitted</th>"
+           "<th>std</th><th class=l>unit</th><th class=l>finding</th></tr>"]
+    for r in rows:
+        finding = ("<span class=warn>off: outside its tolerance; measure it again</span>"
+                   if r.get("off") else "<span class=good>within its tolerance</span>")
+        out.append(f"<tr><td class=l>{_e(r['name'])}</td><td>{_num(r.get('rig_file'), '{:.5g}')}</td>"
+                   f"<td>{_num(r.get('tolerance'), '{:.2g}')}</td>"
+                   f"<td>{_num(r.get('fitted'), '{:.5g}')}</td><td>{_num(r.get('std'), '{:.2g}')}</td>"
+                   f"<td class=l>{_e(r.get('unit'))}</td><td class=l>{finding}</td></tr>")
+    out.append("</table>")
+    return out
+
+
 def _candidates(cands: list[dict]) -> list[str]:
     out = ["<table><tr><th>rank</th><th class=l>effect</th><th>delta BIC</th>"
            "<th>mean fit gain</th><th class=l>signature</th><th class=l>evidence</th></tr>"]
@@ -185,6 +204,7 @@ def render_html(report: dict, directory: Path) -> str:
             out.append(_img(directory, name, "measurement and model, further segment"))
     out.append("<h3>Fitted parameters</h3>")
     out += _parameters(base.get("uncertainty", {}), base.get("warnings", []))
+    out += _rig_constants(report.get("rig_constants", []))
 
     if report.get("candidates"):
         out.append("<h2>2. Where it fails</h2><ul>")

@@ -20,7 +20,7 @@ import dataclasses
 from collections.abc import Callable, Sequence
 
 from ..effects import CANDIDATES, EffectLike, resolve_effect
-from ..model import DEFAULT_FREE, Model
+from ..model import Model
 from .compare import Comparison, compare
 from .diagnose import Diagnosis, diagnose
 from .fit import FitResult, fit
@@ -80,9 +80,9 @@ class Ladder:
 
 
 def free_for(model: Model, free: Sequence[str] | None = None) -> list[str]:
-    """The free set of a fit: the given names (default: the paper's seven) and every effect
-    parameter of the model."""
-    base = list(free) if free is not None else list(DEFAULT_FREE)
+    """The free set of a fit: the given names (default: :meth:`Model.default_free`, the paper's
+    seven and the rig constants known to a tolerance) and every effect parameter of the model."""
+    base = list(free) if free is not None else list(model.default_free())
     return base + [n for n in model.names if "." in n and n not in base]
 
 

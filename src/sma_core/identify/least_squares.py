@@ -51,8 +51,9 @@ Columns = Callable[[Sequence[np.ndarray]], Iterable[np.ndarray]]
 class Solution:
     """The outcome of one solve.
 
-    ``x``: the coordinates found; ``cost``: 1/2 the sum of squares there (the
-    prior block included); ``fun`` / ``jac``: the caller's residual and its
+    ``x``: the coordinates found; ``cost``: 1/2 the sum of squares of the caller's
+    residual there (the data term; costs of solves with different priors compare);
+    ``prior_cost``: the prior block's 1/2 sum of squares there (0 without one); ``fun`` / ``jac``: the caller's residual and its
     Jacobian at ``x`` (the prior block excluded; ``jac`` None when no Jacobian
     was computed at ``x``); ``status`` / ``message``: scipy's (see
     :data:`STATUS`); ``nfev`` / ``njev``: scipy's counts of residual and
@@ -69,6 +70,7 @@ class Solution:
     nfev: int
     njev: int
     evaluations: int
+    prior_cost: float = 0.0
 
     @property
     def converged(self) -> bool:
@@ -171,9 +173,11 @@ def solve(fun: Residual, z0, lower, upper, *, max_nfev: int | None = None,
     jac_x = None
     if problem.last_jac is not None and np.array_equal(problem.last_jac[0], res.x):
         jac_x = problem.last_jac[1]
-    return Solution(x=np.asarray(res.x, dtype=float), cost=float(res.cost), fun=fun_x, jac=jac_x,
+    cost = 0.5 * float(fun_x @ fun_x)
+    return Solution(x=np.asarray(res.x, dtype=float), cost=cost, fun=fun_x, jac=jac_x,
                     status=int(res.status), message=str(res.message), nfev=int(res.nfev),
-                    njev=int(res.njev or 0), evaluations=problem.evaluations)
+                    njev=int(res.njev or 0), evaluations=problem.evaluations,
+                    prior_cost=max(float(res.cost) - cost, 0.0))
 
 
 __all__ = ["DIFF_STEP", "STATUS", "Solution", "forward_difference", "solve", "steps"]

@@ -8,13 +8,19 @@ with the measured intermediate signal:
   against the measured ones;
 * *downstream* (temperature -> phase -> tension -> angle): the angle (and
   torque) of a simulation driven by the **measured** temperatures
-  (``simulate(..., temperatures=...)``): it cannot inherit a thermal error;
+  (``simulate(..., temperatures=...)``), with the phase, tension and mechanics
+  parameters refitted so (:func:`~sma_core.identify.fit.temperature_driven_fit`):
+  it cannot inherit a thermal error, neither through the simulated
+  temperatures nor through parameters the free-run fit bent to make up for
+  one;
 * *whole chain*: the free-run angle.
 
 A model that predicts the temperatures well but the angle badly is wrong in
 the phase, tension or mechanics, not in the heat; a model whose
 temperature-driven angle is good while its free-run angle is bad is wrong in
-the heat balance. Each link's error is given as its **excess over the noise**,
+the heat balance, also when its temperatures are within the resolution
+(:data:`HEAT_SHARE`: the links' excesses are compared, not each only with a
+fixed threshold). Each link's error is given as its **excess over the noise**,
 ``excess = sqrt(max(u^2 - n^2, 0))`` with ``u = 1 - fit%/100`` the
 normalised error and ``n = sigma_noise / std(y)`` the part measurement noise
 alone leaves (``sigma_noise`` from :func:`sma_core.identify.problem.noise_level`),
@@ -47,6 +53,7 @@ import numpy as np
 
 from ..model import Model
 from .compare import Comparison, compare, fit_percent
+from .fit import temperature_driven_fit
 from .problem import RESIDUAL_RATE, Data
 from .regimes import record_ranges, regime_masks
 from .statistics import cross_correlation, whiteness
@@ -58,6 +65,11 @@ RESID_LAGS_S = 1.0
 #: temperature-driven excess reaches 0.011 (seed 211), so a hidden effect whose error is
 #: smaller (thermal_expansion: 0.010-0.016) is named by its refit, not by a link test.
 EXCESS_OK = 0.02
+#: The heat link fails, whatever the temperatures' own excess, when the free-run angle's excess
+#: is beyond :data:`EXCESS_OK` and the temperature-driven angle's (its links' parameters refitted
+#: so) is at most this share of it: a heat-balance error that shows more in the angle than in
+#: the temperatures (latent heat on a stiff bench) is still a heat-link finding.
+HEAT_SHARE = 0.5
 
 
 def excess(fit_pct: float, noise: float, scale: float) -> float:
@@ -212,15 +224,17 @@ def where_it_fails(data: Data, model: Model, comparison: Comparison | None = Non
                       "fit_percent": {c: fits[c] for c in temps},
                       "excess_error": thermal})
     if data.has_temperatures and mech:
-        forced = compare(data, model, forced=True)
+        driven = temperature_driven_fit(data, model)
+        forced = compare(data, driven, forced=True)
         ff = forced.fit_percent
-        floor = forcing_floor(data, model, comp)
+        floor = forcing_floor(data, driven, comp if driven is model else compare(data, driven))
         raw = [excess(ff[c], data.noise[c], scale_held[c]) for c in mech]
         downstream = float(np.mean([math.sqrt(max(x * x - floor[c] ** 2, 0.0))
                                     for x, c in zip(raw, mech)]))
         links.append({"link": "temperature -> phase -> tension -> angle",
                       "test": "angle and torque of a simulation driven by the measured "
-                              "(low-passed) temperatures",
+                              "(low-passed) temperatures, its phase, tension and mechanics "
+                              "parameters refitted so",
                       "fit_percent": {c: ff[c] for c in mech}, "excess_error": downstream,
                       "forcing_floor": floor})
     if mech:
@@ -236,16 +250,17 @@ def where_it_fails(data: Data, model: Model, comparison: Comparison | None = Non
         summary.append(f"The heat/temperature link fails: the free-run temperatures leave "
                        f"{thermal:.1%} of their variation unexplained beyond the sensor noise.")
     if math.isfinite(downstream):
+        through_heat = chain > EXCESS_OK and downstream <= HEAT_SHARE * chain
         if downstream > EXCESS_OK:
             faulty += ["phase", "tension", "mechanics"]
             summary.append(f"The phase/tension/mechanics links fail: driven by the measured "
                            f"temperatures, the angle still leaves {downstream:.1%} unexplained "
                            "beyond the noise.")
-        elif chain > EXCESS_OK and not faulty and downstream <= EXCESS_OK / 2:
+        if through_heat and "heat" not in faulty:
             faulty += ["heat", "temperature"]
-            summary.append("Driven by the measured temperatures the angle is right, free-run it is "
-                           f"not ({chain:.1%} unexplained): the error enters through the heat "
-                           "balance.")
+            summary.append(f"Driven by the measured temperatures the angle leaves {downstream:.1%} "
+                           f"unexplained, free-run {chain:.1%}: most of the angle's error enters "
+                           "through the heat balance.")
         elif chain > EXCESS_OK and not faulty:
             summary.append(f"The free-run angle leaves {chain:.1%} unexplained beyond the noise, "
                            f"the temperature-driven one {downstream:.1%}: too close to the "
@@ -275,5 +290,5 @@ def where_it_fails(data: Data, model: Model, comparison: Comparison | None = Non
                         masks=masks)
 
 
-__all__ = ["EXCESS_OK", "Localisation", "excess", "regime_split", "residual_tests",
+__all__ = ["EXCESS_OK", "HEAT_SHARE", "Localisation", "excess", "regime_split", "residual_tests",
            "where_it_fails"]

@@ -31,6 +31,7 @@ from .diagnose import BIC_VERDICT
 from .ladder import Ladder
 from .localise import EXCESS_OK
 from .problem import OUTPUTS, Data
+from .rig_prior import findings as rig_findings
 
 REPORT_VERSION = 1
 
@@ -104,6 +105,7 @@ def build_report(ladder: Ladder, data: Data, record_name: str, *, seconds: float
             "uncertainty": _uncertainty(base_fit),
             "warnings": list(base_fit.warnings),
             "rig": base_model.rig_with_values().to_mapping(),
+            "rig_constants": rig_findings(base_model, free, base_fit.std),
             "fit_stages": base_fit.stages,
             "fit_seconds": base_fit.seconds,
         },
@@ -129,9 +131,14 @@ def build_report(ladder: Ladder, data: Data, record_name: str, *, seconds: float
         step["fit_percent"] = _fit_dict(step["fit_percent"])
         step["warnings"] = list(rung.fit.warnings)
         step["uncertainty"] = _uncertainty(rung.fit)
+        step["rig_constants"] = rig_findings(rung.fit.model, rung.fit.free, rung.fit.std)
         if rung.diagnosis is not None and step["step"] > 0:
             step["candidates"] = _candidate_rows(rung.diagnosis)
             step["summary"] = list(rung.diagnosis.localisation.summary)
+    # the rig constants as the last model of the ladder (its effects found) fits them: a
+    # missing effect can pull a constant off in the baseline's fit
+    rep["rig_constants"] = rep["ladder"][-1]["rig_constants"]
+    rep["verdict"]["rig_constants_off"] = [f["name"] for f in rep["rig_constants"] if f["off"]]
     rep["excluded_candidates"] = list(exclude)
     if beyond is not None:
         rep["verdict"].update({k: v for k, v in beyond.verdict.items() if k != "reason"})
