@@ -1,0 +1,107 @@
+"""The diagnosis on records the suite did not make: the independent bench, judged by its truth.
+
+Records come from the independent bench (test/independent_bench: its own plant
+equations, effects, integrator, instruments and drive programs; it imports
+nothing of sma_core, test/test_independent_bench.py checks so). The suite sees
+only what a lab would give it, the spec's CSV and a nominal rig YAML, loaded as
+a user's files; its true constants are off that file by a lab's tolerances
+(``rig_error=1.0``: R, h, wire length and pre-strain each off by half to all of
+3 %, 20 %, 1 %, 10 %, of random sign) and its catalogue effect, if any, is the
+bench's own implementation at a realistic size. The whole catalogue is offered.
+Each case asserts, against what the truth allows:
+
+* the verdict: the hidden effect, or none on a clean record;
+* the link: the failing links include the effect's own (a heat-balance effect is
+  a heat-link finding), and a clean record fails none;
+* the signature: present for the named effect;
+* the held-out fit of the model the verdict leads to (the named candidate's refit,
+  or the baseline on a clean record) within :data:`FLOOR_MARGIN` points of the
+  bench's noise floor on every channel (the fit % of the true model's noiseless
+  readings against the same record, which the bench computes);
+* the rig constants: none is "off" in that model (each truth is within one
+  tolerance of the file), and each the record measures comes back within
+  :data:`RIG_CLOSE` tolerances of its truth.
+
+Cost: a 30 s record and one diagnosis (12 candidates refitted on 2 workers) per
+case: 57 and 71 s (2026-12-24, beside a benchmark on the same 2 cores). The two
+cases are the situation of every user (a nominal rig, clean or with the effect
+the paper left out); the whole catalogue over several seeds is the benchmark
+test/bench/bench_confusion.py (its numbers in docs/identification.md).
+"""
+
+import pytest
+
+from independent_bench import make_record
+from sma_core.effects import EFFECTS
+from sma_core.identify.diagnose import BIC_VERDICT, MIN_GAIN
+from sma_core.identify.ladder import climb
+from sma_core.identify.parallel import Pool
+from sma_core.identify.problem import Data
+from sma_core.identify.rig_prior import findings
+from sma_core.model import Model
+from sma_core.record import load_record
+from sma_core.rig import load_rig
+
+pytestmark = pytest.mark.slow
+
+DURATION = 30.0
+#: Held-out fit within this many points of the noise floor (issue 16's bar).
+FLOOR_MARGIN = 0.2
+#: A rig constant the record measures (its standard deviation under half its tolerance)
+#: comes back within this many tolerances of its truth.
+RIG_CLOSE = 0.5
+
+#: case -> (make_record arguments, the effect the verdict must name or None)
+CASES = {
+    "clean, rig off": (dict(seed=11, rig_error=1.0), None),
+    "latent heat, rig off": (dict(seed=12, rig_error=1.0, effects=["latent_heat"]),
+                             "latent_heat"),
+}
+_RUNS: dict = {}
+
+
+def run_case(name, tmp_path_factory):
+    if name not in _RUNS:
+        kw, expect = CASES[name]
+        br = make_record(tmp_path_factory.mktemp("truth"), duration=DURATION, **kw)
+        rig = load_rig(br.rig)
+        rec = load_record([str(br.csv)], rig=rig)
+        with Pool(rec, workers=2) as pool:
+            ladder = climb(Data(rec), Model(rig), max_steps=0, pool=pool)
+        _RUNS[name] = (br, ladder.rungs[-1].diagnosis, expect)
+    return _RUNS[name]
+
+
+def check(name, tmp_path_factory):
+    br, dg, expect = run_case(name, tmp_path_factory)
+    v, loc = dg.verdict, dg.localisation
+    assert v["missing_effect"] == expect, v
+    if expect is None:
+        assert loc.faulty == [], loc.summary
+        assert all(c.delta_bic > BIC_VERDICT or max(c.fit_gain.values()) < MIN_GAIN
+                   for c in dg.candidates)
+        model, fits, free = dg.baseline, dg.comparison.fit_percent, dg.baseline_fit.free
+        std = dg.baseline_fit.std
+    else:
+        cand = dg.candidate(expect)
+        link = EFFECTS[expect].signature.link
+        if link != "sensor":
+            assert link in loc.faulty, (link, loc.faulty, loc.summary)
+        assert cand.signature["present"], cand.signature
+        assert v["confidence"] == "high", v
+        model, fits = cand.model, cand.fit_percent
+        free, std = [n for n in model.default_free() if n in dg.baseline_fit.free], {}
+    for c, floor in br.noise_floor.items():
+        assert fits[c] >= floor - FLOOR_MARGIN, (c, fits, br.noise_floor)
+    said = findings(model, free, std)
+    assert [f["name"] for f in said if f["off"]] == [], said
+    truth = br.truth["constants"]
+    for f in said:
+        if f["measured_by_record"]:
+            assert abs(f["fitted"] - truth[f["name"]]) <= RIG_CLOSE * f["tolerance"], (f, truth)
+
+
+@pytest.mark.timeout(1200)
+@pytest.mark.parametrize("name", list(CASES))
+def test_the_diagnosis_finds_what_the_bench_holds(name, tmp_path_factory):
+    check(name, tmp_path_factory)
