@@ -95,7 +95,7 @@ DAQ_DRIVER = (
           range=(0.1, 5000.0)),
     *SAFETY,
     Param('recovery_samples', 50, 'Good samples in a row after a device fault before the drive '
-          'is enabled again.', range=(1, 1_000_000)),
+          'is enabled again.', **_bound('recovery_samples')),
     Param('reconnect_after', 0.5, 'Seconds without a good sample (bad frames, faulty readings) '
           'before the device is re-opened.', range=(0.01, 60.0)),
     Param('max_latency', 0.1, 'A device-clocked sample older than this (s) when read, with newer '
@@ -104,7 +104,7 @@ DAQ_DRIVER = (
     Param('stale_after', 0.01, 'A reading older than this (s) when the driver gets it means the '
           'host is behind the device: both currents are cut and held off (DEVICE_FAULT) until a '
           'reading within this age with no older frame queued. 10 ms: 5 periods at 500 Hz.',
-          range=(1e-3, 10.0), read_only=True),
+          read_only=True, **_bound('stale_after')),
     Param('backoff_initial', 0.05, 'First reconnection delay, s; doubles on each failure.',
           range=(0.001, 60.0)),
     Param('backoff_max', 2.0, 'Longest reconnection delay, s.', range=(0.001, 600.0)),

@@ -93,6 +93,14 @@ SAFETY_BOUNDS: dict[str, SafetyBound] = {b.name: b for b in (
     SafetyBound("temperature_hysteresis", 0.0, 100.0, "degC",
                 "the re-enable band below the limit; wider than 100 degC the drive would come "
                 "back only below the room"),
+    SafetyBound("stale_after", 1e-3, 1.0, "s",
+                "the age of a reading beyond which the host is behind its device and the drive "
+                "is cut; under 1 ms a 1 kHz DAQ's own readings would count as stale, over 1 s "
+                "(more than the default wire's thermal time constant, 0.83 s, eq. 5) a device "
+                "could heat a wire to its steady state before the host saw it"),
+    SafetyBound("recovery_samples", 1.0, 1e6, "samples",
+                "good samples in a row before the drive is enabled again after a device fault; "
+                "at least one, and a million (33 min at 500 Hz) already never recovers"),
 )}
 
 

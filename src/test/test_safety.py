@@ -144,11 +144,35 @@ def test_limits_outside_the_physically_meaningful_range_are_refused_by_the_libra
         DriveSafety(RIG).set_limits({"command_timeout": 0.1})
 
 
+def test_the_daq_driver_and_the_experiment_design_refuse_unsafe_values_too():
+    """Issue 14.5, the rest: the DAQ driver's stale-reading cut and recovery count, and the
+    design's wire limit, were bounded only by the node's parameter ranges (or not at all)."""
+    from sma_core.cli import identify as identify_cli
+    from sma_core.daq.driver import DaqDriver
+    for kw, what in (({"stale_after": 1e308}, r"stale_after = 1e\+308 s is outside \[0.001, 1\]"),
+                     ({"stale_after": 0.0}, "stale_after"),
+                     ({"recovery_samples": 0}, r"recovery_samples = 0.0 samples is outside"),
+                     ({"recovery_samples": 2.5}, "recovery_samples must be a whole number"),
+                     ({"recovery_samples": "50"}, "recovery_samples must be a number")):
+        with pytest.raises(ValueError, match=what):
+            DaqDriver(None, lambda s: None, **kw)
+    with pytest.raises(SystemExit) as e:
+        identify_cli.main(["design", "x.csv", "--between", "a,b", "--duration", "10",
+                           "--temperature-limit", "900", "--out", "unused"])
+    assert e.value.code == 2
+
+
 def test_every_safety_default_is_inside_its_bound():
+    import inspect
+
     from sma_core import safety
+    from sma_core.daq.driver import DaqDriver
+    driver = inspect.signature(DaqDriver).parameters
     defaults = {"command_timeout": safety.DEFAULT_COMMAND_TIMEOUT,
                 "temperature_limit": safety.DEFAULT_TEMPERATURE_LIMIT,
-                "temperature_hysteresis": safety.DEFAULT_TEMPERATURE_HYSTERESIS}
+                "temperature_hysteresis": safety.DEFAULT_TEMPERATURE_HYSTERESIS,
+                "stale_after": driver["stale_after"].default,
+                "recovery_samples": driver["recovery_samples"].default}
     assert set(defaults) == set(safety.SAFETY_BOUNDS)
     for name, value in defaults.items():
         assert safety.SAFETY_BOUNDS[name].contains(value), name

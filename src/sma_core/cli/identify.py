@@ -35,6 +35,15 @@ def _effects(text: str | None) -> list[str]:
     return [e.strip() for e in text.split(",") if e.strip()] if text else []
 
 
+def _temperature_limit(text: str) -> float:
+    """A wire temperature limit inside :data:`sma_core.safety.SAFETY_BOUNDS` (argparse type)."""
+    from ..safety import check_limit
+    try:
+        return check_limit("temperature_limit", float(text))
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sma-identify", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -90,7 +99,7 @@ def _parser() -> argparse.ArgumentParser:
     which.add_argument("--parameter", metavar="NAME", help="a parameter to identify (e.g. J)")
     g.add_argument("--duration", type=float, required=True, metavar="S",
                    help="length of the experiment, s")
-    g.add_argument("--temperature-limit", type=float, default=None, metavar="DEGC",
+    g.add_argument("--temperature-limit", type=_temperature_limit, default=None, metavar="DEGC",
                    help="wire temperature limit (default: the driver's, 130 degC)")
     f = sub.add_parser("fit", parents=[common], help="fit a chosen model and report on it")
     f.add_argument("--no-diagnosis", action="store_true",

@@ -54,7 +54,7 @@ from collections.abc import Callable
 
 from ..contract import Sample
 from ..rig import Rig
-from ..safety import DriveSafety, SafetyBits, SafetyLimits, describe
+from ..safety import DriveSafety, SafetyBits, SafetyLimits, check_limit, describe
 from .backend import DeviceError, DeviceTimeout, DeviceUnavailable, ProtocolError, SensorFault
 from .channels import ChannelMap, ChannelMapError, default_map_path, load_channel_map
 from .device import Backoff, Daq, Measurement, confirmable
@@ -156,6 +156,10 @@ class DaqDriver:
                  poll_commands: Callable[[], list[float]] | None = None):
         if not (math.isfinite(rate) and rate > 0):
             raise ValueError(f"rate must be a positive number of Hz, got {rate!r}")
+        if isinstance(recovery_samples, float) and not recovery_samples.is_integer():
+            raise ValueError(f"recovery_samples must be a whole number, got {recovery_samples!r}")
+        self.recovery_samples = int(check_limit("recovery_samples", recovery_samples))
+        self.stale_after = check_limit("stale_after", stale_after)
         self.cmap = cmap
         self.rate = float(rate)
         self.rig = rig if rig is not None else Rig()
@@ -169,12 +173,8 @@ class DaqDriver:
         self.realtime = False
         self.commands_received = 0
         self.commands_refused = 0
-        self.recovery_samples = int(recovery_samples)
         self.reconnect_after = float(reconnect_after)
         self.max_latency = float(max_latency)
-        if not (math.isfinite(stale_after) and stale_after > 0):
-            raise ValueError(f"stale_after must be a positive number of s, got {stale_after!r}")
-        self.stale_after = float(stale_after)
         self.behind = False          # holding the drive off: the host is behind the device
         self.behind_events = 0       # times the host fell behind (readings older than stale_after)
         self.behind_worst = 0.0      # s, oldest reading seen

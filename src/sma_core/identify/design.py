@@ -47,7 +47,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from ..model import Model
-from ..safety import DEFAULT_TEMPERATURE_LIMIT
+from ..safety import DEFAULT_TEMPERATURE_LIMIT, check_limit
 from ..simulate import simulate
 from .diagnose import BIC_MARGIN, BIC_VERDICT
 from .excitation import random_steps
@@ -218,7 +218,8 @@ class Design:
 
 
 def _limits(model: Model, temperature_limit: float | None) -> dict:
-    lim = DEFAULT_TEMPERATURE_LIMIT if temperature_limit is None else float(temperature_limit)
+    lim = (DEFAULT_TEMPERATURE_LIMIT if temperature_limit is None
+           else check_limit("temperature_limit", temperature_limit))
     return {"u_max": float(model["u_max"]), "temperature_limit": lim, "margin": T_MARGIN}
 
 
