@@ -18,7 +18,8 @@ from sma_core.phase import PhaseTracker
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.lists(st.floats(-50, 50, allow_nan=False), min_size=7, max_size=7))
+@given(st.lists(st.floats(-50, 50, allow_nan=False), min_size=len(DEFAULT_FREE),
+                max_size=len(DEFAULT_FREE)))
 def test_every_point_of_the_box_keeps_the_band_order(z):
     tf = Transform(Model(), DEFAULT_FREE)
     z = np.clip(np.array(z), tf.lower, tf.upper)
