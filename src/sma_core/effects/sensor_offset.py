@@ -13,9 +13,9 @@ class SensorOffset(Effect):
         Parameter("torque_gain", 0.0, -0.2, 0.2, "-", "load-cell relative gain error", null=0.0),
     )
     signature = Signature(
-        link="sensor", channels=("theta", "torque"), regimes=("steady",),
-        text="a constant or proportional angle error, present even at rest: the residual mean "
-             "is not zero")
+        link="sensor", channels=("theta", "torque"), regimes=("steady", "large_angle"),
+        text="a constant or proportional angle error, present even at rest (the residual mean "
+             "is not zero) and growing with the angle (a gain error)")
 
     @staticmethod
     def theta_reading(theta, p):

@@ -23,9 +23,12 @@ Each candidate is scored on the held-out segment:
   counts, one reference for all models; < 0: worth its parameters);
 * its **signature**: whether the control's error has the shape the effect
   says it explains (``Effect.signature``): its link of the causal chain fails
-  in the link tests (:mod:`sma_core.identify.localise`), and the error of its
-  channels gathers in its regimes (concentration > 1) and falls most there
-  when it is added.
+  in the link tests (:mod:`sma_core.identify.localise`; not held against it when
+  the link tests name no link, every link being within their resolution), and
+  the error of its channels gathers in one of its regimes (concentration > 1) or
+  falls most there when it is added (a regime covering more than
+  :data:`INFORMATIVE_REGIME` of the time is not tested: it cannot show a
+  concentration).
 
 Rank: by ``delta_bic``. Verdict: the best candidate when its ``delta_bic`` is
 below :data:`BIC_VERDICT` (very strong evidence on Kass & Raftery's scale) and
@@ -34,7 +37,8 @@ some channel (when the baseline's residual is nearly white, n_eff is nearly n
 and a gain of a few hundredths of a percent is "significant" without
 mattering); ``null`` otherwise: a record the baseline explains
 to the noise is given no effect (confidence of a ``null``: high when no
-candidate reaches -2, medium down to -6, low below). Confidence: ``high`` when the signature is
+candidate reaches -2, medium down to -6, low below, and low whenever a link
+fails: the error is then one no candidate explains). Confidence: ``high`` when the signature is
 present and the runner-up is :data:`BIC_MARGIN` or more behind, ``medium``
 when one of the two holds, ``low`` otherwise. Candidates within
 :data:`BIC_MARGIN` of the best are named as not told apart by this record.
@@ -69,6 +73,11 @@ BIC_VERDICT = -10.0
 MIN_GAIN = 0.05
 #: delta BIC gap that separates the best candidate from the runner-up.
 BIC_MARGIN = 10.0
+#: A signature regime is tested only where it covers at most this share of the held-out time:
+#: a regime that covers most of it (one wire is nearly always cold on an antagonistic bench:
+#: 95 % of the time on the independent bench) holds most of any error, and its concentration
+#: stays near 1 whatever the effect.
+INFORMATIVE_REGIME = 0.75
 #: Residual evaluations of a joint candidate refit (each also costs a Jacobian).
 CANDIDATE_NFEV = 15
 #: Residual evaluations per stage of a candidate's staged multi-start refit.
@@ -273,12 +282,17 @@ def signature_check(effect: Effect, loc: Localisation, control: Comparison,
     """Is the control's error shaped as the effect's signature says? (see the module docstring)."""
     sig = type(effect).signature
     chans = [c for c in sig.channels if c in control.channels]
-    link_ok = None
-    if loc.faulty or loc.links:
-        link_ok = sig.link in loc.faulty if sig.link != "sensor" else None
-    concentrations = [loc.concentration(c, r) for c in chans for r in sig.regimes]
+    # the link part: the link tests must name the effect's link; when they name none (every
+    # link within their resolution) they neither confirm nor refute it
+    link_ok = sig.link in loc.faulty if sig.link != "sensor" and loc.faulty else None
+    # the regime part, in the regimes that can show a concentration on this record: one that
+    # covers most of the time (a cold wire on an antagonistic bench) holds most of any error
+    spans = {(row["channel"], row["region"]): row["share_of_time"] for row in loc.regimes}
+    regimes = [r for r in sig.regimes
+               if any(spans.get((c, r), 1.0) <= INFORMATIVE_REGIME for c in chans)]
+    concentrations = [loc.concentration(c, r) for c in chans for r in regimes]
     concentrations = [x for x in concentrations if x is not None and math.isfinite(x)]
-    conc = float(np.mean(concentrations)) if concentrations else math.nan
+    conc = float(np.max(concentrations)) if concentrations else math.nan
     # where adding the effect lowers the error: share of the reduction inside the signature regimes
     rss_c, rss_k = control.rss(), cand.rss()
     rel = {c: 1.0 - rss_k[c] / rss_c[c] if rss_c[c] > 0 else 0.0 for c in control.channels}
@@ -289,15 +303,17 @@ def signature_check(effect: Effect, loc: Localisation, control: Comparison,
         total = float(np.sum(drop))
         if total <= 0:
             continue
-        for r in sig.regimes:
+        for r in regimes:
             m = np.concatenate([mk[r][c][p.segment("held-out")]
                                 for p, mk in zip(control.data.pieces, loc.masks)])
             if m.mean() > 0:
                 shares.append((float(np.sum(drop[m])) / total) / float(m.mean()))
-    gain_conc = float(np.mean(shares)) if shares else math.nan
+    gain_conc = float(np.max(shares)) if shares else math.nan
     present = (link_ok is not False) and chan_ok and (
-        (math.isfinite(conc) and conc > 1.0) or (math.isfinite(gain_conc) and gain_conc > 1.0))
+        not regimes or (math.isfinite(conc) and conc > 1.0)
+        or (math.isfinite(gain_conc) and gain_conc > 1.0))
     return {"link": sig.link, "link_fails": link_ok, "channels": chans, "regimes": list(sig.regimes),
+            "regimes_tested": regimes,
             "error_concentration": conc, "gain_concentration": gain_conc,
             "relative_error_drop": rel, "channels_match": chan_ok, "present": bool(present),
             "text": sig.text}
@@ -451,13 +467,13 @@ def diagnose(data: Data, baseline: FitResult, *, candidates: Sequence[EffectLike
     cands.sort(key=lambda c: c.delta_bic)
     for i, c in enumerate(cands, start=1):
         c.rank = i
-    verdict = _verdict(cands)
+    verdict = _verdict(cands, loc)
     return Diagnosis(baseline=control_model, baseline_fit=baseline, comparison=control,
                      localisation=loc, scorer=scorer, bic=bic0, k=k0, candidates=cands,
                      verdict=verdict, seconds=time.perf_counter() - t0)
 
 
-def _verdict(cands: list[Candidate]) -> dict:
+def _verdict(cands: list[Candidate], loc: Localisation | None = None) -> dict:
     if not cands:
         return {"missing_effect": None, "confidence": "high", "reason": "no candidate to try"}
     best = cands[0]
@@ -465,11 +481,17 @@ def _verdict(cands: list[Candidate]) -> dict:
     worth = best.delta_bic < BIC_VERDICT and best.mean_gain > 0 and top_gain >= MIN_GAIN
     if not worth:
         conf = "high" if best.delta_bic >= -2.0 else "medium" if best.delta_bic >= -6.0 else "low"
-        return {"missing_effect": None, "confidence": conf,
-                "reason": (f"no candidate is worth its parameters: the best, {best.effect}, has "
-                           f"delta BIC {best.delta_bic:+.1f} (a verdict needs < {BIC_VERDICT:g}) "
-                           f"and a held-out fit gain of {top_gain:+.3f} % at most (a verdict "
-                           f"needs {MIN_GAIN:g} % on some channel)"),
+        reason = (f"no candidate is worth its parameters: the best, {best.effect}, has "
+                  f"delta BIC {best.delta_bic:+.1f} (a verdict needs < {BIC_VERDICT:g}) "
+                  f"and a held-out fit gain of {top_gain:+.3f} % at most (a verdict "
+                  f"needs {MIN_GAIN:g} % on some channel)")
+        if loc is not None and loc.faulty:
+            # the baseline does not explain the record and no candidate does: "nothing is
+            # missing" is then not what the record says (see sma_core.identify.unexplained)
+            conf = "low"
+            reason += (f"; but the {'/'.join(loc.faulty)} links fail beyond the noise, so the "
+                       "error is one no candidate explains, not none")
+        return {"missing_effect": None, "confidence": conf, "reason": reason,
                 "indistinguishable_from": []}
     runner = cands[1] if len(cands) > 1 else None
     margin = (runner.delta_bic - best.delta_bic) if runner is not None else math.inf
