@@ -280,6 +280,12 @@ def test_any_start_order_comes_up_and_the_bag_keeps_every_run(start_executable, 
         else:
             running['recorder'] = start_recorder(start_executable, bag)
             running['recorder'].wait_for_log(r'recording to', timeout=60)
+            if 'plant' in running:
+                # a run counts from when the recorder has the driver: discovery can take
+                # seconds on a loaded machine (a fresh-clone CI run, 2026-12-24: the first
+                # plant was killed 3 s after 'recording to', before the recorder had matched
+                # it, so the bag rightly held only the second run of the two seen)
+                running['recorder'].wait_for_log(r'first message on /sma/sample', timeout=60)
             recording_from = time.time_ns()
         time.sleep(1.5)
     began = time.time_ns()

@@ -9,6 +9,7 @@ lies in the declared range (and the node's own consistency rules allow it), and
 when refused (nothing half-applied). Refusals carry a reason.
 """
 
+import dataclasses
 import math
 import time
 
@@ -27,13 +28,16 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sma_core.safety import SAFETY_BOUNDS
+from sma_core.safety import SafetyLimits
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 #: The plant's live parameters (docs/driver-contract.md): name -> (type, lower, upper).
 REL_TOL = Node.PARAM_REL_TOL
 PLANT_LIVE = {
-    **{n: ('double', b.lower, b.upper) for n, b in SAFETY_BOUNDS.items()},  # sma_core.safety
+    # the drive safety's thresholds (sma_core.safety.SafetyLimits), bounded by SAFETY_BOUNDS
+    **{f.name: ('double', SAFETY_BOUNDS[f.name].lower, SAFETY_BOUNDS[f.name].upper)
+       for f in dataclasses.fields(SafetyLimits)},
     'time_scale': ('double', 0.0, 1000.0),
     'lockstep_timeout': ('double', 1e-3, 60.0),
     'noise': ('bool', None, None),
