@@ -76,6 +76,13 @@ SHORT = {
                        "is not the catalogue's",
     "coulomb_friction": "named, but theta stays 3.7 points under the floor: the bench's "
                         "Stribeck law with its static peak is not the catalogue's tanh",
+    # named right (high), at the floor, but the candidate's refit (no uncertainty: judged by
+    # the tolerance alone) puts rig constants beyond one tolerance of the rig file
+    "convection_temperature_dependence": "R and h more than one tolerance off the file in the "
+                                         "refit: the effect's h(T) trades with h",
+    "temperature_sensor_lag": "h more than one tolerance off the file in the refit",
+    "sensor_offset": "prestrain more than one tolerance off the file in the refit: an angle "
+                     "offset trades with the pre-strain",
 }
 _RUNS: dict = {}
 
