@@ -48,7 +48,7 @@ from ..effects import Effect, resolve_effect
 from ..model import Model
 from .compare import Comparison, compare
 from .diagnose import BIC_MARGIN, BIC_VERDICT, MIN_GAIN
-from .fit import FitResult, _Objective, fit
+from .fit import FitResult, _Objective, fit, phase_anchor
 from .parallel import Pool, model_spec, worker_data, worker_model
 from .problem import Data
 from .scoring import Scorer
@@ -325,8 +325,7 @@ def discover(data: Data, best: FitResult, groups: Sequence[str], scorer: Scorer,
     free = tuple(n for n in best.free if best.identifiable.get(n, True))
     B = None
     if free:
-        tf = Transform(base, free, data.working_stress(base) if any(
-            "phase_temperature" in type(e).hooks() for e in base.effects) else None)
+        tf = Transform(base, free, phase_anchor(data, base))
         obj = _Objective(data, tf, channels, forced, pool)
         B = obj.jac(tf.coordinates())
     n_eff = r0.size / integrated_time(r0)

@@ -215,7 +215,7 @@ class _Objective:
 
     ``prior``: an extra residual block on ``z`` (:data:`~sma_core.identify.least_squares.Prior`);
     by default the tolerances of the free rig constants (:mod:`sma_core.identify.rig_prior`,
-    weighted from the residual where each solve starts). It enters the solved cost and the
+    weighted from the residual, renewed at the solution: :meth:`solve`). It enters the solved cost and the
     Jacobian, not the reported ``cost`` (the data term)."""
 
     def __init__(self, data: Data, tf: Transform, channels, forced: bool, pool: Pool | None,
@@ -439,7 +439,7 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
     """
     t_start = time.perf_counter()
     if free is None:
-        free = list(model.default_free()) + [n for n in model.names if "." in n]
+        free = default_names(model)
     free = tuple(dict.fromkeys(free))
     for name in free:
         model.index(name)
@@ -451,8 +451,7 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
     stages: list[dict] = []
     nfev = 0
     current = model
-    anchor = (data.working_stress(model)
-              if any("phase_temperature" in type(e).hooks() for e in model.effects) else None)
+    anchor = phase_anchor(data, model)
 
     def run_stage(name, names, chans, forced, starts, batch):
         nonlocal current, nfev
@@ -524,6 +523,20 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
                      seconds=time.perf_counter() - t_start, nfev=nfev, tau=tau)
 
 
+def default_names(model: Model) -> list[str]:
+    """The names :func:`fit` frees by default: :meth:`~sma_core.model.Model.default_free` and
+    every effect parameter."""
+    return list(model.default_free()) + [n for n in model.names if "." in n]
+
+
+def phase_anchor(data: Data, model: Model) -> float | None:
+    """The wire stress the band coordinates are anchored at (the record's median working
+    stress) when an effect of ``model`` moves the phase temperature, else None."""
+    if any("phase_temperature" in type(e).hooks() for e in model.effects):
+        return data.working_stress(model)
+    return None
+
+
 def temperature_driven_fit(data: Data, model: Model, *, pool: Pool | None = None,
                            max_nfev: int = 30) -> Model:
     """The downstream links' own best: ``model`` with its phase, tension and mechanics
@@ -536,11 +549,8 @@ def temperature_driven_fit(data: Data, model: Model, *, pool: Pool | None = None
     mech = tuple(c for c in data.channels if c in ("theta", "torque"))
     if not (data.has_temperatures and mech):
         return model
-    names = [n for n in dict.fromkeys(list(model.default_free())
-                                       + [n for n in model.names if "." in n])
-             if stage_of(model, n) != "thermal"]
-    anchor = (data.working_stress(model)
-              if any("phase_temperature" in type(e).hooks() for e in model.effects) else None)
+    names = [n for n in dict.fromkeys(default_names(model)) if stage_of(model, n) != "thermal"]
+    anchor = phase_anchor(data, model)
     tf = Transform(model, names, anchor)
     obj = _Objective(data, tf, mech, True, pool)
     z0 = tf.coordinates()
@@ -549,4 +559,5 @@ def temperature_driven_fit(data: Data, model: Model, *, pool: Pool | None = None
     return tf.to_model(res.x) if res.cost + res.prior_cost <= cost0 else model
 
 
-__all__ = ["FitResult", "PHASE_STARTS", "fit", "stage_of", "temperature_driven_fit"]
+__all__ = ["FitResult", "PHASE_STARTS", "default_names", "fit", "phase_anchor", "stage_of",
+           "temperature_driven_fit"]
