@@ -17,11 +17,13 @@ import sys
 
 from catkin_pkg.package import parse_package
 import pytest
+import yaml
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
-#: Python import -> (rosdep key, pip name). The keys are rosdistro's (rosdep/python.yaml);
-#: mcap has no key of its own: mcap-ros2-support, which depends on it, installs it.
+#: Python import -> (rosdep key, pip name). The keys are rosdistro's (rosdep/python.yaml),
+#: but for OWN_KEYS; mcap has no key of its own: mcap-ros2-support, which depends on it,
+#: installs it.
 LIBRARIES = {
     'numpy': ('python3-numpy', 'numpy'), 'scipy': ('python3-scipy', 'scipy'),
     'numba': ('python3-numba', 'numba'), 'yaml': ('python3-yaml', 'pyyaml'),
@@ -30,7 +32,10 @@ LIBRARIES = {
     'pymodbus': ('python3-pymodbus', 'pymodbus'), 'serial': ('python3-serial', 'pyserial'),
     'rosbags': ('python3-rosbags-pip', 'rosbags'), 'mcap': ('mcap-ros2-support', 'mcap'),
     'pysindy': ('python3-pysindy-pip', 'pysindy'),
+    'distributed': ('python3-distributed-pip', 'distributed'),
 }
+#: Keys rosdistro does not define (its commit of 2026-08-22): requirements/rosdep.yaml does.
+OWN_KEYS = {'python3-pysindy-pip', 'python3-distributed-pip'}
 #: Package directory -> the directories of its Python sources.
 PACKAGES = {
     'src/sma_core': ['src/sma_core'],
@@ -77,6 +82,18 @@ def test_the_core_declares_its_libraries_for_pip():
                     if k.arg == 'install_requires')
     needed = {LIBRARIES[m][1] for m in imported(PACKAGES['src/sma_core'], 'sma_core')}
     assert set(requires) == needed
+
+
+def test_the_suites_own_rosdep_keys_install_the_pinned_libraries():
+    rules = yaml.safe_load((ROOT / 'requirements/rosdep.yaml').read_text())
+    assert set(rules) == OWN_KEYS
+    pins = {line.split('==')[0].lower() for line in
+            (ROOT / 'requirements/python.txt').read_text().splitlines() if '==' in line}
+    for module, (key, pip_name) in LIBRARIES.items():
+        if key in OWN_KEYS:
+            for os_name in ('debian', 'ubuntu'):
+                assert rules[key][os_name]['pip']['packages'] == [pip_name], (key, os_name)
+            assert pip_name in pins, f'{pip_name} is not pinned in requirements/python.txt'
 
 
 def test_the_core_imports_no_ros():

@@ -24,7 +24,8 @@
   <exec_depend>python3-serial</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>mcap-ros2-support</exec_depend>  <!-- the rosdep key that installs mcap, whose reader recovers a killed recorder's bag -->
-  <exec_depend>python3-pysindy-pip</exec_depend>  <!-- pip key: sparse regression of identify/discovery.py -->
+  <exec_depend>python3-pysindy-pip</exec_depend>  <!-- pip key (requirements/rosdep.yaml): sparse regression of identify/discovery.py -->
+  <exec_depend>python3-distributed-pip</exec_depend>  <!-- pip key (requirements/rosdep.yaml): Dask cluster of identify/parallel.py, the batch of sma-identify diagnose -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

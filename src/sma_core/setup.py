@@ -34,7 +34,8 @@ setup(
     # Every library the core imports (their rosdep keys: package.xml); pinned versions:
     # requirements/python.txt.
     install_requires=["numpy", "scipy", "numba", "pyyaml", "ruamel.yaml", "matplotlib",
-                      "pymodbus", "pyserial", "rosbags", "mcap", "tqdm", "pysindy"],
+                      "pymodbus", "pyserial", "rosbags", "mcap", "tqdm", "pysindy",
+                      "distributed"],
     zip_safe=False,
     author="SMA suite maintainers",
     author_email="maintainers@sma-suite.org",

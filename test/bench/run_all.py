@@ -15,11 +15,13 @@ import os
 from pathlib import Path
 import subprocess
 import sys
+import tempfile
 import time
 
 HERE = Path(__file__).resolve().parent
 
-#: name -> (arguments of the full run, arguments of the quick run)
+#: name -> (arguments of the full run, arguments of the quick run); ``{tmp}``: a directory
+#: of this run's own (a resumable benchmark's results file starts empty)
 BENCHES = {
     'simulate': (['bench_simulate.py'], ['bench_simulate.py', '--repeat', '2']),
     'fit': (['bench_fit.py', '--workers', '2'], ['bench_fit.py', '--duration', '20', '--workers', '2']),
@@ -28,6 +30,11 @@ BENCHES = {
     'ladder': (['bench_ladder.py', '--quiet'], ['bench_ladder.py', '--quiet', '--duration', '20']),
     'hidden': (['bench_hidden_effects.py'], ['bench_hidden_effects.py', '--duration', '20',
                                              '--only', 'clean,latent_heat']),
+    'discovery': (['bench_discovery.py'], ['bench_discovery.py', '--duration', '40']),
+    'confusion': (['bench_confusion.py', '--out', '{tmp}/confusion.jsonl'],
+                  ['bench_confusion.py', '--cases', 'clean,latent_heat', '--seeds', '1',
+                   '--duration', '20', '--out', '{tmp}/confusion.jsonl']),
+    'batch': (['bench_batch.py'], ['bench_batch.py', '--records', '2', '--duration', '10']),
     'controller_loop': (['bench_controller_loop.py'], ['bench_controller_loop.py']),
     'plant_rate': (['bench_plant_rate.py'], ['bench_plant_rate.py']),
     'daq': (['bench_daq.py'], ['bench_daq.py']),
@@ -50,8 +57,9 @@ def main() -> int:
             print(f"run_all: unknown benchmark {name!r}; known: {', '.join(BENCHES)}",
                   file=sys.stderr)
             return 2
-        cmd = [sys.executable, str(HERE / BENCHES[name][1 if args.quick else 0][0]),
-               *BENCHES[name][1 if args.quick else 0][1:]]
+        tmp = tempfile.mkdtemp(prefix=f'run_all_{name}_')
+        script, *rest = BENCHES[name][1 if args.quick else 0]
+        cmd = [sys.executable, str(HERE / script), *(a.replace('{tmp}', tmp) for a in rest)]
         load0 = os.getloadavg()[0]
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True)

@@ -323,6 +323,9 @@ def main():
     ap.add_argument('--limit', type=float, default=130.0, help='plant temperature_limit, degC')
     ap.add_argument('--out', default='soak.json')
     ap.add_argument('--domain', type=int, default=(os.getpid() % 90) + 5)
+    ap.add_argument('--trace-recorder', metavar='DIR', default=None,
+                    help='run the recorder under tracemalloc (test/bench/traced.py), '
+                         'its snapshots in DIR/traced.jsonl every --every s')
     args = ap.parse_args()
     os.environ.update(ROS_DOMAIN_ID=str(args.domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                       PYTHONUNBUFFERED='1')
@@ -336,6 +339,9 @@ def main():
 
     def start(name, package, exe, *params):
         cmd = [ros_executables.executable_path(package, exe), '--ros-args']
+        if name == 'recorder' and args.trace_recorder:
+            cmd = [sys.executable, str(ROOT / 'test' / 'bench' / 'traced.py'),
+                   args.trace_recorder, str(args.every), *cmd]
         for p in params:
             cmd += ['-p', p]
         logs[name] = open(work / f'{name}.log', 'w')

@@ -1,6 +1,7 @@
 """sma-identify: compare the model with a record, see where it fails, name the missing effect.
 
     sma-identify diagnose RECORD... [--rig RIG.yaml] --out DIR
+    sma-identify diagnose RECORD... --batch [--scheduler tcp://HOST:8786] --out DIR
     sma-identify fit RECORD... [--rig RIG.yaml] --effects a,b --out DIR
     sma-identify design RECORD... --between A,B --duration S --out DIR
                                    (or --parameter J: the experiment for one parameter)
@@ -8,6 +9,9 @@
 A RECORD is one CSV (shared/spec/data-format.md), a rosbag2 directory, or
 several files that form one experiment (wire test files included). Writes
 DIR/report.json, PNG plots and DIR/report.html; progress lines go to stderr.
+With --batch each RECORD is an experiment of its own, diagnosed on a Dask cluster
+(a local one of --workers processes, or the scheduler at --scheduler):
+DIR/<record>/ for each and DIR/batch.json (sma_core.identify.batch).
 Progress goes to stderr: in a terminal a progress bar per batch of
 candidates (counts and time left), plain lines otherwise, each candidate's
 result as soon as its refit is done.
@@ -92,6 +96,17 @@ def _parser() -> argparse.ArgumentParser:
                    help="no experiment design after the diagnosis")
     d.add_argument("--experiment-duration", type=float, default=None, metavar="S",
                    help="length of a proposed experiment, s (default 30)")
+    d.add_argument("--batch", action="store_true",
+                   help="each RECORD is its own experiment: diagnose them all, DIR/<record>/ "
+                        "each and DIR/batch.json")
+    d.add_argument("--engine", choices=("dask", "processes"), default="dask",
+                   help="with --batch: run every record's tasks on one Dask cluster (default) "
+                        "or the records one after another on the local process pool")
+    d.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="with --batch: a running Dask scheduler (tcp://host:8786) instead of a "
+                        "local cluster of --workers processes")
+    d.add_argument("--at-once", type=int, default=None, metavar="N",
+                   help="with --batch: records in flight at once (default: one per worker)")
     g = sub.add_parser("design", parents=[common], help="the drive profile that tells two "
                        "candidates apart (or identifies one parameter)")
     which = g.add_mutually_exclusive_group(required=True)
@@ -120,6 +135,32 @@ def _print_design(report: dict, out: str) -> None:
     print(f"profile: {out}/{e['profile_file']}")
 
 
+def _batch(args, rig, progress, kw) -> int:
+    """``diagnose --batch``: the records diagnosed one by one (sma_core.identify.batch); a table."""
+    from ..identify.batch import diagnose_batch
+    result = diagnose_batch(args.records, args.out, rig, progress, engine=args.engine,
+                            scheduler=args.scheduler, at_once=args.at_once, on_gap=args.on_gap,
+                            extra_candidates=_effects(args.candidates), max_steps=args.max_steps,
+                            exclude=_effects(args.exclude), discovery=not args.no_discovery,
+                            design=not args.no_experiment,
+                            design_duration=args.experiment_duration, **kw)
+    for row in result["records"]:
+        if row["status"] != "ok":
+            print(f"{row['record']}: failed: {row['error']}")
+            continue
+        fits = "/".join(f"{x:.2f}" for x in row["baseline_fit_percent"].values() if x is not None)
+        last = "/".join(f"{x:.2f}" for x in (row["final_fit_percent"] or {}).values()
+                        if x is not None)
+        found = row["missing_effect"] or ("not in the catalogue" if row["not_in_catalogue"]
+                                          else "none")
+        print(f"{row['record']}: missing effect {found}"
+              + (f" ({row['confidence']} confidence)" if row["missing_effect"] else "")
+              + f"; held-out fit % {fits} -> {last}; {row['seconds']:.0f} s")
+    print(f"{len(result['records'])} record(s) in {result['seconds']:.0f} s on {result['engine']}"
+          f"; {result['failed']} failed; summary: {args.out}/batch.json")
+    return 1 if result["failed"] else 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     from ..identify import api
@@ -135,11 +176,18 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         rig = load_rig(args.rig) if args.rig else None
-        api.check_sizes(args.records)
-        record = load_record(args.records, on_gap=args.on_gap, rig=rig)
+        if not getattr(args, "batch", False):
+            if getattr(args, "scheduler", None) or getattr(args, "at_once", None):
+                raise ValueError("--scheduler and --at-once need --batch")
+            api.check_sizes(args.records)
+            record = load_record(args.records, on_gap=args.on_gap, rig=rig)
+        elif args.engine != "dask" and (args.scheduler or args.at_once):
+            raise ValueError("--scheduler and --at-once need --engine dask")
         kw = dict(effects=_effects(args.effects), fraction=args.fraction, workers=args.workers,
                   free=_effects(args.free) or None, on_stuck=args.on_stuck,
                   on_jump=args.on_jump)
+        if args.command == "diagnose" and args.batch:
+            return _batch(args, rig, progress, kw)
         if args.command == "diagnose":
             report = api.diagnose(record, args.out, rig, progress,
                                   extra_candidates=_effects(args.candidates),

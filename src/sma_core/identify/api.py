@@ -29,6 +29,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import record_checks
@@ -94,15 +95,60 @@ def _check_exclude(exclude: Sequence[str]) -> None:
                                  f"{', '.join(EFFECTS)}")
 
 
+@dataclass
+class Checked:
+    """A record that passed every check of :func:`check`, with the rig it is fitted with
+    and the lines the checks have for the user (a stuck stretch cut out or kept)."""
+
+    record: Record | WireExperiment
+    rig: Rig
+    notes: list[str] = field(default_factory=list)
+
+
+def check(record, rig=None, *, effects: Sequence[EffectLike] = (),
+          extra_candidates: Sequence[EffectLike] = (), free: Sequence[str] | None = None,
+          exclude: Sequence[str] = (), on_stuck: str | None = None,
+          on_jump: str | None = None) -> Checked:
+    """Load ``record`` (unless given loaded) and check everything the user gave before any
+    work: the record (:mod:`sma_core.record_checks`, see :func:`run`), the rig, the effect
+    names, the withheld candidates and the free parameter names. Raises
+    :class:`~sma_core.record.RecordError`, :class:`~sma_core.rig.RigError`,
+    :class:`~sma_core.effects.UnknownEffectError` or :class:`KeyError`."""
+    rig_obj = _rig(rig, record if isinstance(record, (Record, WireExperiment)) else None)
+    # no rig given: the loader keeps the record's own (a bag holds the one its driver announced)
+    rec = _record(record, rig_obj if rig is not None else None)
+    resolve_effects(list(effects) + list(extra_candidates))
+    _check_exclude(exclude)
+    if isinstance(rec, WireExperiment):
+        record_checks.raise_first(record_checks.find_implausible_wire(rec))
+        return Checked(rec, rig_obj)
+    if rig is None and rec.rig is not None:
+        rig_obj = rec.rig if isinstance(rec.rig, Rig) else load_rig(rec.rig)
+    notes = []
+    if on_stuck is not None or on_jump is not None:
+        on_stuck, on_jump = on_stuck or "refuse", on_jump or "refuse"
+        rec = record_checks.check_for_fit(rec, on_stuck=on_stuck, on_jump=on_jump, rig=rig_obj)
+        notes = [("stuck sensor, cut out: " if on_stuck == "split"
+                  else "stuck sensor, kept as it is: ") + line for line in rec.meta.get("stuck", [])]
+    else:
+        record_checks.raise_first(record_checks.find_implausible(rec, rig_obj))
+    model = Model(rig_obj, list(effects))
+    for n in free or ():
+        model.index(n)
+    return Checked(rec, rig_obj, notes)
+
+
 def run(record, out_dir, rig=None, progress: Progress | None = None, *,
         effects: Sequence[EffectLike] = (), extra_candidates: Sequence[EffectLike] = (),
         free: Sequence[str] | None = None, max_steps: int = 2, fraction: float = 0.7,
         workers: int | None = None, on_stuck: str | None = None, on_jump: str | None = None,
         mode: str = "diagnose", exclude: Sequence[str] = (), discovery: bool = True,
-        design: bool = True, design_duration: float | None = None, cancel=None) -> dict:
+        design: bool = True, design_duration: float | None = None, cancel=None,
+        engine=None) -> dict:
     """Fit, diagnose and climb (``max_steps`` additions; 0: diagnose the given model only);
     ``max_steps < 0``: fit only, no diagnosis. Writes the report; returns it.
 
+    ``record``: as for :func:`diagnose`, or a :class:`Checked` record (checked already).
     When ``on_stuck`` (one of ``record_checks.ON_STUCK``) or ``on_jump`` (one of
     ``record_checks.ON_JUMP``) is given, a measurement record is first checked by
     :func:`~sma_core.record_checks.check_for_fit` (the one not given: its default,
@@ -114,38 +160,27 @@ def run(record, out_dir, rig=None, progress: Progress | None = None, *,
     with stage, candidate k of N, elapsed and estimated time left as fields). ``cancel``
     (a :class:`threading.Event` or a callable returning True) stops the work: the worker
     pool is terminated and :class:`~sma_core.identify.parallel.Cancelled` raised; nothing
-    is written."""
+    is written. ``engine``: a :class:`~sma_core.identify.parallel.DaskEngine` that runs the
+    tasks (default: a local process pool of ``workers``)."""
     t0 = time.perf_counter()
     say = timed(progress)
     out = _check_out(out_dir)
-    rig_obj = _rig(rig, record if isinstance(record, (Record, WireExperiment)) else None)
-    # no rig given: the loader keeps the record's own (a bag holds the one its driver announced)
-    rec = _record(record, rig_obj if rig is not None else None)
-    resolve_effects(list(effects) + list(extra_candidates))
-    _check_exclude(exclude)
+    checked = record if isinstance(record, Checked) else check(
+        record, rig, effects=effects, extra_candidates=extra_candidates, free=free,
+        exclude=exclude, on_stuck=on_stuck, on_jump=on_jump)
+    rec, rig_obj = checked.record, checked.rig
+    for line in checked.notes:
+        say(line)
     if isinstance(rec, WireExperiment):
-        record_checks.raise_first(record_checks.find_implausible_wire(rec))
         from .wire_test import wire_report
         return wire_report(rec, out, effects=effects, progress=say, fraction=fraction)
-    if rig is None and rec.rig is not None:
-        rig_obj = rec.rig if isinstance(rec.rig, Rig) else load_rig(rec.rig)
-    if on_stuck is not None or on_jump is not None:
-        on_stuck, on_jump = on_stuck or "refuse", on_jump or "refuse"
-        rec = record_checks.check_for_fit(rec, on_stuck=on_stuck, on_jump=on_jump, rig=rig_obj)
-        for line in rec.meta.get("stuck", []):
-            say(("stuck sensor, cut out: " if on_stuck == "split"
-                 else "stuck sensor, kept as it is: ") + line)
-    else:
-        record_checks.raise_first(record_checks.find_implausible(rec, rig_obj))
     model = Model(rig_obj, list(effects))
-    if free is not None:
-        for n in free:
-            model.index(n)
     data = Data(rec, fraction)
     say(Line(f"record {_name(rec)}: {len(rec)} samples, {len(data.pieces)} segment(s), "
              f"channels {', '.join(data.channels)}"
              + (f" (not used: {', '.join(data.skipped)})" if data.skipped else ""), stage="load"))
-    with Pool(rec, fraction, data.channels, workers=workers, cancel=cancel) as pool:
+    with Pool(rec, fraction, data.channels, workers=workers, cancel=cancel,
+              engine=engine) as pool:
         if max_steps < 0:
             from .compare import compare
             from .fit import fit as fit_model
@@ -222,15 +257,10 @@ def design(record, out_dir, rig=None, progress: Progress | None = None, *,
             raise ValueError(f"--between needs two different effects, got {','.join(between)}")
         resolve_effects(list(between))
     out = _check_out(out_dir, "design.json")
-    rig_obj = _rig(rig, record if isinstance(record, Record) else None)
-    rec = _record(record, rig_obj)
+    checked = check(record, rig, effects=effects, free=free, on_stuck=on_stuck, on_jump=on_jump)
+    rec, rig_obj = checked.record, checked.rig
     if isinstance(rec, WireExperiment):
         raise ValueError("a wire test has no drive command to design; give an actuator record")
-    if rig is None and rec.rig is not None:
-        rig_obj = rec.rig if isinstance(rec.rig, Rig) else load_rig(rec.rig)
-    if on_stuck is not None or on_jump is not None:
-        rec = record_checks.check_for_fit(rec, on_stuck=on_stuck or "refuse",
-                                          on_jump=on_jump or "refuse", rig=rig_obj)
     model = Model(rig_obj, list(effects))
     if parameter is not None:
         model.index(parameter)

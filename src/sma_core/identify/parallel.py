@@ -16,15 +16,26 @@ can report a candidate as soon as its refit is done. A pool given a ``cancel``
 while it waits: once set, the worker processes are terminated at once
 (each worker reports its process id; they get SIGTERM) and :class:`Cancelled` is raised, so the
 caller stops before writing anything.
+
+The same pool runs on a Dask distributed cluster when given an ``engine``
+(:class:`DaskEngine`: a ``LocalCluster`` of worker processes on this machine, or
+a running scheduler's address for a real cluster): the record is scattered to
+every worker once (``Client.scatter(broadcast=True)``), each worker builds its
+``Data`` once per record, and every task goes through the same
+:meth:`Pool.imap_calls` as on the local pool. Several pools (one per record of a
+batch, :mod:`sma_core.identify.batch`) share one engine. On a cluster a cancel
+drops the pool's queued tasks; a task already running finishes (one simulation).
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import inspect
 import multiprocessing
 import os
 import signal
 import threading
+import uuid
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -105,14 +116,123 @@ def _init_reporting_worker(pids, record, fraction, channels) -> None:
     _init_worker(record, fraction, channels)
 
 
+#: Records whose Data a cluster worker keeps at once (the pools of a batch in flight).
+CLUSTER_RECORDS = 8
+
+
+def _cluster_call(token: str, payload: tuple, fn: Callable, args: tuple):
+    """One task on a cluster worker: ``fn(*args)`` with the Data of the record ``token``
+    (built from the scattered ``payload`` the first time this worker sees it)."""
+    from .problem import Data
+    datas = _WORKER.setdefault("datas", {})
+    if token not in datas:
+        while len(datas) >= CLUSTER_RECORDS:
+            datas.pop(next(iter(datas)))
+        datas[token] = Data(*payload)
+    _WORKER["data"] = datas[token]
+    _WORKER.setdefault("models", {})
+    return fn(*args)
+
+
+class DaskEngine:
+    """A Dask distributed cluster for the fitter's tasks.
+
+    ``DaskEngine()`` starts a ``LocalCluster`` of ``workers`` processes (default: every
+    core), one thread each, on this machine; ``DaskEngine(address)`` connects to a running
+    scheduler (``"tcp://host:8786"``) whose workers can import ``sma_core`` (and any user
+    effect file, at the same path). Use as a context manager, or call :meth:`close`; give
+    it to :class:`Pool` (``engine=``) or to :func:`sma_core.identify.batch.diagnose_batch`.
+    """
+
+    def __init__(self, address: str | None = None, workers: int | None = None):
+        from distributed import Client, LocalCluster
+        self.address = address
+        self._cluster = None
+        if address is None:
+            n = max(1, (os.cpu_count() or 1) if workers is None else int(workers))
+            self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                         dashboard_address=None, host="127.0.0.1")
+            self.client = Client(self._cluster)
+        else:
+            self.client = Client(address)
+
+    @property
+    def workers(self) -> int:
+        """Worker processes the scheduler knows now."""
+        return max(1, len(self.client.scheduler_info(n_workers=-1)["workers"]))
+
+    def close(self) -> None:
+        self.client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+    def __enter__(self) -> DaskEngine:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class _ClusterExecutor:
+    """``submit`` / ``shutdown`` of :class:`concurrent.futures.Executor` on a Dask client, one
+    record's worth: each task is :func:`_cluster_call` with the record's scattered payload,
+    each returns a :class:`concurrent.futures.Future` (so :meth:`Pool.imap_calls` waits on it
+    as on the local pool's), and a task's result leaves the cluster once taken (the executor
+    keeps only the tasks still running; distributed's own ``ClientExecutor`` keeps them all)."""
+
+    def __init__(self, client, payload: tuple):
+        self.client = client
+        self.token = uuid.uuid4().hex
+        [self.payload] = client.scatter([payload], broadcast=True, hash=False)
+        self._live: set = set()
+        self._lock = threading.Lock()
+
+    def submit(self, fn: Callable, *args) -> concurrent.futures.Future:
+        from distributed.scheduler import KilledWorker
+        out: concurrent.futures.Future = concurrent.futures.Future()
+        task = self.client.submit(_cluster_call, self.token, self.payload, fn, args, pure=False)
+        with self._lock:
+            self._live.add(task)
+
+        def done(task) -> None:
+            with self._lock:
+                self._live.discard(task)
+            if task.cancelled():
+                out.cancel()
+                out.set_running_or_notify_cancel()
+                return
+            try:
+                out.set_result(task.result())
+            except KilledWorker as error:
+                out.set_exception(WorkerLost(f"a cluster worker died running a task: {error}"))
+            except BaseException as error:
+                out.set_exception(error)
+
+        task.add_done_callback(done)
+        return out
+
+    def shutdown(self, wait: bool = True, cancel_futures: bool = False) -> None:
+        with self._lock:
+            live = list(self._live)
+        if cancel_futures and live:
+            self.client.cancel(live)
+        elif wait and live:
+            from distributed import wait as wait_all
+            wait_all(live)
+        self.payload.release()
+
+
 class Pool:
     """A pool of ``workers`` spawned processes holding one record.
 
-    ``Pool(record, fraction, channels, workers=None, cancel=None)``; ``workers=None`` uses
-    every core (``os.cpu_count()``); ``workers <= 1`` runs everything in this
-    process (``map`` then calls the function in a loop). ``cancel``: a
+    ``Pool(record, fraction, channels, workers=None, cancel=None, engine=None)``;
+    ``workers=None`` uses every core (``os.cpu_count()``); ``workers <= 1`` runs everything
+    in this process (``map`` then calls the function in a loop). ``cancel``: a
     :class:`threading.Event` or a callable returning True when the work must
-    stop (see the module docstring). Use as a context manager, or call :meth:`close`.
+    stop (see the module docstring). ``engine``: a :class:`DaskEngine` whose cluster runs
+    the tasks instead (``workers`` is then the cluster's). Use as a context manager, or
+    call :meth:`close`.
 
     Built on :class:`concurrent.futures.ProcessPoolExecutor`: a worker that dies
     breaks the pool and the waiting call raises :class:`WorkerLost` (a lost task is
@@ -121,7 +241,11 @@ class Pool:
     """
 
     def __init__(self, record, fraction: float = 0.7, channels: Sequence[str] | None = None,
-                 workers: int | None = None, *, cancel: threading.Event | Callable[[], bool] | None = None):
+                 workers: int | None = None, *, cancel: threading.Event | Callable[[], bool] | None = None,
+                 engine: DaskEngine | None = None):
+        self.engine = engine
+        if engine is not None:
+            workers = engine.workers
         n = (os.cpu_count() or 1) if workers is None else int(workers)
         self.workers = max(1, n)
         self._args = (record, fraction, None if channels is None else tuple(channels))
@@ -131,7 +255,9 @@ class Pool:
 
     @property
     def parallel(self) -> bool:
-        return self.workers > 1
+        """True when the tasks run in other processes (a cluster's always: this process's
+        ``Data`` belongs to no one record while a batch's pools share it)."""
+        return self.engine is not None or self.workers > 1
 
     def cancelled(self) -> bool:
         """True once the cancel is set."""
@@ -146,8 +272,10 @@ class Pool:
             self.terminate()
             raise Cancelled("cancelled: the worker pool was stopped; nothing was written")
 
-    def _ensure(self) -> ProcessPoolExecutor:
-        if self._pool is None:
+    def _ensure(self) -> ProcessPoolExecutor | _ClusterExecutor:
+        if self._pool is None and self.engine is not None:
+            self._pool = _ClusterExecutor(self.engine.client, self._args)
+        elif self._pool is None:
             ctx = multiprocessing.get_context("spawn")
             self._pids = ctx.SimpleQueue()
             self._pool = ProcessPoolExecutor(self.workers, mp_context=ctx,
@@ -163,7 +291,7 @@ class Pool:
     def imap_calls(self, calls: Sequence[tuple[Callable, tuple]]) -> Iterator[tuple[int, Any]]:
         """``(k, fn(*args))`` for each ``calls[k] = (fn, args)``, in the order they finish."""
         calls = list(calls)
-        if not self.parallel or len(calls) <= 1:
+        if not self.parallel or (len(calls) <= 1 and self.engine is None):
             self._local()
             for k, (fn, args) in enumerate(calls):
                 self.check()
@@ -186,6 +314,9 @@ class Pool:
                 except BrokenProcessPool as error:
                     self.terminate()
                     raise WorkerLost(f"a worker process of the fitter died: {error}") from None
+                except WorkerLost:
+                    self.terminate()
+                    raise
                 yield k, result
 
     def map_calls(self, calls: Sequence[tuple[Callable, tuple]]) -> list:
@@ -207,7 +338,8 @@ class Pool:
         return pids
 
     def terminate(self) -> None:
-        """Stop the worker processes now (running tasks are abandoned)."""
+        """Stop the worker processes now (running tasks are abandoned); on a cluster, cancel
+        this pool's tasks (the workers serve others too)."""
         if self._pool is not None:
             for pid in self._worker_pids():
                 try:
@@ -236,5 +368,5 @@ class Pool:
             self.close()
 
 
-__all__ = ["Cancelled", "Pool", "WorkerLost", "effect_spec", "model_from_spec", "model_spec", "worker_data",
+__all__ = ["Cancelled", "DaskEngine", "Pool", "WorkerLost", "effect_spec", "model_from_spec", "model_spec", "worker_data",
            "worker_model"]

@@ -1,0 +1,121 @@
+"""A batch of records on a Dask cluster of two local workers: the same answers as one machine.
+
+The cluster runs the same :class:`~sma_core.identify.parallel.Pool` tasks as the local
+process pool; these tests hold it to that (equal fits and verdicts, record by record), to
+the batch's up-front checks (a refused record names its file, nothing is written) and to
+a cancel that returns while a task still runs.
+"""
+
+import json
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from sma_core.cli.identify import main
+from sma_core.effects import EFFECTS
+from sma_core.identify.batch import diagnose_batch, record_names
+from sma_core.identify.hidden import hidden_record
+from sma_core.identify.parallel import Cancelled, DaskEngine, Pool
+from sma_core.record import Record
+
+#: Two candidates only: the engine is under test here, not the catalogue.
+OFFERED = ("latent_heat", "phase_dependent_resistance")
+WITHHELD = ",".join(sorted(set(EFFECTS) - set(OFFERED)))
+#: The paper's seven (the rig constants stay nominal: the records' rig is their truth).
+FREE = "A_s,A_f,M_s,M_f,C,J,c"
+
+
+def _csv(path, rec):
+    cols = ["t", "u", "i_a", "i_b", "theta", "T_a", "T_b"]
+    data = np.column_stack([np.asarray(rec[c], dtype=float) for c in cols])
+    np.savetxt(path, data, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
+    return path
+
+
+@pytest.fixture(scope="module")
+def two_records(tmp_path_factory):
+    d = tmp_path_factory.mktemp("batch_records")
+    return [str(_csv(d / "clean.csv", hidden_record("clean", duration=6.0))),
+            str(_csv(d / "latent.csv", hidden_record("latent_heat", duration=6.0)))]
+
+
+def _rows(out):
+    return {r["record"]: r for r in json.loads((out / "batch.json").read_text())["records"]}
+
+
+@pytest.mark.timeout(600)
+def test_a_batch_on_a_local_cluster_gives_what_one_machine_gives(two_records, tmp_path, capsys):
+    argv = ["--max-steps", "0", "--exclude", WITHHELD, "--no-experiment", "--no-discovery",
+            "--free", FREE, "--quiet", "--workers", "2"]
+    dask_out, local_out = tmp_path / "dask", tmp_path / "local"
+    assert main(["diagnose", *two_records, "--batch", "--out", str(dask_out), *argv]) == 0
+    printed = capsys.readouterr().out
+    assert "clean: missing effect" in printed and "latent: missing effect" in printed
+    assert main(["diagnose", *two_records, "--batch", "--engine", "processes",
+                 "--out", str(local_out), *argv]) == 0
+    on_cluster, on_one = _rows(dask_out), _rows(local_out)
+    assert sorted(on_cluster) == ["clean", "latent"]
+    for name, row in on_cluster.items():
+        assert row["status"] == "ok"
+        assert row["missing_effect"] == on_one[name]["missing_effect"]
+        for channel, x in row["baseline_fit_percent"].items():
+            assert x == pytest.approx(on_one[name]["baseline_fit_percent"][channel], abs=1e-6)
+        report = json.loads((dask_out / name / "report.json").read_text())
+        alone = json.loads((local_out / name / "report.json").read_text())
+        assert report["baseline"]["parameters"] == pytest.approx(alone["baseline"]["parameters"],
+                                                                 rel=1e-9)
+        assert [c["effect"] for c in report["candidates"]] == \
+            [c["effect"] for c in alone["candidates"]]
+    assert on_cluster["latent"]["missing_effect"] == "latent_heat"
+
+
+def test_a_refused_record_in_a_batch_is_named_and_nothing_is_written(two_records, tmp_path,
+                                                                     capsys):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,u,theta\n0,0,0\n0.002,0,nan\n")
+    out = tmp_path / "out"
+    code = main(["diagnose", two_records[0], str(bad), "--batch", "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "bad.csv" in err and "line 3" in err and "Traceback" not in err
+    assert not out.exists()
+    assert [p.name for p in tmp_path.iterdir()] == ["bad.csv"]
+
+
+def test_batch_names_are_the_files_made_unique():
+    assert record_names(["a/run.csv", "b/run.csv", "c/bag_dir", "run-2.csv"]) == \
+        ["run", "run-2", "bag_dir", "run-2-2"]
+
+
+def test_batch_options_that_need_each_other_are_refused(two_records, tmp_path, capsys):
+    for argv, needle in ((["--scheduler", "tcp://127.0.0.1:1"], "need --batch"),
+                         (["--batch", "--engine", "processes", "--at-once", "2"],
+                          "need --engine dask")):
+        out = tmp_path / "o"
+        assert main(["diagnose", two_records[0], "--out", str(out), "--quiet", *argv]) == 2
+        assert needle in capsys.readouterr().err
+        assert not out.exists()
+    with pytest.raises(ValueError, match="engine"):
+        diagnose_batch(two_records, tmp_path / "x", engine="threads")
+
+
+def _record(n=400):
+    t = np.arange(n) / 500.0
+    return Record(t, {"u": np.where(t < 0.4, 2.0, -2.0), "theta": 0.01 * np.sin(t)},
+                  sources=["synthetic"])
+
+
+def test_a_cancelled_cluster_pool_returns_and_the_cluster_serves_the_next():
+    with DaskEngine(workers=2) as engine:
+        cancel = threading.Event()
+        with Pool(_record(), engine=engine, cancel=cancel) as pool:
+            assert pool.parallel and pool.workers == 2
+            threading.Timer(0.5, cancel.set).start()
+            t0 = time.perf_counter()
+            with pytest.raises(Cancelled):
+                pool.map_calls([(time.sleep, (1.5,))] * 8)
+            assert time.perf_counter() - t0 < 1.2
+        with Pool(_record(), engine=engine) as pool:
+            assert pool.map_calls([(pow, (2, k)) for k in range(5)]) == [1, 2, 4, 8, 16]
