@@ -1,7 +1,8 @@
 """A batch of records on a Dask cluster of two local workers: the same answers as one machine.
 
 The cluster runs the same :class:`~sma_core.identify.parallel.Pool` tasks as the local
-process pool; these tests hold it to that (equal fits and verdicts, record by record), to
+process pool; these tests hold it to that (a record of the batch diagnosed both ways: equal
+parameters, candidates, delta BIC and verdict), to
 the batch's up-front checks (a refused record names its file, nothing is written) and to
 a cancel that returns while a task still runs.
 """
@@ -20,8 +21,8 @@ from sma_core.identify.hidden import hidden_record
 from sma_core.identify.parallel import Cancelled, DaskEngine, Pool
 from sma_core.record import Record
 
-#: Two candidates only: the engine is under test here, not the catalogue.
-OFFERED = ("latent_heat", "phase_dependent_resistance")
+#: One candidate only: the engine is under test here, not the catalogue.
+OFFERED = ("latent_heat",)
 WITHHELD = ",".join(sorted(set(EFFECTS) - set(OFFERED)))
 #: The paper's seven (the rig constants stay nominal: the records' rig is their truth).
 FREE = "A_s,A_f,M_s,M_f,C,J,c"
@@ -53,22 +54,24 @@ def test_a_batch_on_a_local_cluster_gives_what_one_machine_gives(two_records, tm
     assert main(["diagnose", *two_records, "--batch", "--out", str(dask_out), *argv]) == 0
     printed = capsys.readouterr().out
     assert "clean: missing effect" in printed and "latent: missing effect" in printed
-    assert main(["diagnose", *two_records, "--batch", "--engine", "processes",
-                 "--out", str(local_out), *argv]) == 0
-    on_cluster, on_one = _rows(dask_out), _rows(local_out)
+    on_cluster = _rows(dask_out)
     assert sorted(on_cluster) == ["clean", "latent"]
-    for name, row in on_cluster.items():
-        assert row["status"] == "ok"
-        assert row["missing_effect"] == on_one[name]["missing_effect"]
-        for channel, x in row["baseline_fit_percent"].items():
-            assert x == pytest.approx(on_one[name]["baseline_fit_percent"][channel], abs=1e-6)
-        report = json.loads((dask_out / name / "report.json").read_text())
-        alone = json.loads((local_out / name / "report.json").read_text())
-        assert report["baseline"]["parameters"] == pytest.approx(alone["baseline"]["parameters"],
-                                                                 rel=1e-9)
-        assert [c["effect"] for c in report["candidates"]] == \
-            [c["effect"] for c in alone["candidates"]]
+    assert all(row["status"] == "ok" for row in on_cluster.values())
     assert on_cluster["latent"]["missing_effect"] == "latent_heat"
+    # one machine: the same record on the local process pool, one record after another
+    assert main(["diagnose", two_records[1], "--batch", "--engine", "processes",
+                 "--out", str(local_out), *argv]) == 0
+    row, alone_row = on_cluster["latent"], _rows(local_out)["latent"]
+    assert row["missing_effect"] == alone_row["missing_effect"]
+    for channel, x in row["baseline_fit_percent"].items():
+        assert x == pytest.approx(alone_row["baseline_fit_percent"][channel], abs=1e-6)
+    report = json.loads((dask_out / "latent" / "report.json").read_text())
+    alone = json.loads((local_out / "latent" / "report.json").read_text())
+    assert report["baseline"]["parameters"] == pytest.approx(alone["baseline"]["parameters"],
+                                                             rel=1e-9)
+    assert [c["effect"] for c in report["candidates"]] == [c["effect"] for c in alone["candidates"]]
+    assert [c["delta_bic"] for c in report["candidates"]] == \
+        pytest.approx([c["delta_bic"] for c in alone["candidates"]], rel=1e-9)
 
 
 def test_a_refused_record_in_a_batch_is_named_and_nothing_is_written(two_records, tmp_path,

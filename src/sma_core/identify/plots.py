@@ -17,23 +17,26 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .compare import Comparison  # noqa: E402
-from .problem import PREDICTS  # noqa: E402
+from .compare import Comparison
+from .problem import PREDICTS
 
 UNITS = {"theta": "rad", "torque": "N m", "T_a": "degC", "T_b": "degC"}
 LABEL = {"theta": "angle theta", "torque": "load torque", "T_a": "wire a temperature T_a",
          "T_b": "wire b temperature T_b"}
 
 
+def subplots(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float], **kw):
+    """``fig, axes`` as ``pyplot.subplots`` gives them, on a :class:`~matplotlib.figure.Figure`
+    of its own: no pyplot state, so the threads of a batch can draw at once."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(nrows, ncols, **kw)
+
+
 def _save(fig, path: Path) -> Path:
     fig.savefig(path, dpi=100, bbox_inches="tight")
-    plt.close(fig)
     return path
 
 
@@ -43,7 +46,7 @@ def plot_compare(path: Path, baseline: Comparison, improved: Comparison | None =
     data = baseline.data
     p = data.pieces[piece]
     chans = baseline.channels
-    fig, axes = plt.subplots(len(chans), 1, figsize=(11, 2.4 * len(chans) + 0.6), sharex=True,
+    fig, axes = subplots(len(chans), 1, figsize=(11, 2.4 * len(chans) + 0.6), sharex=True,
                              squeeze=False)
     t = p.t
     fits = baseline.fit_percent
@@ -65,7 +68,7 @@ def plot_compare(path: Path, baseline: Comparison, improved: Comparison | None =
 
 
 def plot_links(path: Path, links: list[dict], ok_level: float) -> Path:
-    fig, ax = plt.subplots(figsize=(8, 0.9 * max(len(links), 1) + 1.2))
+    fig, ax = subplots(figsize=(8, 0.9 * max(len(links), 1) + 1.2))
     names = [lk["link"] for lk in links]
     vals = [100 * lk["excess_error"] if math.isfinite(lk["excess_error"]) else 0.0 for lk in links]
     colors = ["tab:red" if v > 100 * ok_level else "tab:green" for v in vals]
@@ -80,7 +83,7 @@ def plot_links(path: Path, links: list[dict], ok_level: float) -> Path:
 
 def plot_regimes(path: Path, rows: list[dict], channels: Sequence[str]) -> Path:
     regimes = list(dict.fromkeys(r["region"] for r in rows))
-    fig, axes = plt.subplots(1, len(channels), figsize=(3.3 * len(channels) + 1, 5.5),
+    fig, axes = subplots(1, len(channels), figsize=(3.3 * len(channels) + 1, 5.5),
                              sharey=True, squeeze=False)
     for ax, c in zip(axes[0], channels):
         err = [next((r["share_of_error"] for r in rows if r["region"] == g and r["channel"] == c), 0)
@@ -103,19 +106,20 @@ def plot_regimes(path: Path, rows: list[dict], channels: Sequence[str]) -> Path:
 
 def plot_residuals(path: Path, tests: dict) -> Path:
     chans = list(tests)
-    fig, axes = plt.subplots(len(chans), 2, figsize=(11, 2.2 * len(chans) + 0.6), squeeze=False)
+    fig, axes = subplots(len(chans), 2, figsize=(11, 2.2 * len(chans) + 0.6), squeeze=False)
     for i, c in enumerate(chans):
         t = tests[c]
         ax = axes[i, 0]
-        ax.bar(t["lags_s"], t["autocorrelation"], width=0.6 * (t["lags_s"][1] - t["lags_s"][0]),
-               color="tab:blue")
+        # one LineCollection per panel, not a Rectangle per lag (bar): the same picture,
+        # drawn in a fraction of the time
+        ax.vlines(t["lags_s"], 0.0, t["autocorrelation"], color="tab:blue", lw=2.5)
         ax.axhspan(-t["bound"], t["bound"], color="tab:orange", alpha=0.3)
         ax.set_ylabel(c)
         ax.set_title("residual autocorrelation" + (" (white)" if t["white"] else " (not white)"),
                      fontsize=9)
         ax = axes[i, 1]
         lags = t["cross_lags_s"]
-        ax.bar(lags, t["cross_correlation"], width=0.6 * (lags[1] - lags[0]), color="tab:purple")
+        ax.vlines(lags, 0.0, t["cross_correlation"], color="tab:purple", lw=2.5)
         ax.axhspan(-t["cross_bound"], t["cross_bound"], color="tab:orange", alpha=0.3)
         ax.set_title("residual-input cross-correlation"
                      + (" (independent)" if t["independent_of_input"] else " (input left in it)"),
@@ -132,7 +136,7 @@ def plot_candidates(path: Path, candidates: list[dict], threshold: float) -> Pat
     names = [c["effect"] for c in candidates]
     vals = [c["delta_bic"] for c in candidates]
     colors = ["tab:green" if c["signature_present"] else "0.6" for c in candidates]
-    fig, ax = plt.subplots(figsize=(9, 0.38 * len(names) + 1.5))
+    fig, ax = subplots(figsize=(9, 0.38 * len(names) + 1.5))
     sv = [math.copysign(math.log10(1 + abs(v)), v) for v in vals]
     ax.barh(range(len(names)), sv, color=colors)
     ax.set_yticks(range(len(names)), names, fontsize=9)
@@ -152,7 +156,7 @@ def plot_ladder(path: Path, ladder: list[dict]) -> Path:
     labels = ["baseline" if not r["added"] else f"+ {r['added']}" for r in ladder]
     chans = [c for c in ladder[0]["fit_percent"]
              if all(r["fit_percent"].get(c) is not None for r in ladder)]
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 3.8))
+    fig, (ax1, ax2) = subplots(1, 2, figsize=(11, 3.8))
     x = np.arange(len(ladder))
     for c in chans:
         err = [np.nan if r["fit_percent"][c] is None else 100 - r["fit_percent"][c] for r in ladder]

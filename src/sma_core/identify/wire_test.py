@@ -452,12 +452,10 @@ def diagnose_wire(exp: WireExperiment, *, effects: Sequence[EffectLike] = (),
 
 
 def plot_wire(directory: Path, exp: WireExperiment, fits: list[WireFit], ladder: list[dict]) -> list[str]:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import subplots
     names = []
     n = len(exp)
-    fig, axes = plt.subplots(1, n, figsize=(3.2 * n, 3.6), sharey=True, squeeze=False)
+    fig, axes = subplots(1, n, figsize=(3.2 * n, 3.6), sharey=True, squeeze=False)
     order = np.argsort(exp.stress_levels())
     for ax, k in zip(axes[0], order):
         w = exp[k]
@@ -475,9 +473,8 @@ def plot_wire(directory: Path, exp: WireExperiment, fits: list[WireFit], ladder:
     fig.suptitle("Isobaric cycles: measured strain and the model's cross-validated prediction "
                  "(each file predicted by the fit to the other files)", fontsize=10)
     fig.savefig(directory / "wire_compare.png", dpi=100, bbox_inches="tight")
-    plt.close(fig)
     names.append("wire_compare.png")
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig, ax = subplots(figsize=(6, 3.5))
     labels = ["baseline" if not r["added"] else f"+ {r['added']}" for r in ladder]
     ax.plot(range(len(ladder)), [100 - r["fit_percent"]["strain"] for r in ladder], marker="o")
     ax.set_yscale("log")
@@ -485,7 +482,6 @@ def plot_wire(directory: Path, exp: WireExperiment, fits: list[WireFit], ladder:
     ax.set_ylabel("100 - fit % (cross-validated), log")
     ax.set_title("The error falls as the effect is added", fontsize=10)
     fig.savefig(directory / "ladder.png", dpi=100, bbox_inches="tight")
-    plt.close(fig)
     names.append("ladder.png")
     return names
 
