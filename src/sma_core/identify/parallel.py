@@ -1,11 +1,14 @@
 """Both cores for the fitter: a process pool that holds the record once.
 
 Every task is one simulation (a finite-difference column of a Jacobian, a
-start of a multi-start, a candidate of the diagnosis). Workers are spawned
-(never forked: the caller may be a ROS node with threads), receive the record
-once at start-up, and keep the :class:`~sma_core.identify.problem.Data` built
-from it; the compiled kernels come from numba's disk cache (``SMA_KERNEL_CACHE``
-is inherited), so a worker is ready in about a second.
+start of a multi-start, a candidate of the diagnosis). Workers are forked from
+multiprocessing's fork server, never from the caller (which may be a ROS node with
+threads): a single-threaded process started once per caller, which has imported the
+fitter (:data:`PRELOAD`), so a pool after the first is up in tens of milliseconds
+instead of the seconds a spawned worker takes to import numpy, scipy and numba.
+Each worker receives the record once at start-up and keeps the
+:class:`~sma_core.identify.problem.Data` built from it; the compiled kernels come
+from numba's disk cache (``SMA_KERNEL_CACHE`` is inherited).
 
 Models cross the process boundary as :func:`model_spec` (rig, effect specs,
 parameter values): a user's effect class travels as ``"file.py:Class"``.
@@ -116,6 +119,10 @@ def _init_reporting_worker(pids, record, fraction, channels) -> None:
     _init_worker(record, fraction, channels)
 
 
+#: Modules the fork server imports before it forks any worker: the tasks' own.
+PRELOAD = ("sma_core.identify.problem", "sma_core.identify.fit", "sma_core.identify.diagnose",
+           "sma_core.identify.discovery", "sma_core.identify.design")
+
 #: Records whose Data a cluster worker keeps at once (the pools of a batch in flight).
 CLUSTER_RECORDS = 8
 
@@ -224,7 +231,7 @@ class _ClusterExecutor:
 
 
 class Pool:
-    """A pool of ``workers`` spawned processes holding one record.
+    """A pool of ``workers`` processes (from the fork server) holding one record.
 
     ``Pool(record, fraction, channels, workers=None, cancel=None, engine=None)``;
     ``workers=None`` uses every core (``os.cpu_count()``); ``workers <= 1`` runs everything
@@ -276,7 +283,8 @@ class Pool:
         if self._pool is None and self.engine is not None:
             self._pool = _ClusterExecutor(self.engine.client, self._args)
         elif self._pool is None:
-            ctx = multiprocessing.get_context("spawn")
+            ctx = multiprocessing.get_context("forkserver")
+            ctx.set_forkserver_preload(list(PRELOAD))     # read when the server starts
             self._pids = ctx.SimpleQueue()
             self._pool = ProcessPoolExecutor(self.workers, mp_context=ctx,
                                              initializer=_init_reporting_worker,
