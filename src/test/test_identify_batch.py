@@ -104,6 +104,15 @@ def test_batch_options_that_need_each_other_are_refused(two_records, tmp_path, c
         diagnose_batch(two_records, tmp_path / "x", engine="threads")
 
 
+def test_a_scheduler_that_does_not_answer_is_a_clear_error(two_records, tmp_path):
+    with pytest.raises(ConnectionError, match="no Dask scheduler at tcp://127.0.0.1:9"):
+        DaskEngine("tcp://127.0.0.1:9", timeout=1.0)
+    out = tmp_path / "out"
+    with pytest.raises(ConnectionError):
+        diagnose_batch(two_records, out, scheduler="tcp://127.0.0.1:9", scheduler_timeout=1.0)
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
 def _record(n=400):
     t = np.arange(n) / 500.0
     return Record(t, {"u": np.where(t < 0.4, 2.0, -2.0), "theta": 0.01 * np.sin(t)},

@@ -20,8 +20,9 @@ Before the fit each record is checked for what a loader cannot see
 the wrong units, a stuck sensor (--on-stuck refuse|split|ignore) and
 a clock jump (--on-jump refuse|split, in a record with the driver's sequence
 column, as the recorder's bags have); refused by default.
-Exit status: 0 done, 2 bad input (the message names what is wrong; nothing is
-written), 1 another failure.
+Exit status: 0 done, 2 bad input (the message names what is wrong, a --scheduler
+that does not answer included; nothing is written), 1 another failure (with --batch:
+a record whose diagnosis failed; the others are reported).
 """
 
 from __future__ import annotations
@@ -205,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             report = api.fit(record, args.out, rig, progress, diagnosis=not args.no_diagnosis, **kw)
     except (RecordError, RigError, UnknownEffectError, FileExistsError, KeyError, ValueError,
-            TypeError) as exc:
+            TypeError, ConnectionError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         if isinstance(exc, RecordError):    # the record checks name their repairs as keywords
             msg = name_repairs(str(msg), lambda key, value: f"--{key.replace('_', '-')} {value}")

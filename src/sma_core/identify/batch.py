@@ -75,13 +75,14 @@ def diagnose_batch(records: Sequence, out_dir, rig=None, progress: Progress | No
                    engine: str = "dask", scheduler: str | None = None,
                    workers: int | None = None, at_once: int | None = None,
                    on_gap: str = "refuse", cancel: threading.Event | None = None,
-                   **kw) -> dict:
+                   scheduler_timeout: float = 30.0, **kw) -> dict:
     """Diagnose every record of ``records`` on its own; returns the ``batch.json`` dict.
 
     ``records``: paths (CSV, bag directory; a list of paths is one record of several
     files). ``rig``: a :class:`~sma_core.rig.Rig` or a rig YAML path for all (default: each
     record's own). ``engine``, ``scheduler``, ``workers``, ``at_once``: see the module
-    docstring. ``on_gap``: the loader's choice for gaps. ``cancel``: a
+    docstring (a scheduler that does not answer within ``scheduler_timeout`` s: a
+    :class:`ConnectionError`, nothing written). ``on_gap``: the loader's choice for gaps. ``cancel``: a
     :class:`threading.Event` that stops the batch (:class:`~sma_core.identify.parallel.Cancelled`;
     nothing written). Other keywords go to :func:`sma_core.identify.api.run` as for one
     record (``effects``, ``max_steps``, ``on_stuck``, ``exclude``, ``discovery``...).
@@ -130,7 +131,7 @@ def diagnose_batch(records: Sequence, out_dir, rig=None, progress: Progress | No
         if engine == "processes":
             rows = [one(k, tmp, None) for k in range(len(checked))]
         else:
-            with DaskEngine(scheduler, workers) as cluster:
+            with DaskEngine(scheduler, workers, timeout=scheduler_timeout) as cluster:
                 n = at_once or cluster.workers
                 say(f"batch of {len(checked)} record(s) on {cluster.workers} Dask worker(s)"
                     + (f" at {scheduler}" if scheduler else " (a local cluster)")

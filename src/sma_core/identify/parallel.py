@@ -147,11 +147,13 @@ class DaskEngine:
     ``DaskEngine()`` starts a ``LocalCluster`` of ``workers`` processes (default: every
     core), one thread each, on this machine; ``DaskEngine(address)`` connects to a running
     scheduler (``"tcp://host:8786"``) whose workers can import ``sma_core`` (and any user
-    effect file, at the same path). Use as a context manager, or call :meth:`close`; give
+    effect file, at the same path); one that does not answer within ``timeout`` s is a
+    :class:`ConnectionError`. Use as a context manager, or call :meth:`close`; give
     it to :class:`Pool` (``engine=``) or to :func:`sma_core.identify.batch.diagnose_batch`.
     """
 
-    def __init__(self, address: str | None = None, workers: int | None = None):
+    def __init__(self, address: str | None = None, workers: int | None = None, *,
+                 timeout: float = 30.0):
         from distributed import Client, LocalCluster
         self.address = address
         self._cluster = None
@@ -160,8 +162,12 @@ class DaskEngine:
             self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                          dashboard_address=None, host="127.0.0.1")
             self.client = Client(self._cluster)
-        else:
-            self.client = Client(address)
+            return
+        try:
+            self.client = Client(address, timeout=timeout)
+        except (OSError, TimeoutError, ValueError) as error:
+            raise ConnectionError(f"no Dask scheduler at {address} (waited {timeout:g} s): "
+                                  f"{error}") from None
 
     @property
     def workers(self) -> int:
