@@ -35,6 +35,7 @@ from pathlib import Path
 
 from ..files import atomic_directory, replaceable_output
 from ..record import load_record
+from ..rig import Rig, load_rig
 from . import api
 from .parallel import Cancelled, DaskEngine
 
@@ -66,8 +67,8 @@ def _summary(name: str, report: dict | None, seconds: float, error: str | None) 
             "missing_effect": v.get("missing_effect"), "confidence": v.get("confidence"),
             "not_in_catalogue": bool(v.get("not_in_catalogue")),
             "added": [s["added"] for s in ladder if s.get("added")],
-            "baseline_fit_percent": report["baseline"]["fit_percent"],
-            "final_fit_percent": ladder[-1]["fit_percent"] if ladder else None,
+            "baseline_fit_percent": report.get("baseline", {}).get("fit_percent", {}),
+            "final_fit_percent": ladder[-1].get("fit_percent") if ladder else None,
             "report": f"{name}/report.json"}
 
 
@@ -95,7 +96,7 @@ def diagnose_batch(records: Sequence, out_dir, rig=None, progress: Progress | No
         raise ValueError("a batch needs at least one record")
     say = progress or (lambda line: None)
     out = replaceable_output(out_dir, "batch.json")
-    rig_obj = api._rig(rig, None) if rig is not None else None
+    rig_obj = rig if rig is None or isinstance(rig, Rig) else load_rig(rig)
     check_kw = {k: kw[k] for k in ("effects", "extra_candidates", "free", "exclude",
                                    "on_stuck", "on_jump") if k in kw}
     names = record_names(records)

@@ -47,7 +47,7 @@ def plot_compare(path: Path, baseline: Comparison, improved: Comparison | None =
     p = data.pieces[piece]
     chans = baseline.channels
     fig, axes = subplots(len(chans), 1, figsize=(11, 2.4 * len(chans) + 0.6), sharex=True,
-                             squeeze=False)
+                         squeeze=False)
     t = p.t
     fits = baseline.fit_percent
     fits2 = improved.fit_percent if improved is not None else {}
@@ -84,7 +84,7 @@ def plot_links(path: Path, links: list[dict], ok_level: float) -> Path:
 def plot_regimes(path: Path, rows: list[dict], channels: Sequence[str]) -> Path:
     regimes = list(dict.fromkeys(r["region"] for r in rows))
     fig, axes = subplots(1, len(channels), figsize=(3.3 * len(channels) + 1, 5.5),
-                             sharey=True, squeeze=False)
+                         sharey=True, squeeze=False)
     for ax, c in zip(axes[0], channels):
         err = [next((r["share_of_error"] for r in rows if r["region"] == g and r["channel"] == c), 0)
                for g in regimes]
