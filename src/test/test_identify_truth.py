@@ -33,7 +33,8 @@ test/bench/bench_confusion.py (its numbers in docs/identification.md).
 
 import pytest
 
-from independent_bench import make_record
+from independent_bench import CASES as BENCH_CASES
+from independent_bench import case_seed, make_record
 from sma_core.effects import EFFECTS
 from sma_core.identify.diagnose import BIC_VERDICT, MIN_GAIN
 from sma_core.identify.ladder import climb
@@ -61,13 +62,9 @@ CASES = {
 }
 #: The study (``./sma test -m study``): every case of test/bench/bench_confusion.py on its
 #: first seed, the same records (40 s, rig off).
-CATALOGUE = ("clean", "latent_heat", "stress_dependent_transformation", "martensite_stiffness",
-             "phase_dependent_resistance", "tablet_dynamics", "convection_temperature_dependence",
-             "coulomb_friction", "temperature_sensor_lag", "sensor_offset", "thermal_expansion",
-             "tension_saturation")
-STUDY = {name: (dict(seed=1000 * (i + 1) + 1, rig_error=1.0, duration=40.0,
+STUDY = {name: (dict(seed=case_seed(name, 1), rig_error=1.0, duration=40.0,
                      effects=[] if name == "clean" else [name]), None if name == "clean" else name)
-         for i, name in enumerate(CATALOGUE)}
+         for name in BENCH_CASES}
 #: Where the suite falls short on these records (measured 2026-12-24, bench_confusion.py
 #: --seeds 1): not passed off as passing, and a strict xfail fails once they are fixed.
 SHORT = {

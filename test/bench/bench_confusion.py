@@ -35,15 +35,8 @@ import time
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-#: wire_slack is left out: it acts only while a wire would push, and on the bench's drive
-#: programs the wire tension stays above 0.0096 N (seeds 1-3, 40 s, rig off), so its records
-#: are clean ones
-DEFAULT_CASES = ('clean', 'latent_heat', 'stress_dependent_transformation', 'martensite_stiffness',
-                 'phase_dependent_resistance', 'tablet_dynamics',
-                 'convection_temperature_dependence', 'coulomb_friction', 'temperature_sensor_lag',
-                 'sensor_offset', 'thermal_expansion', 'tension_saturation')
-#: a case's seeds are base + these, so no two cases share a record
-SEED_BASE = {c: 1000 * (i + 1) for i, c in enumerate(DEFAULT_CASES)}
+from independent_bench import case_seed  # noqa: E402  (the bench, from test/)
+from independent_bench import CASES  # noqa: E402  (the bench, from test/)
 
 
 def run_one(case: str, seed: int, duration: float, rig_error: float, workers: int) -> dict:
@@ -57,7 +50,7 @@ def run_one(case: str, seed: int, duration: float, rig_error: float, workers: in
     from sma_core.rig import load_rig
 
     effects = [] if case == 'clean' else [case]
-    s = SEED_BASE.get(case, 50_000) + seed
+    s = case_seed(case, seed)
     br = make_record(tempfile.mkdtemp(prefix='confusion-'), effects=effects, seed=s,
                      duration=duration, rig_error=rig_error)
     rig = load_rig(br.rig)
@@ -87,7 +80,7 @@ def run_one(case: str, seed: int, duration: float, rig_error: float, workers: in
 
 def report(rows: list[dict]) -> str:
     lines = []
-    cases = [c for c in DEFAULT_CASES if any(r['case'] == c for r in rows)]
+    cases = [c for c in CASES if any(r['case'] == c for r in rows)]
     cases += sorted({r['case'] for r in rows} - set(cases))
     verdicts = sorted({r['verdict'] or 'none' for r in rows}, key=lambda v: (v != 'none', v))
     count = collections.Counter((r['case'], r['verdict'] or 'none') for r in rows)
@@ -126,7 +119,7 @@ def report(rows: list[dict]) -> str:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    ap.add_argument('--cases', default=','.join(DEFAULT_CASES))
+    ap.add_argument('--cases', default=','.join(CASES))
     ap.add_argument('--seeds', default='1,2,3')
     ap.add_argument('--duration', type=float, default=40.0)
     ap.add_argument('--rig-error', type=float, default=1.0)
@@ -141,7 +134,7 @@ def main() -> int:
         done = {(r['case'], r['seed'], r['duration'], r['rig_error']) for r in rows}
         for seed in [int(s) for s in args.seeds.split(',')]:
             for case in args.cases.split(','):
-                s = SEED_BASE.get(case, 50_000) + seed
+                s = case_seed(case, seed)
                 if (case, s, args.duration, args.rig_error) in done:
                     continue
                 row = run_one(case, seed, args.duration, args.rig_error, args.workers)

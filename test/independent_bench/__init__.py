@@ -225,5 +225,21 @@ def make_record(out_dir, *, effects: Sequence[str] | Mapping[str, Mapping] = (),
                        trajectory=traj, seconds=time.perf_counter() - t_wall)
 
 
-__all__ = ['BenchRecord', 'EFFECTS', 'FIT_FRACTION', 'NOMINAL', 'RIG_TOLERANCES', 'fit_percent',
-           'make_record', 'material', 'write_csv', 'write_rig']
+#: The cases the studies of the diagnosis run on this bench (test_identify_truth's study,
+#: test/bench/bench_confusion.py): clean and each catalogue effect it hides. wire_slack is
+#: left out: it acts only while a wire would push, and on the bench's drive programs the wire
+#: tension stays above 0.0096 N (seeds 1-3, 40 s, rig off), so its records are clean ones.
+CASES = ('clean', 'latent_heat', 'stress_dependent_transformation', 'martensite_stiffness',
+         'phase_dependent_resistance', 'tablet_dynamics', 'convection_temperature_dependence',
+         'coulomb_friction', 'temperature_sensor_lag', 'sensor_offset', 'thermal_expansion',
+         'tension_saturation')
+
+
+def case_seed(case: str, k: int) -> int:
+    """The record seed of ``case``'s ``k``-th seed: 1000 x (its place in :data:`CASES` + 1) + k
+    (50 000 + k for a case not there), so no two cases share a record."""
+    return (1000 * (CASES.index(case) + 1) if case in CASES else 50_000) + k
+
+
+__all__ = ['BenchRecord', 'CASES', 'EFFECTS', 'FIT_FRACTION', 'NOMINAL', 'RIG_TOLERANCES',
+           'case_seed', 'fit_percent', 'make_record', 'material', 'write_csv', 'write_rig']

@@ -137,7 +137,6 @@ def _cluster_call(token: str, payload: tuple, fn: Callable, args: tuple):
             datas.pop(next(iter(datas)))
         datas[token] = Data(*payload)
     _WORKER["data"] = datas[token]
-    _WORKER.setdefault("models", {})
     return fn(*args)
 
 
@@ -155,7 +154,6 @@ class DaskEngine:
     def __init__(self, address: str | None = None, workers: int | None = None, *,
                  timeout: float = 30.0):
         from distributed import Client, LocalCluster
-        self.address = address
         self._cluster = None
         if address is None:
             n = max(1, (os.cpu_count() or 1) if workers is None else int(workers))
