@@ -268,6 +268,13 @@ def test_records_the_simulated_plant_in_closed_loop(start_executable, tmp_path):
     spinner = threading.Thread(target=executor.spin, daemon=True)
     spinner.start()
     try:
+        # ... and once this reader hears the plant too: its discovery can also take seconds
+        # (a fresh-clone CI run, 2026-12-24: the reader's first sample came 6.7 s into the
+        # plant's run, so it heard 1 287 samples of the 8 s profile)
+        deadline = time.monotonic() + 60
+        while not got:
+            assert time.monotonic() < deadline, 'the reader never heard the plant'
+            time.sleep(0.05)
         source = start_executable('sma_control', 'command_source', '--ros-args',
                                   '-p', 'profile:=sine', '-p', 'duration:=8.0',
                                   '-p', 'amplitude:=3.0', '-p', 'frequency:=0.5')
