@@ -3,6 +3,7 @@ project(sma_msgs)
 
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
 
 # Every interface file present is generated: add a .msg to msg/, a .srv to
@@ -30,7 +31,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   ${_sma_msg_files}
   ${_sma_srv_files}
   ${_sma_action_files}
-  DEPENDENCIES std_msgs action_msgs
+  DEPENDENCIES builtin_interfaces std_msgs action_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -27,6 +27,7 @@
     reference.frequency_end: 2.0
     reference.sweep_duration: 20.0
     reference.topic: sma/reference
+    trigger: sample
     executor: events
     fifo_priority: 0
     lock_memory: false

@@ -5,7 +5,7 @@ discovery writes for an experiment) or a built-in profile by name
 (``random_steps``: the identification excitation; ``sine``), see
 ``sma_core.command_profile``. The node reads sma_msgs/Sample on sma/sample (the
 waiting ones, ``sma_ros.polled``) and answers the newest with a DriveCommand on
-sma/command stamped with that sample's stamp, so a lockstep plant
+sma/command stamped with that sample's stamp and naming it, so a lockstep plant
 (``real_time:=false``) runs the same at any speed. Profile time starts at the
 first sample with the drive enabled (before it, u(0) is sent: the command that
 enables the drive); once ``duration`` s of sample time are played it logs
@@ -26,6 +26,7 @@ from sma_core.command_profile import BUILT_IN
 from sma_core.command_profile import load_profile
 from sma_msgs.msg import DriveCommand
 from sma_msgs.msg import Sample
+from sma_ros.messages import fill_command
 from sma_ros.messages import stamp_to_ns
 from sma_ros.parameters import ConfigurationError
 from sma_ros.parameters import declare
@@ -91,9 +92,8 @@ class CommandSource(Node):
             self.last_ns = stamp
         last = msgs[-1]
         t = 0.0 if self.start_ns is None else (stamp_to_ns(last.header.stamp) - self.start_ns) * 1e-9
-        self._command.header.stamp = last.header.stamp
-        self._command.u = self.profile(t)
-        self._pub.publish(self._command)
+        stamp = stamp_to_ns(last.header.stamp)
+        self._pub.publish(fill_command(self._command, self.profile(t), stamp, last.sequence, stamp))
 
 
 def _loop(node, stop):

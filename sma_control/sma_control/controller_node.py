@@ -7,8 +7,12 @@ u, saturation, safe state and why) out, every period. The reference is a
 generator (``reference.kind``) or std_msgs/Float64 on ``reference.topic``.
 The model is the rig the driver announces on sma/rig, waited for at start,
 unless ``rig`` names one; a mode that cannot run on it exits 2 with the reason.
-A steady-clock timer of ``rate_hz`` takes the waiting samples (``sma_ros.polled``);
-with ``use_sim_time:=true`` the loop runs once per sample, stamped with it.
+The loop computes on each new sample as it arrives, and a steady-clock timer of
+``rate_hz`` is its watchdog (``trigger:=sample``, ``sma_core.control.trigger``);
+``trigger:=timer``: the timer computes on the samples waiting at each tick
+(``sma_ros.polled``). Each command names the sample it answers, so the driver
+measures the latency. With ``use_sim_time:=true`` the loop runs once per sample,
+stamped with it.
 Parameters: ``sma_control.parameters``; the safe state: docs/control.md.
 
 Run: ``ros2 run sma_control controller --ros-args -p mode:=torque`` (the plant running).
@@ -16,6 +20,7 @@ Run: ``ros2 run sma_control controller --ros-args -p mode:=torque`` (the plant r
 
 import math
 import sys
+import time
 import traceback
 
 from rclpy.clock import Clock
@@ -31,12 +36,13 @@ from sma_core.control.gains import GAINS
 from sma_core.control.gains import SETTINGS
 from sma_core.control.references import Reference
 from sma_core.control.references import SampledReference
+from sma_core.control.trigger import SampleTrigger
 from sma_core.rig import load_rig
 from sma_msgs.msg import ControllerState
 from sma_msgs.msg import DriveCommand
 from sma_msgs.msg import Sample
+from sma_ros.messages import fill_command
 from sma_ros.messages import fill_controller_state
-from sma_ros.messages import ns_to_stamp
 from sma_ros.messages import stamp_to_ns
 from sma_ros.parameters import ConfigurationError
 from sma_ros.parameters import declare
@@ -93,8 +99,13 @@ class ControllerNode(Node):
         self._was_safe = None
         apply_realtime(self, p)   # after the warm-up's compile, before the loop
         qos = profile(contract.SAMPLE_QOS)
+        self._newest = (0, 0)   # (sequence, stamp ns) of the newest sample observed
         if self.sim_time:
             self.create_subscription(Sample, contract.SAMPLE_TOPIC, self._on_sample, qos)
+        elif p['trigger'] == 'sample':
+            self._trigger = SampleTrigger(1.0 / p['rate_hz'])
+            self.create_subscription(Sample, contract.SAMPLE_TOPIC, self._on_arrival, qos)
+            self.create_timer(1.0 / p['rate_hz'], self._on_watchdog, clock=self._steady)
         else:
             # the EventsExecutor runs every subscription, whatever its group: queue for the timer
             self._samples = PolledSubscription(self, Sample, contract.SAMPLE_TOPIC, qos,
@@ -103,7 +114,7 @@ class ControllerNode(Node):
         on_change(self, TABLE, check=self._check, apply=self._apply)
         self.get_logger().info(
             f'{p["law"]} {p["mode"]} control at {p["rate_hz"]:g} Hz '
-            f'({"per sample, sim time" if self.sim_time else "steady-clock timer"}), reference '
+            f'({self._timing_description()}), reference '
             f'{self._reference_description()}, model on the rig {rig.source}'
             + (' (announced by the driver)' if from_driver else ''))
 
@@ -127,6 +138,13 @@ class ControllerNode(Node):
         else:
             reference = Reference(values['kind'], **{k: v for k, v in values.items() if k != 'kind'})
         return lambda t: reference(t - now)
+
+    def _timing_description(self):
+        if self.sim_time:
+            return 'per sample, sim time'
+        if self.p['trigger'] == 'sample':
+            return 'on each new sample, steady-clock timer as the watchdog'
+        return 'steady-clock timer'
 
     def _reference_description(self):
         v = self._reference_values()
@@ -169,12 +187,14 @@ class ControllerNode(Node):
             return self.get_clock().now().nanoseconds * 1e-9
         return (self._steady.now().nanoseconds - self._t0_ns) * 1e-9
 
-    def _step(self, msgs, t):
+    def _step(self, msgs, t, compute=True):
+        """Observe ``msgs`` at ``t``; with ``compute``, the step of the law (else None)."""
         try:
             for m in msgs:
                 self.controller.observe(Measurement(t, m.theta, m.torque, m.temperature_a,
                                                     m.temperature_b))
-            return self.controller.command(t)
+                self._newest = (m.sequence, stamp_to_ns(m.header.stamp))
+            return self.controller.command(t) if compute else None
         except Exception as error:  # a bug must stop the commands, not the node
             self.get_logger().error(f'internal error, output held safe: {error!r}\n'
                                     f'{traceback.format_exc()}', throttle_duration_sec=5.0)
@@ -186,6 +206,18 @@ class ControllerNode(Node):
     def _on_timer(self):
         self._publish(self._step(self._samples.take_all(), self._now()),
                       self.get_clock().now().nanoseconds)
+
+    def _on_arrival(self, msg):
+        now, stamp_ns = self._now(), stamp_to_ns(msg.header.stamp)
+        compute = self._trigger.sample(stamp_ns, now, time.time_ns() - stamp_ns)
+        step = self._step([msg], now, compute)
+        if step is not None:
+            self._publish(step, self.get_clock().now().nanoseconds)
+
+    def _on_watchdog(self):
+        now = self._now()
+        if self._trigger.watchdog(now):
+            self._publish(self._step([], now), self.get_clock().now().nanoseconds)
 
     def _on_sample(self, msg):
         stamp_ns = stamp_to_ns(msg.header.stamp)
@@ -201,12 +233,12 @@ class ControllerNode(Node):
     def _publish(self, step, stamp_ns):
         if not self.context.ok():
             return
+        sequence, sample_ns = self._newest
         if not step.safe_state:
-            ns_to_stamp(stamp_ns, self._command.header.stamp)
-            self._command.u = step.u
-            self._command_pub.publish(self._command)
+            self._command_pub.publish(fill_command(self._command, step.u, stamp_ns, sequence,
+                                                   sample_ns))
         self._state_pub.publish(fill_controller_state(self._state, step, self.controller.law,
-                                                      self.controller.mode, stamp_ns))
+                                                      self.controller.mode, stamp_ns, sequence))
         if step.safe_state != self._was_safe:
             if step.safe_state:
                 self.get_logger().warning(f'safe state: {step.reason}; no command is sent '

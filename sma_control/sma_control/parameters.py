@@ -8,6 +8,7 @@ from sma_core.control.gains import LAWS
 from sma_core.control.gains import MODES
 from sma_core.control.gains import SETTINGS
 from sma_core.control.references import KINDS
+from sma_core.control.trigger import TRIGGERS
 from sma_core.rig import load_rig
 from sma_ros.parameters import Param
 from sma_ros.parameters import STRING_ARRAY
@@ -45,6 +46,11 @@ CONTROLLER = (
     Param('reference.topic', contract.REFERENCE_TOPIC, 'Topic of the reference with '
           "reference.kind:=topic (std_msgs/Float64; relative: under the node's namespace).",
           read_only=True),
+    Param('trigger', 'sample', 'When the loop computes: sample (on each new sample as it '
+          'arrives, at most rate_hz by the sample stamps; the rate_hz timer is the watchdog, '
+          'computing when no sample came for 1.5 periods) or timer (a free-running rate_hz '
+          'timer computes on the samples waiting at its tick). docs/control.md.',
+          read_only=True, choices=TRIGGERS),
     Param('executor', 'events', 'Executor: events (rclpy.experimental.EventsExecutor, the better '
           'one in the loop benchmark, docs/control.md) or single.', read_only=True,
           choices=('events', 'single')),

@@ -2,6 +2,7 @@
 # so a person can plot why it did what it did.
 
 std_msgs/Header header
+uint64 sample_sequence          # sequence of the newest sample this period used (0: none yet)
 string law                      # "fl" or "smc"
 string mode                     # "position" or "torque"
 float64 reference               # theta_d (rad) or T_ld (N*m)

@@ -5,3 +5,7 @@
 
 std_msgs/Header header          # stamp: when the command was computed
 float64 u                       # requested differential command, dimensionless
+# The sample the command answers: the newest sma/sample the controller used (0: not said,
+# e.g. a command profile). The driver reports receipt - sample_stamp as the loop's latency.
+uint64 sample_sequence          # its sequence
+builtin_interfaces/Time sample_stamp  # its header.stamp

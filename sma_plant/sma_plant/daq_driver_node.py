@@ -42,6 +42,7 @@ from sma_core.safety import SafetyLimits
 from sma_msgs.msg import DriveCommand
 from sma_ros.driver_topics import DriverTopics
 from sma_ros.log import leveled
+from sma_ros.messages import command_of
 from sma_ros.parameters import ConfigurationError
 from sma_ros.parameters import declare
 from sma_ros.parameters import on_change
@@ -99,14 +100,14 @@ class DaqDriverNode(LifecycleNode):
         except (ChannelMapError, RigError) as error:
             return self._failed(error)
         self._commands = PolledSubscription(self, DriveCommand, contract.COMMAND_TOPIC,
-                                            profile(contract.COMMAND_QOS))
+                                            profile(contract.COMMAND_QOS), with_info=True)
         driver = DaqDriver(
             cmap, self.topics.publish, rate=p['rate_hz'], rig=rig, limits=self._limits(),
             recovery_samples=p['recovery_samples'], reconnect_after=p['reconnect_after'],
             max_latency=p['max_latency'], stale_after=p['stale_after'],
             backoff=Backoff(p['backoff_initial'], p['backoff_max']), log=self.log,
             realtime_priority=p['realtime_priority'],
-            poll_commands=lambda: [m.u for m in self._commands.take_all()])
+            poll_commands=lambda: [command_of(m, info) for m, info in self._commands.take_all()])
         try:
             description = driver.configure()
         except DeviceError as error:

@@ -27,8 +27,8 @@ from sma_core.simulate import steady_temperature
 from sma_msgs.msg import DriveCommand
 from sma_ros.driver_topics import DriverTopics
 from sma_ros.log import leveled
+from sma_ros.messages import command_of
 from sma_ros.messages import ns_to_stamp
-from sma_ros.messages import stamp_to_ns
 from sma_ros.parameters import ConfigurationError
 from sma_ros.parameters import declare
 from sma_ros.parameters import on_change
@@ -76,7 +76,7 @@ class PlantNode(Node):
         self._clock_pub = None if c['real_time'] else self.create_publisher(
             Clock, contract.CLOCK_TOPIC, profile(contract.CLOCK_QOS))
         self.commands = PolledSubscription(self, DriveCommand, contract.COMMAND_TOPIC,
-                                           profile(contract.COMMAND_QOS))
+                                           profile(contract.COMMAND_QOS), with_info=True)
         self.loop = PlantLoop(
             daq, take_commands=self._take_commands, publish=self._publish,
             report=self._report, peers_matched=self._peers_matched,
@@ -84,7 +84,8 @@ class PlantNode(Node):
             log=leveled(self.get_logger()), real_time=c['real_time'],
             time_scale=c['time_scale'], lockstep=c['lockstep'],
             lockstep_timeout=c['lockstep_timeout'], diagnostics_period=c['diagnostics_period'],
-            origin_ns=self.get_clock().now().nanoseconds, outbox=self.topics.outbox.diagnostics)
+            clock_ns=lambda: self.get_clock().now().nanoseconds,
+            outbox=self.topics.outbox.diagnostics)
         self.description = (f'{self.topics.sample_topic} at {c["rate_hz"]:g} Hz '
                             f'({self.loop.describe()}; effects {list(model.effect_names)}; '
                             f'noise {"on" if c["noise"] else "off"}, seed {c["seed"]})')
@@ -95,7 +96,7 @@ class PlantNode(Node):
         return std * std
 
     def _take_commands(self):
-        return [(m.u, stamp_to_ns(m.header.stamp)) for m in self.commands.take_all()]
+        return [command_of(m, info) for m, info in self.commands.take_all()]
 
     def _peers_matched(self):
         return (self.commands.publisher_count() > 0

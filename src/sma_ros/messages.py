@@ -1,10 +1,11 @@
-"""The contract's values as ROS messages: stamps, ``Sample``, ``Rig``.
+"""The contract's values as ROS messages: stamps, ``Sample``, ``Command``, ``Rig``.
 
 ``sma_core.contract.Sample`` and ``sma_msgs/Sample`` have the same fields
 (``sma_core.contract.FIELDS``); these functions are the only place one becomes
 the other.
 """
 
+from sma_core.contract import Command
 from sma_core.contract import FIELDS
 from sma_core.contract import Sample
 from sma_core.contract import SHAFT_FRAME
@@ -52,14 +53,34 @@ def sample_of(msg):
     return Sample(stamp_to_ns(msg.header.stamp), *(getattr(msg, f) for f in FIELDS))
 
 
+def fill_command(msg, u, stamp_ns, sample_sequence=0, sample_stamp_ns=0):
+    """Write a drive command into a sma_msgs/DriveCommand (reused): ``u``, the instant it was
+    computed and the sample it answers (0: none)."""
+    ns_to_stamp(stamp_ns, msg.header.stamp)
+    msg.u = float(u)
+    msg.sample_sequence = int(sample_sequence)
+    ns_to_stamp(sample_stamp_ns, msg.sample_stamp)
+    return msg
+
+
+def command_of(msg, info=None):
+    """The ``sma_core.contract.Command`` a sma_msgs/DriveCommand carries; ``received_ns`` from
+    the middleware's reception stamp in ``info`` (rclpy's MessageInfo; 0: not known)."""
+    received = int(info.get('received_timestamp', 0)) if info else 0
+    return Command(msg.u, stamp_to_ns(msg.header.stamp), int(msg.sample_sequence),
+                   stamp_to_ns(msg.sample_stamp), received)
+
+
 #: The float fields of sma_msgs/ControllerState that a ``sma_core.control.ControlStep`` fills.
 STATE_FIELDS = ('reference', 'reference_rate', 'measured', 'error', 'xi_a', 'xi_b',
                 'sliding_variable', 'virtual_input', 'u')
 
 
-def fill_controller_state(msg, step, law, mode, stamp_ns):
-    """Write a ``sma_core.control.ControlStep`` into a sma_msgs/ControllerState (reused)."""
+def fill_controller_state(msg, step, law, mode, stamp_ns, sample_sequence=0):
+    """Write a ``sma_core.control.ControlStep`` into a sma_msgs/ControllerState (reused);
+    ``sample_sequence``: the newest sample it used."""
     ns_to_stamp(stamp_ns, msg.header.stamp)
+    msg.sample_sequence = int(sample_sequence)
     msg.law, msg.mode = law, mode
     for field in STATE_FIELDS:
         setattr(msg, field, float(getattr(step, field)))

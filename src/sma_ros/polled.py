@@ -38,20 +38,27 @@ class PolledSubscription:
 
     ``queued``: always use the public path (a callback that queues), for an executor
     that runs every subscription (EventsExecutor); the node's executor must spin then.
+    ``with_info``: :meth:`take_all` gives ``(msg, info)`` pairs, ``info`` rclpy's
+    MessageInfo (a dict: ``source_timestamp``, ``received_timestamp``, ns).
     """
 
-    def __init__(self, node, msg_type, topic, qos, *, queued=False):
+    def __init__(self, node, msg_type, topic, qos, *, queued=False, with_info=False):
         self.private = rclpy_private.PRIVATE and not queued
+        self.with_info = with_info
         if self.private:
             self._queue = None
             self.subscription = node.create_subscription(msg_type, topic, self._never, qos,
                                                          callback_group=PolledGroup())
         else:
             self._queue = collections.deque(maxlen=qos.depth)
-            self.subscription = node.create_subscription(msg_type, topic, self._receive, qos)
+            self.subscription = node.create_subscription(
+                msg_type, topic, self._receive_with_info if with_info else self._receive, qos)
 
     def _receive(self, msg):
         self._queue.append(msg)
+
+    def _receive_with_info(self, msg, info):
+        self._queue.append((msg, info))
 
     @staticmethod
     def _never(msg):
@@ -60,7 +67,7 @@ class PolledSubscription:
     def take_all(self, limit=100000):
         """The messages waiting (at most ``limit``), oldest first; [] when none."""
         if self.private:
-            return rclpy_private.take_messages(self.subscription, limit)
+            return rclpy_private.take_messages(self.subscription, limit, self.with_info)
         queue, out = self._queue, []
         while queue and len(out) < limit:
             out.append(queue.popleft())

@@ -96,8 +96,9 @@ PRIVATE, WHY_PUBLIC = _private_available()
 _LIBS = _load_rcl() if PRIVATE else None
 
 
-def take_messages(subscription, limit: int = 100000) -> list:
-    """The messages waiting on ``subscription`` (at most ``limit``), oldest first.
+def take_messages(subscription, limit: int = 100000, with_info: bool = False) -> list:
+    """The messages waiting on ``subscription`` (at most ``limit``), oldest first; with
+    ``with_info``, ``(msg, info)`` pairs (info: the MessageInfo dict rclpy's executors pass).
 
     Private path only (:data:`PRIVATE`): the subscription must be one no executor
     takes from (``sma_ros.polled.PolledSubscription`` sees to that)."""
@@ -107,7 +108,7 @@ def take_messages(subscription, limit: int = 100000) -> list:
             taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
             if taken is None:
                 break
-            out.append(taken[0])
+            out.append(taken if with_info else taken[0])
     return out
 
 

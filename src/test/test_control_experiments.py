@@ -10,7 +10,7 @@ import pytest
 from sma_core.cli.experiment import main as experiment
 from sma_core.experiments.bang_bang import bang_bang_point
 from sma_core.experiments.frequency_response import ControllerSpec, controller_point
-from sma_core.experiments.loop_timing import loop_timing, meets_targets
+from sma_core.experiments.loop_timing import command_latency, loop_timing, meets_targets, sample_use
 from sma_core.experiments.response import cutoff, fundamental, step_measures, whole_periods
 from sma_core.experiments.robustness import robustness_cases
 from sma_core.model import Model
@@ -108,12 +108,38 @@ def test_loop_timing_of_known_instants():
     assert r["mean_rate_hz"] == pytest.approx(997 / (t[-1] - t[0]))
     assert r["cpu_share"] == 0.25
     assert r["rate_error_percent"] == pytest.approx(100 * (997 / (t[-1] - t[0]) * period - 1))
-    assert meets_targets(r) == {"rate_within_tolerance": True, "p99_under_limit": True}
+    assert meets_targets(r) == {   # 0.4 % slow: within 1 %, not 0.1 %
+        "quiet": {"rate": False, "period_error_p99": True, "no_missed_period": False},
+        "load": {"rate": True, "period_error_p99": True}}
     slow = loop_timing(np.arange(1000) * 0.00202, period)        # 1 % slow, 20 us late each
     assert slow["missed_periods"] == 0
-    assert meets_targets(slow) == {"rate_within_tolerance": False, "p99_under_limit": True}
+    assert meets_targets(slow) == {
+        "quiet": {"rate": False, "period_error_p99": True, "no_missed_period": True},
+        "load": {"rate": True, "period_error_p99": True}}
     with pytest.raises(ValueError, match="increasing"):
         loop_timing([0.0, 0.002, 0.001], period)
+
+
+def test_sample_use_and_command_latency_of_known_runs():
+    """Periods without a new sample, samples no period used, and the latency over a run from
+    the driver's drive reports (counts since start, figures per report)."""
+    q = [0, 0, 5, 6, 6, 7, 10, 11, 3]            # none yet x2, a repeat, 2 skipped, a restart
+    use = sample_use(q, safe=[True, True] + [False] * 7)
+    assert use == {"periods": 7, "repeated": 1, "skipped": 2, "backwards": 1, "safe_periods": 2}
+    first = {"commands_answering_a_sample": "100", "commands_over_1_ms": "7"}
+    reports = [{"commands_answering_a_sample": str(100 + 500 * k),
+                "commands_over_1_ms": str(7 + 2 * k), "command_latency_p50_ms": "0.300",
+                "command_latency_p99_ms": f"{0.5 + 0.1 * k:.3f}",
+                "command_latency_max_ms": f"{1.0 + k:.3f}"} for k in (1, 2, 3)]
+    lat = command_latency(first, reports)
+    assert lat["commands"] == 1500 and lat["over_limit"] == 6
+    assert lat["p99_ms"] == pytest.approx(0.8) and lat["max_ms"] == pytest.approx(4.0)
+    r = loop_timing(np.arange(100) * 0.002, 0.002)
+    r["samples"], r["command_latency"] = use, lat
+    met = meets_targets(r)["load"]
+    assert met["latency_p99"] and not met["new_sample_every_period"] and not met["no_safe_state"]
+    lat["over_limit"] = 16                       # 16 of 1500 over 1 ms: p99 over it
+    assert not meets_targets(r)["quiet"]["latency_p99"]
 
 
 def test_cli_bandwidth_writes_its_figures(tmp_path):

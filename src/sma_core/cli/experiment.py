@@ -351,16 +351,20 @@ def loop_timing(args) -> dict:
         extra += ["-p", f"reference.amplitude:={math.radians(10.0)}"]
     else:
         extra += ["-p", "reference.amplitude:=0.0035"]
-    for assignment in args.param or []:
-        if ":=" not in assignment or not assignment.split(":=", 1)[0]:
-            raise UsageError(f"--param {assignment!r}: give NAME:=VALUE (a controller parameter)")
-        extra += ["-p", assignment]
+    plant = []
+    for flag, assignments, into in (("--param", args.param, extra),
+                                    ("--plant-param", args.plant_param, plant)):
+        for assignment in assignments or []:
+            if ":=" not in assignment or not assignment.split(":=", 1)[0]:
+                raise UsageError(f"{flag} {assignment!r}: give NAME:=VALUE (a parameter of the "
+                                 f"{'plant' if into is plant else 'controller'})")
+            into += ["-p", assignment]
     runs = {}
     for ex in executors:
         print(f"loop timing: {ex} executor, {args.duration:g} s ...", file=sys.stderr, flush=True)
         try:
             runs[ex] = controller_loop_timing(args.duration, out, ex, controller_args=extra,
-                                              with_plant=not args.no_plant)
+                                              plant_args=plant, with_plant=not args.no_plant)
         except ExecutableNotFound as error:
             raise UsageError(str(error)) from None
         runs[ex]["targets"] = meets_targets(runs[ex])
@@ -368,9 +372,14 @@ def loop_timing(args) -> dict:
     result = {"experiment": "loop-timing", "duration_s": args.duration, "law": args.law,
               "mode": args.mode, "with_plant": not args.no_plant,
               "controller_parameters": list(args.param or []),
+              "plant_parameters": list(args.plant_param or []),
               "load_average": list(os.getloadavg()), "cpu_count": os.cpu_count(),
               "runs": runs, "better": best, **runs[best],
-              "targets_definition": "mean rate within 0.5 % of nominal; p99 period error < 1 ms"}
+              "targets_definition": (
+                  "issue 15: quiet machine: rate within 0.1 %, p99 period error < 0.5 ms, no "
+                  "missed period; under load: rate within 1 %, p99 < 2 ms; both: a new sample "
+                  "in every period, no safe-state period, sample-to-command latency p99 < 1 ms "
+                  "(at most 1 % of commands over 1 ms)")}
     _write_json(out / "loop_timing.json", result)
     import numpy as np
 
@@ -385,6 +394,18 @@ def loop_timing(args) -> dict:
               f"error p50/p99/max {r['period_error_ms']['p50']:.3f}/{r['period_error_ms']['p99']:.3f}"
               f"/{r['period_error_ms']['max']:.2f} ms, missed {r['missed_periods']}, "
               f"CPU {r['cpu_share'] * 100:.1f} %")
+        use = r["samples"]
+        print(f"  samples: {use['periods']} periods, {use['repeated']} without a new sample, "
+              f"{use['skipped']} samples skipped, {use['safe_periods']} in the safe state")
+        lat = r.get("command_latency")
+        if lat is not None:
+            print(f"  sample-to-command latency: {lat['commands']} commands, p50 "
+                  f"{lat['p50_ms']:.3f} ms, worst report's p99 {lat['p99_ms']:.3f} ms, max "
+                  f"{lat['max_ms']:.3f} ms, {lat['over_limit']} over 1 ms")
+        for machine, met in r["targets"].items():
+            missed = [k for k, ok in met.items() if not ok]
+            print(f"  targets ({machine} machine): "
+                  + ("all met" if not missed else "not met: " + ", ".join(missed)))
     return result
 
 
@@ -486,6 +507,8 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--param", action="append", metavar="NAME:=VALUE",
                    help="a controller parameter, e.g. fifo_priority:=50 or cpu_affinity:=[1] "
                         "(repeatable)")
+    t.add_argument("--plant-param", action="append", metavar="NAME:=VALUE",
+                   help="a parameter of the simulated plant, e.g. fifo_priority:=60 (repeatable)")
     t.add_argument("--out", required=True)
     pr = sub.add_parser("profile", help="play a t,u command profile open-loop on the simulated "
                                         "bench (as sma-identify design writes it); record.csv")

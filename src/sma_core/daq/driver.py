@@ -50,15 +50,16 @@ import os
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 
 from ..contract import Sample
+from ..contract.command import as_command
 from ..rig import Rig
 from ..safety import DriveSafety, SafetyBits, SafetyLimits, check_limit, describe
 from .backend import DeviceError, DeviceTimeout, DeviceUnavailable, ProtocolError, SensorFault
 from .channels import ChannelMap, ChannelMapError, default_map_path, load_channel_map
 from .device import Backoff, Daq, Measurement, confirmable
-from .stats import DaqStats
+from .stats import CommandLatency, DaqStats
 from .trip import DISARM
 
 
@@ -141,10 +142,10 @@ class DaqDriver:
         limit, e.g. ``@realtime - rtprio 99`` in /etc/security/limits.conf), so a
         busy machine cannot delay a sample, or the cut after a fault, by a
         scheduler time slice; refused: logged, and the thread runs normally.
-    poll_commands : callable() -> iterable of float, optional
+    poll_commands : callable() -> iterable of ``sma_core.contract.Command`` (or float u), optional
         Called at each tick for the commands received since the last one (a node
         taking them straight from its subscription); default: those handed to
-        :meth:`command`.
+        :meth:`command`. Their sample-to-command latency is in the diagnostics.
     """
 
     def __init__(self, cmap: ChannelMap, publish: Callable[[Sample], None], *,
@@ -153,7 +154,7 @@ class DaqDriver:
                  max_latency: float = 0.1, stale_after: float = 0.01,
                  backoff: Backoff | None = None, log: Callable[[str, str], None] | None = None,
                  daq: Daq | None = None, realtime_priority: int = 0,
-                 poll_commands: Callable[[], list[float]] | None = None):
+                 poll_commands: Callable[[], Iterable] | None = None):
         if not (math.isfinite(rate) and rate > 0):
             raise ValueError(f"rate must be a positive number of Hz, got {rate!r}")
         if isinstance(recovery_samples, float) and not recovery_samples.is_integer():
@@ -183,6 +184,7 @@ class DaqDriver:
         self.backoff = backoff if backoff is not None else Backoff()
         self._log = log or (lambda level, msg: None)
         self.stats = DaqStats(1.0 / self.rate)
+        self.latency = CommandLatency()
         self.info = None
         self.connected = False
         self.state = "unconfigured"
@@ -345,11 +347,12 @@ class DaqDriver:
         self.cleanup()
 
     # ------------------------------------------------------------ commands
-    def command(self, u: float) -> None:
-        """A drive command received (any thread); applied at the next sample."""
+    def command(self, command) -> None:
+        """A drive command received (any thread; a ``Command`` or a float u); applied at the
+        next sample."""
         if self._active:
             with self._commands_lock:
-                self._commands.append(float(u))
+                self._commands.append(as_command(command))
 
     # ------------------------------------------------------------ sampling
     def _error(self, exc: DeviceError) -> None:
@@ -525,9 +528,10 @@ class DaqDriver:
             with self._commands_lock:
                 pending = list(self._commands)
                 self._commands.clear()
-        for u in pending:
+        for command in map(as_command, pending):
             self.commands_received += 1
-            if not self.safety.command(u, m.t_sample):
+            self.latency.record(command)
+            if not self.safety.command(command.u, m.t_sample):
                 self.commands_refused += 1
         holding = self._hold > 0
         if holding:

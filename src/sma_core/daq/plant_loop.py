@@ -6,13 +6,14 @@ device; the node only moves commands in and samples out (callbacks).
 
 Time (docs/driver-contract.md, *Time*). In real time the ticks are paced on the
 steady clock at absolute deadlines (no drift) and sample k is stamped
-``origin_ns + round(k * 1e9 / rate)``, the origin on the system clock at start:
-stamps are exactly periodic and a late wake-up delays publication, never a
-stamp. Faster than real time the plant is the clock: stamps from 0 (sim time),
+``origin_ns + round(k * 1e9 / rate)``, the origin the system clock when the
+loop starts (tick 0's deadline, after the node's seconds of start-up): stamps
+are exactly periodic and a late wake-up delays publication, never a stamp. Faster than real time the plant is the clock: stamps from 0 (sim time),
 paced at ``time_scale`` times real time (0: as fast as it goes); with
 ``lockstep`` sim time is held at 0 until a client both publishes commands and
 reads samples, then each tick waits (at most ``lockstep_timeout`` wall s) for the
-command stamped with the previous sample's stamp or later. The watchdog counts
+command answering the previous sample or a later one (its ``sample_stamp``, or
+its stamp when it names none). The watchdog counts
 the plant's time.
 
 One tick::
@@ -29,9 +30,10 @@ from collections.abc import Callable, Iterable
 
 import numpy as np
 
-from ..contract import Sample
+from ..contract import Command, Sample
 from ..contract.report import drive_status, sampling_status
 from ..safety import SafetyBits, describe
+from .stats import CommandLatency
 
 #: Poll period of a lockstep tick waiting for its command, s.
 LOCKSTEP_POLL = 50e-6
@@ -43,8 +45,9 @@ class PlantLoop:
     Parameters
     ----------
     daq : sma_core.bench.SimulatedDAQ
-    take_commands : callable() -> iterable of (u, stamp_ns): the commands received
-        since the last call (``stamp_ns`` the sample each answers).
+    take_commands : callable() -> iterable of ``sma_core.contract.Command``: the
+        commands received since the last call (in sim time, ``stamp_ns`` is the
+        stamp of the sample each answers).
     publish : callable(Sample): one sample, every tick.
     report : callable(sample, [(name, Status), ...]): the diagnostics, every
         ``diagnostics_period`` wall s and once at the end.
@@ -52,15 +55,16 @@ class PlantLoop:
     commander_present : callable() -> bool: a command publisher is matched.
     log : callable(level, message), level in info, warn, error.
     real_time, time_scale, lockstep, lockstep_timeout, diagnostics_period : see above.
-    origin_ns : the stamp of tick 0 in real time (the system clock at start).
+    clock_ns : callable() -> int, the system clock in ns (read once, at the start of
+        :meth:`run`: the stamp of tick 0 in real time).
     outbox : callable() -> (key-values, warning or None) of the publishing queue.
     """
 
-    def __init__(self, daq, *, take_commands: Callable[[], Iterable[tuple[float, int]]],
+    def __init__(self, daq, *, take_commands: Callable[[], Iterable[Command]],
                  publish: Callable[[Sample], None], report, peers_matched, commander_present,
                  log, real_time: bool = True, time_scale: float = 0.0, lockstep: bool = True,
                  lockstep_timeout: float = 1.0, diagnostics_period: float = 1.0,
-                 origin_ns: int = 0, outbox=lambda: ((), None)):
+                 clock_ns: Callable[[], int] = time.time_ns, outbox=lambda: ((), None)):
         self.daq = daq
         self._take, self._publish, self._report = take_commands, publish, report
         self._peers_matched, self._commander = peers_matched, commander_present
@@ -70,10 +74,12 @@ class PlantLoop:
         self.lockstep = bool(lockstep)
         self.lockstep_timeout = float(lockstep_timeout)
         self.diagnostics_period = float(diagnostics_period)
-        daq.origin_ns = int(origin_ns) if self.real_time else 0
+        self._clock_ns = clock_ns
+        daq.origin_ns = 0
         self.commands_received = 0
         self.commands_refused = 0
         self._answered_ns = -1          # newest stamp a command answered
+        self.latency = CommandLatency()
         self._queue: list[float] = []
         self._logged_bits = -1
         self._reanchor = True
@@ -86,9 +92,11 @@ class PlantLoop:
     # ------------------------------------------------------------ commands
     def _fetch(self) -> None:
         """Queue the commands received since the last call, noting the newest answered stamp."""
-        for u, stamp_ns in self._take():
-            self._queue.append(u)
-            self._answered_ns = max(self._answered_ns, int(stamp_ns))
+        for command in self._take():
+            self._queue.append(command.u)
+            self.latency.record(command)
+            answered = command.sample_stamp_ns or command.stamp_ns
+            self._answered_ns = max(self._answered_ns, int(answered))
 
     def _drain(self) -> None:
         """Hand every command that reached the plant before this tick to the safety logic."""
@@ -136,7 +144,8 @@ class PlantLoop:
     def statuses(self, s: Sample, stats: dict, message: str | None = None):
         """[(name, Status)] of the drive and the sampling."""
         drive = drive_status(s, self.daq.reasons, self.commands_received,
-                             self.commands_refused, self.daq.safety.limits)
+                             self.commands_refused, self.daq.safety.limits,
+                             extra=self.latency.key_values() if self.real_time else ())
         if message:
             drive.message = message
         outbox, held_up = self._outbox()
@@ -161,6 +170,8 @@ class PlantLoop:
         daq = self.daq
         period = daq.period
         lateness, late = [], 0
+        if self.real_time:  # tick k's deadline is wall0 + k T, its stamp origin + k T
+            daq.origin_ns = int(self._clock_ns())
         wall0 = time.monotonic()
         diag_wall, diag_k = wall0, daq.k
         anchor_wall, anchor_k = wall0, daq.k

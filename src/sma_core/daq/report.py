@@ -85,7 +85,8 @@ def _drive(drv, st, message) -> Status:
     extra = (("over_temperature", str(bool(bits & SafetyBits.OVER_TEMPERATURE)).lower()),
              ("over_temperature_events", st["over_temperature_events"]),
              ("over_temperature_samples", st["over_temperature_samples"]),
-             ("cut_samples", st["cut_samples"]), ("device_trip", drv.trip_status()))
+             ("cut_samples", st["cut_samples"]), ("device_trip", drv.trip_status()),
+             *drv.latency.key_values())
     out = drive_status(last, (), drv.commands_received, drv.commands_refused,
                        drv.safety.limits if drv.safety else SafetyLimits(), extra)
     if drv.state not in ("active", "reconnecting"):

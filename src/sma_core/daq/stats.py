@@ -150,4 +150,51 @@ class DaqStats:
         }
 
 
-__all__ = ["DaqStats", "Ring"]
+class CommandLatency:
+    """Sample-to-command latency of the commands a driver takes (``Command.latency_ns``).
+
+    Counts since start (commands answering a sample, those over :attr:`LIMIT_S`,
+    those naming no sample) and, per report, the median, p99 and max of the
+    latencies since the previous report (at most ``window`` of them).
+    """
+
+    #: The loop's latency target, s (issue 15: p99 under 1 ms).
+    LIMIT_S = 1e-3
+
+    def __init__(self, window: int = 5000):
+        self._ring = Ring(window)
+        self.answering = 0
+        self.over_limit = 0
+        self.naming_none = 0
+
+    def record(self, command) -> None:
+        """One ``sma_core.contract.Command`` received."""
+        latency_ns = command.latency_ns
+        if latency_ns is None:
+            self.naming_none += 1
+            return
+        latency = latency_ns * 1e-9
+        self.answering += 1
+        if latency > self.LIMIT_S:
+            self.over_limit += 1
+        self._ring.push(latency)
+
+    def take(self) -> dict[str, float]:
+        """Median, p99 and max (s) of the latencies since the last call (NaN: none); clears them."""
+        v = self._ring.values()
+        self._ring.clear()
+        if v.size == 0:
+            return {"p50": math.nan, "p99": math.nan, "max": math.nan}
+        p50, p99 = np.percentile(v, [50, 99])
+        return {"p50": float(p50), "p99": float(p99), "max": float(v.max())}
+
+    def key_values(self) -> list[tuple[str, str]]:
+        """The diagnostics' key-values (a report period's figures, :meth:`take`, and the counts)."""
+        figures = self.take()
+        return [*((f"command_latency_{k}_ms", f"{1e3 * v:.3f}") for k, v in figures.items()),
+                ("commands_answering_a_sample", str(self.answering)),
+                (f"commands_over_{1e3 * self.LIMIT_S:g}_ms", str(self.over_limit)),
+                ("commands_naming_no_sample", str(self.naming_none))]
+
+
+__all__ = ["CommandLatency", "DaqStats", "Ring"]

@@ -6,8 +6,10 @@ the sourced workspace, found as ``ros2 run`` finds them (``<prefix>/lib/<package
 for each prefix of ``AMENT_PREFIX_PATH``), lets them run, and measures from the
 outside, as a user would: the instants of the loop are the stamps of the
 controller's state messages (one per period, stamped when it ran) in the bag the
-recorder wrote, and its CPU time is the process's own (``/proc/<pid>/stat``). The
-product node carries no instrumentation.
+recorder wrote (with the newest sample each period used), its CPU time is the
+process's own (``/proc/<pid>/stat``), and the sample-to-command latency is what
+the plant reports on /diagnostics (recorded in the same bag). The product nodes
+carry no instrumentation beyond what a user reads anyway.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import numpy as np
 
 from ..processes import ExecutableNotFound, find_executable
 from ..processes import stop as stop_process
-from .loop_timing import loop_timing
+from .loop_timing import command_latency, loop_timing, sample_use
 
 
 def start(package: str, executable: str, args: Sequence[str], log: Path, environ=None):
@@ -61,23 +63,52 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def state_instants(bag: Path) -> np.ndarray:
-    """The stamps (s) of the controller's state messages in a bag: the loop's instants."""
+def _stamp_s(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def bag_states(bag: Path) -> dict:
+    """The controller's state messages in a bag, in stamp order: ``times_s`` (the loop's
+    instants), ``sample_sequence`` (the newest sample each used), ``safe_state``."""
+    from rosbags.rosbag2 import Reader
+
+    from ..bag import suite_typestore
+    store = suite_typestore()
+    rows = []
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic.endswith("/sma/controller/state")]
+        for conn, _, raw in reader.messages(connections=conns):
+            m = store.deserialize_cdr(raw, conn.msgtype)
+            rows.append((_stamp_s(m.header.stamp), int(m.sample_sequence), bool(m.safe_state)))
+    rows.sort()
+    return {"times_s": np.array([r[0] for r in rows]),
+            "sample_sequence": np.array([r[1] for r in rows], dtype=np.int64),
+            "safe_state": np.array([r[2] for r in rows], dtype=bool)}
+
+
+def drive_reports(bag: Path, suffix: str = ": drive") -> list[tuple[float, dict]]:
+    """(stamp s, key-values) of every driver ``drive`` status on /diagnostics in a bag,
+    in stamp order."""
     from rosbags.rosbag2 import Reader
 
     from ..bag import suite_typestore
     store = suite_typestore()
     out = []
     with Reader(bag) as reader:
-        conns = [c for c in reader.connections if c.topic.endswith("/sma/controller/state")]
+        conns = [c for c in reader.connections if c.topic == "/diagnostics"]
         for conn, _, raw in reader.messages(connections=conns):
-            st = store.deserialize_cdr(raw, conn.msgtype).header.stamp
-            out.append(st.sec + st.nanosec * 1e-9)
-    return np.sort(np.asarray(out))
+            m = store.deserialize_cdr(raw, conn.msgtype)
+            for status in m.status:
+                if status.name.endswith(suffix):
+                    out.append((_stamp_s(m.header.stamp),
+                                {kv.key: kv.value for kv in status.values}))
+    out.sort(key=lambda r: r[0])
+    return out
 
 
 def controller_loop_timing(duration: float, out_dir: Path, executor: str, *,
-                           controller_args: Sequence[str] = (), with_plant: bool = True,
+                           controller_args: Sequence[str] = (), plant_args: Sequence[str] = (),
+                           with_plant: bool = True,
                            startup_s: float = 3.0, environ=None) -> dict:
     """Run plant + controller (+ the recorder of its states) for ``duration`` s; the
     controller's loop timing (``loop_timing``), its instants kept in ``timing_<executor>.npz``."""
@@ -89,12 +120,13 @@ def controller_loop_timing(duration: float, out_dir: Path, executor: str, *,
     procs = []
     try:
         if with_plant:
-            procs.append(start("sma_plant", "plant", ["--ros-args", "-p", "seed:=0"],
+            procs.append(start("sma_plant", "plant", ["--ros-args", "-p", "seed:=0", *plant_args],
                                out_dir / f"plant_{executor}.log", environ))
         recorder_log = out_dir / f"recorder_{executor}.log"
         recorder = start("sma_identification", "recorder",
                          ["--ros-args", "-p", "autostart:=true", "-p", f"bag_path:={bag}",
-                          "-p", "topics:=[sma/controller/state]"], recorder_log, environ)
+                          "-p", "topics:=[sma/controller/state, /diagnostics]"], recorder_log,
+                         environ)
         procs.append(recorder)
         args = ["--ros-args", "-p", f"executor:={executor}", *controller_args]
         if not with_plant:  # no driver announces a rig: name the controller's model
@@ -115,18 +147,26 @@ def controller_loop_timing(duration: float, out_dir: Path, executor: str, *,
         for proc in reversed(procs):
             if proc.poll() is None:
                 stop(proc)
-    times = state_instants(bag)
-    times = times[(times >= t0) & (times <= t1)]
+    states = bag_states(bag)
+    run = (states["times_s"] >= t0) & (states["times_s"] <= t1)
+    times = states["times_s"][run]
     period = 1.0 / 500.0
     for a, b in zip(controller_args[::2], controller_args[1::2]):
         if a == "-p" and b.startswith("rate_hz:="):
             period = 1.0 / float(b.split(":=", 1)[1])
     np.savez(out_dir / f"timing_{executor}.npz", times_s=times, period_s=period,
-             cpu_s=cpu1 - cpu0, wall_s=t1 - t0, executor=executor)
+             cpu_s=cpu1 - cpu0, wall_s=t1 - t0, executor=executor,
+             sample_sequence=states["sample_sequence"][run])
     result = loop_timing(times, period, cpu1 - cpu0, t1 - t0)
     result["executor"] = executor
+    result["samples"] = sample_use(states["sample_sequence"][run], states["safe_state"][run])
+    if with_plant:
+        reports = drive_reports(bag)
+        before = [kv for t, kv in reports if t < t0]
+        result["command_latency"] = command_latency(before[-1] if before else {},
+                                                    [kv for t, kv in reports if t0 <= t <= t1])
     return result
 
 
-__all__ = ["ExecutableNotFound", "controller_loop_timing", "cpu_seconds", "find_executable",
-           "start", "state_instants", "stop"]
+__all__ = ["ExecutableNotFound", "bag_states", "controller_loop_timing", "cpu_seconds",
+           "drive_reports", "find_executable", "start", "stop"]
