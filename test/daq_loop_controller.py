@@ -27,6 +27,7 @@ from sma_core.model import Model
 from sma_core.rig import load_rig
 from sma_msgs.msg import DriveCommand
 from sma_msgs.msg import Sample
+from sma_ros.messages import fill_command
 from sma_ros.messages import stamp_to_ns
 from sma_ros.polled import PolledSubscription
 from sma_ros.profiles import COMMAND_QOS
@@ -81,10 +82,8 @@ def main(argv=None):
         t = (stamp_to_ns(s.header.stamp) - t0_ns) * 1e-9
         step = ctl.command(t)
         if not step.safe_state:
-            msg = DriveCommand()
-            msg.header.stamp = s.header.stamp
-            msg.u = step.u
-            pub.publish(msg)
+            stamp = stamp_to_ns(s.header.stamp)
+            pub.publish(fill_command(DriveCommand(), step.u, stamp, s.sequence, stamp))
             commands += 1
         if t >= args.warmup:
             n += len(got)

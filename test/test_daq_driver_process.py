@@ -37,6 +37,8 @@ from sma_core.contract import SAMPLE_TOPIC
 from sma_core.daq.hil_bench import BenchProcess
 from sma_msgs.msg import DriveCommand
 from sma_msgs.msg import Sample
+from sma_ros.messages import fill_command
+from sma_ros.messages import stamp_to_ns
 from sma_ros.polled import PolledSubscription
 from sma_ros.profiles import COMMAND_QOS
 from sma_ros.profiles import DIAGNOSTICS_QOS
@@ -85,11 +87,10 @@ class Client:
                 time.sleep(5e-4)
                 continue
             out += got
-            if u is not None:
-                msg = DriveCommand()
-                msg.header.stamp = got[-1].header.stamp
-                msg.u = float(u)
-                self.commands.publish(msg)
+            if u is not None:  # the answer to the newest sample, naming it
+                stamp = stamp_to_ns(got[-1].header.stamp)
+                self.commands.publish(fill_command(DriveCommand(), u, stamp, got[-1].sequence,
+                                                   stamp))
         return out
 
     def until(self, predicate, timeout, what, u=None):
@@ -295,6 +296,13 @@ def test_device_pulled_away_over_dds(start_executable, client, tmp_path, backend
         # device boots without one: the driver sends it in the new handshake).
         assert client.status('drive')[2]['device_trip'].startswith('armed: temperature_a')
         assert set(bench.state(backend)['trip']) == {'temperature_a', 'temperature_b'}
+        # Every command named the sample it answered: the driver measured its latency
+        # (receipt on the driver's clock minus that sample's stamp; the test answers
+        # batches from a polling loop, so only its sign and presence are asserted).
+        drive = client.status('drive')[2]
+        assert int(drive['commands_answering_a_sample']) > 0, drive
+        assert drive['commands_naming_no_sample'] == '0', drive
+        assert 0.0 < float(drive['command_latency_p50_ms']) < 1e3, drive
         assert node.poll() is None, 'the node died'
 
 
