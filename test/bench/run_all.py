@@ -35,7 +35,8 @@ BENCHES = {
                   ['bench_confusion.py', '--cases', 'clean,latent_heat', '--seeds', '1',
                    '--duration', '20', '--out', '{tmp}/confusion.jsonl']),
     'batch': (['bench_batch.py'], ['bench_batch.py', '--records', '2', '--duration', '10']),
-    'controller_loop': (['bench_controller_loop.py'], ['bench_controller_loop.py']),
+    'controller_loop': (['bench_controller_loop.py', '--knobs', 'all'],
+                        ['bench_controller_loop.py', '--seconds', '10']),
     'plant_rate': (['bench_plant_rate.py'], ['bench_plant_rate.py']),
     'daq': (['bench_daq.py'], ['bench_daq.py']),
 }
