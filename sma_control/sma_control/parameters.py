@@ -48,7 +48,7 @@ CONTROLLER = (
           read_only=True),
     Param('trigger', 'sample', 'When the loop computes: sample (on each new sample as it '
           'arrives, at most rate_hz by the sample stamps; the rate_hz timer is the watchdog, '
-          'computing when no sample came for 1.5 periods) or timer (a free-running rate_hz '
+          'computing when no sample came for 2.5 periods) or timer (a free-running rate_hz '
           'timer computes on the samples waiting at its tick). docs/control.md.',
           read_only=True, choices=TRIGGERS),
     Param('executor', 'events', 'Executor: events (rclpy.experimental.EventsExecutor, the better '

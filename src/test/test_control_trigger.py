@@ -66,34 +66,37 @@ def test_a_faster_driver_is_computed_on_at_the_controller_rate():
     assert stream(SampleTrigger(P), stamps, arrivals) == list(range(0, 1000, 2))
 
 
-def test_a_late_sample_delivered_with_its_successor_is_observed_and_the_successor_computed_on():
-    stamps = np.arange(6) * P_NS
+def test_a_sample_late_upstream_is_computed_on_and_the_watchdog_waits_for_it():
+    """The driver's tick woke 4 ms late: no successor is waiting, so the late sample is
+    acted on when it comes, and the watchdog (2.5 periods) did not compute before it."""
+    stamps = np.arange(8) * P_NS
     arrivals = stamps * 1e-9 + 0.2e-3
-    arrivals[3] = arrivals[4] = stamps[4] * 1e-9 + 0.3e-3      # 3 late, delivered with 4
-    tr = SampleTrigger(P)
-    assert stream(tr, stamps, arrivals) == [0, 1, 2, 4, 5] and tr.passed_over == 1
-    arrivals[3] = stamps[3] * 1e-9 + 1.9e-3                    # late, but within a period
-    assert stream(SampleTrigger(P), stamps, arrivals) == [0, 1, 2, 3, 4, 5]
+    arrivals[4] = stamps[4] * 1e-9 + 4.2e-3                    # with 5 and 6 close behind
+    arrivals[5], arrivals[6] = arrivals[4] + 0.1e-3, arrivals[4] + 0.2e-3
+    ticks = np.arange(0.0, arrivals[-1], P) + 0.5e-3
+    done, fired = events(SampleTrigger(P), stamps, arrivals, ticks)
+    assert done == list(range(8)) and fired == []
 
 
-def test_a_controller_behind_acts_on_the_newest_sample_not_on_each_old_one():
-    """Stalled 10 periods, it takes the queue at once: only the sample that did not wait a
-    period more than the best delay is computed on; the others are observed."""
+def test_a_controller_behind_acts_on_the_newest_samples_not_on_each_old_one():
+    """Stalled 10 periods, it takes the queue at once: the samples that waited more than 5
+    periods beyond the best delay are observed only; the newer ones are computed on."""
     stamps = np.arange(40) * P_NS + 10**15
     arrivals = stamps * 1e-9 + 0.3e-3
     arrivals[20:30] = stamps[29] * 1e-9 + 0.4e-3               # 20..29 handled together
     tr = SampleTrigger(P)
     done = stream(tr, stamps, arrivals, offset_ns=-7 * 10**9)
-    assert done == list(range(20)) + [29] + list(range(30, 40))
-    assert tr.passed_over == 9
+    # sample k waited (29 - k) * 2 ms + 0.1 ms more than the best: over 10 ms for k <= 24
+    assert done == list(range(20)) + list(range(25, 40))
+    assert tr.passed_over == 5
 
 
 def test_the_watchdog_computes_when_the_stream_stops_and_a_restart_is_followed():
     tr = SampleTrigger(P)
     assert stream(tr, [0, P_NS], [0.0002, 0.0022]) == [0, 1]
-    assert not tr.watchdog(0.0030) and not tr.watchdog(0.0050)   # 0.8 and 1.4 periods
-    assert tr.watchdog(0.0054)                                  # 1.6 periods: no sample
-    assert not tr.watchdog(0.0070) and tr.watchdog(0.0090)      # and every 1.5 periods on
+    assert not tr.watchdog(0.0030) and not tr.watchdog(0.0070)   # 0.4 and 2.4 periods
+    assert tr.watchdog(0.0074)                                  # 2.6 periods: no sample
+    assert not tr.watchdog(0.0110) and tr.watchdog(0.0126)      # and every 2.5 periods on
     assert tr.on_watchdog == 2
     assert tr.sample(1000, 0.0092, 0)                           # stamps from 0 again: restart
     with pytest.raises(ValueError, match="period"):

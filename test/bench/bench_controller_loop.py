@@ -1,6 +1,6 @@
 """The controller node's 500 Hz loop over ROS: computing on arrival beside the free timer.
 
-    ./sma shell python test/bench/bench_controller_loop.py [--seconds 60] [--knobs none|all]
+    ./sma shell python test/bench/bench_controller_loop.py [--seconds 60] [--knobs none|controller|all]
         [--triggers sample,timer] [--executor events] [--out DIR]
 
 Runs ``sma-experiment loop-timing`` (the plant in real time and the controller,
@@ -12,8 +12,9 @@ at p50, p99 and max, the missed periods, the periods without a new sample, the
 samples skipped, the sample-to-command latency the plant measured (median, the
 worst report period's p99, max, the share over 1 ms), the controller's CPU
 share, and which of issue 15's targets are met (quiet machine, under load),
-beside the machine's load average. ``--knobs all``: SCHED_FIFO, memory locking
-for the plant and the controller, the controller pinned to CPU 1. Not a test:
+beside the machine's load average. ``--knobs controller``: the controller at
+SCHED_FIFO 50, memory locked, pinned to CPU 1; ``--knobs all``: the plant at
+SCHED_FIFO 60 with its memory locked too. Not a test:
 the numbers depend on the machine and its load, which is printed with them.
 """
 
@@ -30,6 +31,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 from sma_core.cli.experiment import main as experiment  # noqa: E402
 
 KNOBS = {'none': ([], []),
+         'controller': (['fifo_priority:=50', 'cpu_affinity:=[1]', 'lock_memory:=true'], []),
          'all': (['fifo_priority:=50', 'cpu_affinity:=[1]', 'lock_memory:=true'],
                  ['fifo_priority:=60', 'lock_memory:=true'])}
 

@@ -11,7 +11,7 @@ Rules (T = 1 / rate_hz, s; stamps are the driver's, ns):
 
     compute on a sample   when  stamp - stamp of the last sample computed on >= min_spacing * T
                           (or < 0: the driver restarted its clock)
-                          and  delay - best delay <= T
+                          and  delay - best delay <= behind_periods * T
     compute on the timer  when  now - instant of the last computation          >= watchdog_periods * T
 
 The first keeps a driver faster than the controller's rate from making it
@@ -22,9 +22,15 @@ behind (a queue of samples on a loaded machine) from acting on old samples one
 by one: ``delay`` is the receiving host's clock minus the sample's stamp, and
 the best delay its running minimum (allowed to rise by ``DELAY_DRIFT`` s per s,
 so a clock offset between hosts cancels and a clock step is followed); a sample
-that waited a period longer than the best has a successor due, which is acted
-on instead. Samples not computed on are still observed (the estimators see
+that waited ``behind_periods`` longer than the best has successors waiting,
+which are acted on instead. Samples not computed on are still observed (the estimators see
 every sample).
+
+Both bounds sit above what the stream's own jitter reaches, so they act only
+on a backlog or a lost stream: a sample published late upstream (the driver's
+tick woke late) has no successor waiting, and passing it over, or computing
+before it on the watchdog, would cost a period (docs/control.md, "Acting on
+the newest sample", has the runs with bounds of 1 and 1.5 periods).
 """
 
 from __future__ import annotations
@@ -36,7 +42,9 @@ TRIGGERS = ("sample", "timer")
 #: Least stamp spacing, in periods, between two samples the loop computes on.
 MIN_SPACING = 0.75
 #: Periods without a computation after which the watchdog timer computes.
-WATCHDOG_PERIODS = 1.5
+WATCHDOG_PERIODS = 2.5
+#: Periods a sample may have waited beyond the best delay and still be computed on.
+BEHIND_PERIODS = 5.0
 #: Rate at which the best delay may rise, s per s of stamps (follows clock drift and steps).
 DELAY_DRIFT = 1e-3
 
@@ -47,11 +55,13 @@ class SampleTrigger:
     Parameters
     ----------
     period : control period T, s (> 0).
-    min_spacing, watchdog_periods : the rules of the module docstring, in periods.
+    min_spacing, watchdog_periods, behind_periods : the rules of the module docstring,
+        in periods.
     """
 
     def __init__(self, period: float, min_spacing: float = MIN_SPACING,
-                 watchdog_periods: float = WATCHDOG_PERIODS):
+                 watchdog_periods: float = WATCHDOG_PERIODS,
+                 behind_periods: float = BEHIND_PERIODS):
         if not (math.isfinite(period) and period > 0):
             raise ValueError(f"period must be > 0 s, got {period!r}")
         if not 0 < min_spacing <= 1:
@@ -61,7 +71,9 @@ class SampleTrigger:
         self.period = float(period)
         self._spacing_ns = int(round(min_spacing * period * 1e9))
         self._watchdog_s = watchdog_periods * period
-        self._period_ns = int(round(period * 1e9))
+        if not behind_periods > 0:
+            raise ValueError(f"behind_periods must be > 0, got {behind_periods!r}")
+        self._behind_ns = behind_periods * period * 1e9
         self._stamp_ns: int | None = None     # stamp of the last sample computed on
         self._computed_s = -math.inf          # instant of the last computation (any cause)
         self._best_ns: float | None = None    # running minimum of the delay, ns
@@ -71,14 +83,14 @@ class SampleTrigger:
         self.passed_over = 0                  # samples not computed on: a successor was due
 
     def _behind(self, stamp_ns: int, delay_ns: int) -> bool:
-        """Whether the sample waited a period more than the best delay (its best kept)."""
+        """Whether the sample waited ``behind_periods`` more than the best delay (best kept)."""
         if self._best_ns is None or stamp_ns < self._best_stamp_ns:
             self._best_ns = delay_ns
         else:
             risen = self._best_ns + DELAY_DRIFT * (stamp_ns - self._best_stamp_ns)
             self._best_ns = min(float(delay_ns), risen)
         self._best_stamp_ns = stamp_ns
-        return delay_ns - self._best_ns > self._period_ns
+        return delay_ns - self._best_ns > self._behind_ns
 
     def sample(self, stamp_ns: int, now: float, delay_ns: int | None = None) -> bool:
         """A sample stamped ``stamp_ns`` arrived at ``now`` (s), ``delay_ns`` after its stamp by
@@ -102,4 +114,5 @@ class SampleTrigger:
         return True
 
 
-__all__ = ["DELAY_DRIFT", "MIN_SPACING", "SampleTrigger", "TRIGGERS", "WATCHDOG_PERIODS"]
+__all__ = ["BEHIND_PERIODS", "DELAY_DRIFT", "MIN_SPACING", "SampleTrigger", "TRIGGERS",
+           "WATCHDOG_PERIODS"]
