@@ -480,7 +480,11 @@ def _verdict(cands: list[Candidate], loc: Localisation | None = None) -> dict:
     top_gain = max((g for g in best.fit_gain.values() if math.isfinite(g)), default=0.0)
     worth = best.delta_bic < BIC_VERDICT and best.mean_gain > 0 and top_gain >= MIN_GAIN
     if not worth:
-        conf = "high" if best.delta_bic >= -2.0 else "medium" if best.delta_bic >= -6.0 else "low"
+        # A null's confidence, measured (docs/identification.md, "The independent bench"):
+        # on records at the noise floor ΔBIC says little (to -305 on clean records, for
+        # gains under 0.005 %), while a best candidate that clears the gain floor without
+        # paying for its parameters is what the one missed effect of the kind looked like.
+        conf = "medium" if top_gain >= MIN_GAIN else "high"
         reason = (f"no candidate is worth its parameters: the best, {best.effect}, has "
                   f"delta BIC {best.delta_bic:+.1f} (a verdict needs < {BIC_VERDICT:g}) "
                   f"and a held-out fit gain of {top_gain:+.3f} % at most (a verdict "

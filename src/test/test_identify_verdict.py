@@ -1,0 +1,53 @@
+"""The verdict rule and its confidence levels (sma_core.identify.diagnose._verdict), on
+scored candidates made by hand: the rule a user reads in docs/identification.md, and
+the null's levels re-chosen from the measured frequencies of the independent bench."""
+
+from types import SimpleNamespace
+
+from sma_core.identify.diagnose import BIC_VERDICT, MIN_GAIN, Candidate, _verdict
+
+
+def cand(effect, delta_bic, gains, signature=False):
+    return Candidate(effect=effect, model=None, start="null", fit_percent={},
+                     fit_gain=dict(zip(("theta", "T_a", "T_b"), gains)), bic=0.0,
+                     delta_bic=delta_bic, k=1, cost=0.0, signature={"present": signature},
+                     evidence="")
+
+
+def loc(*faulty):
+    """What the verdict reads of the link tests: the links that fail."""
+    return SimpleNamespace(faulty=list(faulty))
+
+
+def test_a_null_is_high_below_the_gain_floor_whatever_its_delta_bic():
+    """At the noise floor ΔBIC says little: -305 for a 0.004 % gain on a clean record."""
+    v = _verdict([cand("stress_dependent_transformation", -305.1, (0.004, 0.0, 0.001))], loc())
+    assert v["missing_effect"] is None and v["confidence"] == "high", v
+    assert _verdict([cand("wire_slack", 0.0, (0.0, 0.0, 0.0))])["confidence"] == "high"
+
+
+def test_a_null_whose_best_clears_the_gain_floor_without_paying_is_medium():
+    v = _verdict([cand("stress_dependent_transformation", -3.3, (0.47, 0.0, 0.0))], loc())
+    assert v["missing_effect"] is None and v["confidence"] == "medium", v
+    assert 0.47 >= MIN_GAIN > 0.0 and -3.3 > BIC_VERDICT
+
+
+def test_a_null_with_a_failing_link_is_low_and_says_so():
+    v = _verdict([cand("wire_slack", 0.0, (0.0, 0.0, 0.0))], loc("phase", "mechanics"))
+    assert v["confidence"] == "low" and "phase/mechanics links fail" in v["reason"], v
+
+
+def test_a_named_verdict_needs_both_scores_and_its_level_counts_signature_and_margin():
+    best, runner = cand("latent_heat", -40.0, (0.1, 0.4, 0.5), signature=True), \
+        cand("tablet_dynamics", -20.0, (0.0, 0.2, 0.2))
+    v = _verdict([best, runner], loc("heat"))
+    assert v["missing_effect"] == "latent_heat" and v["confidence"] == "high", v
+    assert v["margin"] == 20.0 and v["indistinguishable_from"] == []
+    close = cand("tablet_dynamics", -35.0, (0.0, 0.2, 0.2))
+    v = _verdict([best, close], loc("heat"))
+    assert v["confidence"] == "medium" and v["indistinguishable_from"] == ["tablet_dynamics"]
+    nosig = cand("latent_heat", -40.0, (0.1, 0.4, 0.5))
+    assert _verdict([nosig, close], loc("heat"))["confidence"] == "low"
+    weak = cand("latent_heat", -40.0, (0.01, 0.02, 0.04), signature=True)   # under 0.05 %
+    assert _verdict([weak], loc())["missing_effect"] is None
+    assert _verdict([best], loc("heat"))["margin"] is None           # no runner-up
