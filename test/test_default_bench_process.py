@@ -89,17 +89,10 @@ def _newest_stamp(log):
 
 def _states(bag):
     """The controller states of a bag: (stamp s, reference, measured, safe_state) rows."""
-    from rosbags.rosbag2 import Reader
-    from sma_core.bag import suite_typestore
-    store = suite_typestore()
-    rows = []
-    with Reader(bag) as reader:
-        conns = [c for c in reader.connections if c.topic == '/sma/controller/state']
-        for conn, _, raw in reader.messages(connections=conns):
-            m = store.deserialize_cdr(raw, conn.msgtype)
-            rows.append((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, m.reference,
-                         m.measured, float(m.safe_state)))
-    return np.array(rows)
+    from sma_core.bag import bag_messages
+    return np.array([(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, m.reference,
+                      m.measured, float(m.safe_state))
+                     for _, m in bag_messages(bag, lambda t: t == '/sma/controller/state')])
 
 
 def _fundamental(t, y, f):

@@ -203,21 +203,24 @@ class ControllerNode(Node):
             return ControlStep(t, nan, nan, nan, nan, nan, nan, nan, nan, nan, False, True,
                                f'internal error: {error!r}')
 
+    # Each period is stamped with the instant its callback started, read beside the loop's
+    # own clock, so the states' stamps are the instants the loop decided on.
     def _on_timer(self):
-        self._publish(self._step(self._samples.take_all(), self._now()),
-                      self.get_clock().now().nanoseconds)
+        stamp_ns = self.get_clock().now().nanoseconds
+        self._publish(self._step(self._samples.take_all(), self._now()), stamp_ns)
 
     def _on_arrival(self, msg):
-        now, stamp_ns = self._now(), stamp_to_ns(msg.header.stamp)
-        compute = self._trigger.sample(stamp_ns, now, time.time_ns() - stamp_ns)
+        stamp_ns, now = self.get_clock().now().nanoseconds, self._now()
+        sample_ns = stamp_to_ns(msg.header.stamp)
+        compute = self._trigger.sample(sample_ns, now, time.time_ns() - sample_ns)
         step = self._step([msg], now, compute)
         if step is not None:
-            self._publish(step, self.get_clock().now().nanoseconds)
+            self._publish(step, stamp_ns)
 
     def _on_watchdog(self):
-        now = self._now()
+        stamp_ns, now = self.get_clock().now().nanoseconds, self._now()
         if self._trigger.watchdog(now):
-            self._publish(self._step([], now), self.get_clock().now().nanoseconds)
+            self._publish(self._step([], now), stamp_ns)
 
     def _on_sample(self, msg):
         stamp_ns = stamp_to_ns(msg.header.stamp)

@@ -522,6 +522,18 @@ def bag_message_counts(path: str | os.PathLike) -> dict[str, int]:
     return counts
 
 
+def bag_messages(path: str | os.PathLike, topic):
+    """(topic, message) of a finalised bag's messages on the topics ``topic(name)`` accepts,
+    deserialised with :func:`suite_typestore` (its standard and sma_msgs types), in the
+    bag's order."""
+    from rosbags.rosbag2 import Reader
+    store = suite_typestore()
+    with Reader(Path(path)) as reader:
+        conns = [c for c in reader.connections if topic(c.topic)]
+        for conn, _, raw in reader.messages(connections=conns):
+            yield conn.topic, store.deserialize_cdr(raw, conn.msgtype)
+
+
 class _AllTopics(set):
     def __contains__(self, item) -> bool:
         return True

@@ -8,13 +8,13 @@ Time (docs/driver-contract.md, *Time*). In real time the ticks are paced on the
 steady clock at absolute deadlines (no drift) and sample k is stamped
 ``origin_ns + round(k * 1e9 / rate)``, the origin the system clock when the
 loop starts (tick 0's deadline, after the node's seconds of start-up): stamps
-are exactly periodic and a late wake-up delays publication, never a stamp. Faster than real time the plant is the clock: stamps from 0 (sim time),
-paced at ``time_scale`` times real time (0: as fast as it goes); with
-``lockstep`` sim time is held at 0 until a client both publishes commands and
-reads samples, then each tick waits (at most ``lockstep_timeout`` wall s) for the
+are exactly periodic and a late wake-up delays publication, never a stamp.
+Faster than real time the plant is the clock: stamps from 0 (sim time), paced
+at ``time_scale`` times real time (0: as fast as it goes); with ``lockstep``
+sim time is held at 0 until a client both publishes commands and reads
+samples, then each tick waits (at most ``lockstep_timeout`` wall s) for the
 command answering the previous sample or a later one (its ``sample_stamp``, or
-its stamp when it names none). The watchdog counts
-the plant's time.
+its stamp when it names none). The watchdog counts the plant's time.
 
 One tick::
 

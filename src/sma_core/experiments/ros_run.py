@@ -70,17 +70,9 @@ def _stamp_s(stamp) -> float:
 def bag_states(bag: Path) -> dict:
     """The controller's state messages in a bag, in stamp order: ``times_s`` (the loop's
     instants), ``sample_sequence`` (the newest sample each used), ``safe_state``."""
-    from rosbags.rosbag2 import Reader
-
-    from ..bag import suite_typestore
-    store = suite_typestore()
-    rows = []
-    with Reader(bag) as reader:
-        conns = [c for c in reader.connections if c.topic.endswith("/sma/controller/state")]
-        for conn, _, raw in reader.messages(connections=conns):
-            m = store.deserialize_cdr(raw, conn.msgtype)
-            rows.append((_stamp_s(m.header.stamp), int(m.sample_sequence), bool(m.safe_state)))
-    rows.sort()
+    from ..bag import bag_messages
+    rows = sorted((_stamp_s(m.header.stamp), int(m.sample_sequence), bool(m.safe_state))
+                  for _, m in bag_messages(bag, lambda t: t.endswith("/sma/controller/state")))
     return {"times_s": np.array([r[0] for r in rows]),
             "sample_sequence": np.array([r[1] for r in rows], dtype=np.int64),
             "safe_state": np.array([r[2] for r in rows], dtype=bool)}
@@ -89,19 +81,10 @@ def bag_states(bag: Path) -> dict:
 def drive_reports(bag: Path, suffix: str = ": drive") -> list[tuple[float, dict]]:
     """(stamp s, key-values) of every driver ``drive`` status on /diagnostics in a bag,
     in stamp order."""
-    from rosbags.rosbag2 import Reader
-
-    from ..bag import suite_typestore
-    store = suite_typestore()
-    out = []
-    with Reader(bag) as reader:
-        conns = [c for c in reader.connections if c.topic == "/diagnostics"]
-        for conn, _, raw in reader.messages(connections=conns):
-            m = store.deserialize_cdr(raw, conn.msgtype)
-            for status in m.status:
-                if status.name.endswith(suffix):
-                    out.append((_stamp_s(m.header.stamp),
-                                {kv.key: kv.value for kv in status.values}))
+    from ..bag import bag_messages
+    out = [(_stamp_s(m.header.stamp), {kv.key: kv.value for kv in status.values})
+           for _, m in bag_messages(bag, lambda t: t == "/diagnostics")
+           for status in m.status if status.name.endswith(suffix)]
     out.sort(key=lambda r: r[0])
     return out
 
