@@ -30,31 +30,37 @@ ROUND_TRIP = textwrap.dedent('''
     from sma_ros.profiles import COMMAND_QOS
 
     def round_trip(n=50):
-        """n messages through the outbox and a polled subscription; what arrived."""
+        """n messages through the outbox and two polled subscriptions, one of them giving
+        each message's info; what arrived, and per message whether the info had its
+        reception stamp (the instant a driver measures a command's latency to)."""
         context = Context()
         rclpy.init(context=context)
         node = rclpy.create_node('seam_test', context=context)
         pub = node.create_publisher(Float64, 'seam_test', COMMAND_QOS)
         sub = PolledSubscription(node, Float64, 'seam_test', COMMAND_QOS)
+        with_info = PolledSubscription(node, Float64, 'seam_test', COMMAND_QOS, with_info=True)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         deadline = time.monotonic() + 20
-        while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
+        while pub.get_subscription_count() < 2 and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
         outbox = Outbox()
-        got = []
+        got, infos = [], []
         for k in range(n):
             outbox.publish(pub, Float64(data=float(k)))
             outbox.flush(1.0)
             end = time.monotonic() + 5
-            while len(got) <= k and time.monotonic() < end:
-                executor.spin_once(timeout_sec=0.01)   # runs the public path's callback
+            while (len(got) <= k or len(infos) <= k) and time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.01)   # runs the public path's callbacks
                 got += [m.data for m in sub.take_all()]
+                now = time.time_ns()
+                infos += [(m.data, 0 < i['received_timestamp'] <= now)
+                          for m, i in with_info.take_all()]
         outbox.close()
         executor.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=context)
-        return sub.private, got
+        return sub.private, got, infos
 ''')
 
 
@@ -78,17 +84,19 @@ def test_the_pinned_wheel_carries_a_verified_rclpy():
 def test_the_private_paths_carry_every_message_in_order():
     if not rclpy_private.PRIVATE:
         pytest.skip(f'private paths not in use here: {rclpy_private.WHY_PUBLIC}')
-    private, got = _round_trip()
+    private, got, infos = _round_trip()
     assert private and got == [float(k) for k in range(50)]
+    assert infos == [(float(k), True) for k in range(50)]
 
 
 def test_the_public_fallback_carries_every_message_in_order(ros_env, tmp_path):
     script = tmp_path / 'public.py'
     script.write_text(ROUND_TRIP + textwrap.dedent("""
         assert not rclpy_private.PRIVATE and rclpy_private.WHY_PUBLIC == 'SMA_ROS_PUBLIC_API=1'
-        private, got = round_trip()
+        private, got, infos = round_trip()
         assert not private, 'the polled subscription took the public path'
         assert got == [float(k) for k in range(50)], got
+        assert infos == [(float(k), True) for k in range(50)], infos
         print('public ok', len(got))
     """))
     out = subprocess.run([sys.executable, str(script)], env=dict(ros_env, SMA_ROS_PUBLIC_API='1'),

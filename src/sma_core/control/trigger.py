@@ -23,8 +23,8 @@ by one: ``delay`` is the receiving host's clock minus the sample's stamp, and
 the best delay its running minimum (allowed to rise by ``DELAY_DRIFT`` s per s,
 so a clock offset between hosts cancels and a clock step is followed); a sample
 that waited ``behind_periods`` longer than the best has successors waiting,
-which are acted on instead. Samples not computed on are still observed (the estimators see
-every sample).
+which are acted on instead. Samples not computed on are still observed (the
+estimators see every sample).
 
 Both bounds sit above what the stream's own jitter reaches, so they act only
 on a backlog or a lost stream: a sample published late upstream (the driver's
@@ -68,11 +68,11 @@ class SampleTrigger:
             raise ValueError(f"min_spacing must be in (0, 1] periods, got {min_spacing!r}")
         if not watchdog_periods > 1:
             raise ValueError(f"watchdog_periods must be > 1 period, got {watchdog_periods!r}")
+        if not behind_periods > 0:
+            raise ValueError(f"behind_periods must be > 0, got {behind_periods!r}")
         self.period = float(period)
         self._spacing_ns = int(round(min_spacing * period * 1e9))
         self._watchdog_s = watchdog_periods * period
-        if not behind_periods > 0:
-            raise ValueError(f"behind_periods must be > 0, got {behind_periods!r}")
         self._behind_ns = behind_periods * period * 1e9
         self._stamp_ns: int | None = None     # stamp of the last sample computed on
         self._computed_s = -math.inf          # instant of the last computation (any cause)
@@ -80,7 +80,7 @@ class SampleTrigger:
         self._best_stamp_ns = 0
         self.on_samples = 0                   # computations on a sample
         self.on_watchdog = 0                  # computations by the watchdog (no new sample)
-        self.passed_over = 0                  # samples not computed on: a successor was due
+        self.passed_over = 0                  # samples only observed: newer ones were waiting
 
     def _behind(self, stamp_ns: int, delay_ns: int) -> bool:
         """Whether the sample waited ``behind_periods`` more than the best delay (best kept)."""
