@@ -68,7 +68,7 @@ def run_one(case: str, seed: int, duration: float, rig_error: float, workers: in
            'faulty': list(dg.localisation.faulty), 'noise_floor': br.noise_floor,
            'baseline_fit': dict(dg.comparison.fit_percent), 'seconds': seconds,
            'top': [{'effect': c.effect, 'delta_bic': c.delta_bic, 'mean_gain': c.mean_gain,
-                    'top_gain': max((g for g in c.fit_gain.values() if g == g), default=0.0),
+                    'top_gain': c.top_gain,
                     'signature': bool(c.signature['present'])} for c in dg.candidates[:3]]}
     if named:
         cand = dg.candidate(named)

@@ -160,6 +160,12 @@ class CommandLatency:
 
     #: The loop's latency target, s (issue 15: p99 under 1 ms).
     LIMIT_S = 1e-3
+    #: The diagnostics' keys: the counts since start, and a report period's figure
+    #: (``FIGURE.format("p50" | "p99" | "max")``, ms).
+    ANSWERING = "commands_answering_a_sample"
+    OVER_LIMIT = f"commands_over_{1e3 * LIMIT_S:g}_ms"
+    NAMING_NONE = "commands_naming_no_sample"
+    FIGURE = "command_latency_{}_ms"
 
     def __init__(self, window: int = 5000):
         self._ring = Ring(window)
@@ -191,10 +197,9 @@ class CommandLatency:
     def key_values(self) -> list[tuple[str, str]]:
         """The diagnostics' key-values (a report period's figures, :meth:`take`, and the counts)."""
         figures = self.take()
-        return [*((f"command_latency_{k}_ms", f"{1e3 * v:.3f}") for k, v in figures.items()),
-                ("commands_answering_a_sample", str(self.answering)),
-                (f"commands_over_{1e3 * self.LIMIT_S:g}_ms", str(self.over_limit)),
-                ("commands_naming_no_sample", str(self.naming_none))]
+        return [*((self.FIGURE.format(k), f"{1e3 * v:.3f}") for k, v in figures.items()),
+                (self.ANSWERING, str(self.answering)), (self.OVER_LIMIT, str(self.over_limit)),
+                (self.NAMING_NONE, str(self.naming_none))]
 
 
 __all__ = ["CommandLatency", "DaqStats", "Ring"]

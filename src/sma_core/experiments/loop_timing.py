@@ -33,6 +33,8 @@ import math
 
 import numpy as np
 
+from ..daq.stats import CommandLatency
+
 
 def loop_timing(times_s, period_s: float, cpu_s: float | None = None,
                 wall_s: float | None = None) -> dict:
@@ -81,32 +83,28 @@ def sample_use(sequences, safe=None) -> dict:
 
 def command_latency(first: dict, reports: list[dict]) -> dict:
     """The run's sample-to-command latency from a driver's drive reports (their key-values as
-    dicts, ``sma_core.daq.stats.CommandLatency``): ``first`` the report just before the run,
-    ``reports`` those of the run, in time order."""
-    def count(r, key):
-        return int(r.get(key, 0))
-
-    over_key = next((k for k in (reports[-1] if reports else {}) if k.startswith("commands_over_")),
-                    "commands_over_1_ms")
+    dicts, :class:`sma_core.daq.stats.CommandLatency`): ``first`` the report just before the
+    run, ``reports`` those of the run, in time order."""
+    keys = CommandLatency
     if not reports:
         return {"commands": 0, "over_limit": 0, "over_limit_share": math.nan,
-                "p50_ms": math.nan, "p99_ms": math.nan, "max_ms": math.nan, "limit": over_key}
-    last = reports[-1]
-    n = count(last, "commands_answering_a_sample") - count(first, "commands_answering_a_sample")
-    over = count(last, over_key) - count(first, over_key)
+                "p50_ms": math.nan, "p99_ms": math.nan, "max_ms": math.nan,
+                "naming_no_sample": 0, "limit": keys.OVER_LIMIT}
+
+    def since(key):   # a count over the run
+        return int(reports[-1].get(key, 0)) - int(first.get(key, 0))
 
     def figures(name):
-        v = np.array([float(r.get(f"command_latency_{name}_ms", "nan")) for r in reports])
+        v = np.array([float(r.get(keys.FIGURE.format(name), "nan")) for r in reports])
         return v[np.isfinite(v)]
 
+    n, over = since(keys.ANSWERING), since(keys.OVER_LIMIT)
     p50, p99, top = figures("p50"), figures("p99"), figures("max")
     return {"commands": n, "over_limit": over, "over_limit_share": over / n if n else math.nan,
             "p50_ms": float(np.median(p50)) if p50.size else math.nan,
             "p99_ms": float(p99.max()) if p99.size else math.nan,
             "max_ms": float(top.max()) if top.size else math.nan,
-            "naming_no_sample": (count(last, "commands_naming_no_sample")
-                                 - count(first, "commands_naming_no_sample")),
-            "limit": over_key}
+            "naming_no_sample": since(keys.NAMING_NONE), "limit": keys.OVER_LIMIT}
 
 
 #: Issue 15's targets per machine: rate error (%) and p99 period error (ms) at most; on a

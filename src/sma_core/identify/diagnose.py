@@ -116,6 +116,11 @@ class Candidate:
         v = [g for g in self.fit_gain.values() if math.isfinite(g)]
         return float(np.mean(v)) if v else math.nan
 
+    @property
+    def top_gain(self) -> float:
+        """The largest held-out fit gain over the channels, points (0 when none is finite)."""
+        return max((g for g in self.fit_gain.values() if math.isfinite(g)), default=0.0)
+
 
 @dataclasses.dataclass
 class Diagnosis:
@@ -477,7 +482,7 @@ def _verdict(cands: list[Candidate], loc: Localisation | None = None) -> dict:
     if not cands:
         return {"missing_effect": None, "confidence": "high", "reason": "no candidate to try"}
     best = cands[0]
-    top_gain = max((g for g in best.fit_gain.values() if math.isfinite(g)), default=0.0)
+    top_gain = best.top_gain
     worth = best.delta_bic < BIC_VERDICT and best.mean_gain > 0 and top_gain >= MIN_GAIN
     if not worth:
         # A null's confidence, measured (docs/identification.md, "The independent bench"):

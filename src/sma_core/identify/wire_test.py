@@ -452,7 +452,7 @@ def diagnose_wire(exp: WireExperiment, *, effects: Sequence[EffectLike] = (),
 
 
 def plot_wire(directory: Path, exp: WireExperiment, fits: list[WireFit], ladder: list[dict]) -> list[str]:
-    from .plots import subplots
+    from .plots import _save, subplots
     names = []
     n = len(exp)
     fig, axes = subplots(1, n, figsize=(3.2 * n, 3.6), sharey=True, squeeze=False)
@@ -472,7 +472,7 @@ def plot_wire(directory: Path, exp: WireExperiment, fits: list[WireFit], ladder:
     axes[0, 0].set_ylabel("strain [%]")
     fig.suptitle("Isobaric cycles: measured strain and the model's cross-validated prediction "
                  "(each file predicted by the fit to the other files)", fontsize=10)
-    fig.savefig(directory / "wire_compare.png", dpi=100, bbox_inches="tight")
+    _save(fig, directory / "wire_compare.png")
     names.append("wire_compare.png")
     fig, ax = subplots(figsize=(6, 3.5))
     labels = ["baseline" if not r["added"] else f"+ {r['added']}" for r in ladder]
@@ -481,7 +481,7 @@ def plot_wire(directory: Path, exp: WireExperiment, fits: list[WireFit], ladder:
     ax.set_xticks(range(len(ladder)), labels, fontsize=8)
     ax.set_ylabel("100 - fit % (cross-validated), log")
     ax.set_title("The error falls as the effect is added", fontsize=10)
-    fig.savefig(directory / "ladder.png", dpi=100, bbox_inches="tight")
+    _save(fig, directory / "ladder.png")
     names.append("ladder.png")
     return names
 
