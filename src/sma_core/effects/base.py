@@ -30,7 +30,10 @@ state_rate           (s, T, T_tablet, C, p) -> ds/dt       the effect's own per-
 state_initial        (T, T_tablet, p) -> s                 its value at the start
 ==================== ===================================== ===============================
 
-A hook must be numba-compilable (scalars, ``math``, ``p[i]``). To add an
+A hook must be numba-compilable (scalars, ``math``, ``p[i]``); it is inlined into the
+kernel. Read ``p[i]`` before any branch: a read inside a branch keeps numba from
+dropping the reference counting of the parameter view (tension_saturation's kernel ran
+2.3x slower so). To add an
 effect, subclass :class:`Effect` in your own file and pass the class (or an
 instance, or ``"path/to/file.py:ClassName"``) wherever an effect name is taken.
 """

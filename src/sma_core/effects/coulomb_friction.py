@@ -22,5 +22,9 @@ class CoulombFriction(Effect):
 
     @staticmethod
     def shaft_torque(tau, theta, omega, p):
-        # tau - T_c tanh(omega / omega_s), N m
-        return tau - p[0] * math.tanh(omega / OMEGA_S)
+        # tau - T_c tanh(omega / omega_s), N m; tanh(x) = sign(x) (1 - e) / (1 + e),
+        # e = exp(-2 |x|): the same to 1e-16 absolute, and exp is faster than libm's tanh
+        T_c = p[0]
+        e = math.exp(-2.0 * abs(omega) / OMEGA_S)
+        smooth_sign = (1.0 - e) / (1.0 + e)
+        return tau - T_c * (smooth_sign if omega >= 0.0 else -smooth_sign)

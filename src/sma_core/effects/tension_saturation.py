@@ -21,8 +21,11 @@ class TensionSaturation(Effect):
 
     @staticmethod
     def tension(F, xi, area, s, p):
-        # F_sat tanh(F / F_sat), F_sat = plateau stress * area (N); no effect on F <= 0
+        # F_sat tanh(F / F_sat), F_sat = plateau stress * area (N); no effect on F <= 0.
+        # tanh(x) = (1 - e) / (1 + e), e = exp(-2x), x > 0: the same to 1e-16 absolute, and
+        # exp is faster than libm's tanh
+        F_sat = p[0] * area     # read before the branch (sma_core.effects.base: hooks)
         if F <= 0.0:
             return F
-        F_sat = p[0] * area
-        return F_sat * math.tanh(F / F_sat)
+        e = math.exp(-2.0 * F / F_sat)
+        return F_sat * (1.0 - e) / (1.0 + e)
