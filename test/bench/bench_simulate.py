@@ -10,6 +10,10 @@ in-process closed-loop bench (``sma_core.bench.run_open_loop``: sensors and
 safety included) as a ratio to real time. Compilation is timed separately (the
 first call per effect set; numba's disk cache makes later processes fast).
 Asserts nothing; a loaded machine gives lower ratios.
+
+``--save OUT.npz`` keeps the 150 s record of the baseline, of each effect alone and of all
+of them; ``--diff A.npz B.npz`` prints the largest difference per model between two such
+files (two versions of the kernel: run each version's copy of this script with ``--save``).
 """
 
 import argparse
@@ -64,10 +68,33 @@ def measure(model, repeat, steps=20000):
             'step_us': step_us, 'bench_ratio': 60.0 / loop_s}
 
 
+def save(path):
+    t = uniform_time(DURATION, RATE)
+    u = 3.0 * np.sin(2 * np.pi * 0.1 * t)
+    sets = {'baseline': [], **{e: [e] for e in EFFECTS}, 'all': list(EFFECTS)}
+    np.savez(path, **{name: simulate(Model(effects=eff), t, u).data for name, eff in sets.items()})
+
+
+def diff(a, b):
+    za, zb = np.load(a), np.load(b)
+    for name in za.files:
+        d = np.abs(za[name] - zb[name])
+        print(f"{name:<36} largest difference {np.max(d):.3g}"
+              + ("  (bitwise the same)" if np.array_equal(za[name], zb[name]) else ""))
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--repeat', type=int, default=5)
+    p.add_argument('--save', type=Path, help='also keep the simulated records in this .npz')
+    p.add_argument('--diff', nargs=2, type=Path, metavar=('A.npz', 'B.npz'),
+                   help='compare two --save files and exit')
     args = p.parse_args()
+    if args.diff:
+        diff(*args.diff)
+        return
+    if args.save:
+        save(args.save)
     rows = {'baseline': measure(Model(), args.repeat),
             f'all {len(EFFECTS)} effects': measure(Model(effects=list(EFFECTS)), args.repeat)}
     print(f"{'model':<16} {'compile s':>9} {'150 s record':>13} {'x real time':>12} "
