@@ -79,8 +79,8 @@ def diff(a, b):
     za, zb = np.load(a), np.load(b)
     for name in za.files:
         d = np.abs(za[name] - zb[name])
-        print(f"{name:<36} largest difference {np.max(d):.3g}"
-              + ("  (bitwise the same)" if np.array_equal(za[name], zb[name]) else ""))
+        print(f'{name:<36} largest difference {np.max(d):.3g}'
+              + ('  (bitwise the same)' if np.array_equal(za[name], zb[name]) else ''))
 
 
 def main():
