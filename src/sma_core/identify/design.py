@@ -46,6 +46,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from ..drive import command_from_currents
 from ..model import Model
 from ..safety import DEFAULT_TEMPERATURE_LIMIT, check_limit
 from ..simulate import simulate
@@ -241,7 +242,7 @@ def design_between(data: Data, model_a: Model, model_b: Model, names: Sequence[s
     spec_a, spec_b = model_spec(model_a), model_spec(model_b)
     t_max = limits["temperature_limit"] - T_MARGIN
     ev = _Evaluator(_between_task, (spec_a, spec_b), (channels, s2, tau, rate, t_max), pool)
-    first = _first_record_score(data, lambda t, u: ev(t, [u])[0][0])
+    first = _first_record_score(data, model_a, lambda t, u: ev(t, [u])[0][0])
     say(f"design: separating {names[0]} from {names[1]} ({duration:g} s; the first record's "
         f"predicted separation {first:.1f})")
     t, u, score, peak = _search(ev, duration, limits["u_max"], seed, say)
@@ -269,7 +270,7 @@ def design_parameter(data: Data, model: Model, name: str, comparison, scorer, *,
     t_max = limits["temperature_limit"] - T_MARGIN
     ev = _Evaluator(_information_task, (model_spec(model), name), (channels, s2, tau, rate, t_max),
                     pool)
-    info_first = _first_record_score(data, lambda t, u: ev(t, [u])[0][0])
+    info_first = _first_record_score(data, model, lambda t, u: ev(t, [u])[0][0])
     say(f"design: identifying {name} ({duration:g} s)")
     t, u, info, peak = (_search(ev, duration, limits["u_max"], seed, say, COARSE_HOLD_S,
                                 (-1.0, 1.0)) if coarse else
@@ -287,13 +288,18 @@ def _check_duration(duration: float) -> None:
                          f"got {duration!r}")
 
 
-def _first_record_score(data: Data, score: Callable) -> float:
-    """The design's score of the first record's own input (its first piece, resampled)."""
+def _first_record_score(data: Data, model: Model, score: Callable) -> float:
+    """The design's score of the first record's own input (its first piece, resampled): its
+    drive command, or the command its currents were driven by (a record that logs the currents
+    only, as a bag of the driver's samples does)."""
     p = data.pieces[0]
-    if p.u is None:
+    u_rec = p.u
+    if u_rec is None and "currents" in p.inputs:
+        u_rec = command_from_currents(*p.inputs["currents"], model.rig_with_values())
+    if u_rec is None:
         return math.nan
     t = np.arange(int((p.t[-1] - p.t[0]) * PROFILE_RATE)) / PROFILE_RATE
-    u = p.u[np.searchsorted(p.t - p.t[0], t, side="right") - 1]
+    u = u_rec[np.searchsorted(p.t - p.t[0], t, side="right") - 1]
     return float(score(t, u))
 
 
