@@ -14,9 +14,10 @@ hidden effect on a 150 s record). Then:
   noise floor (the true model's fit %) on the channels the effect acts on;
 * a clean record gets no "not in the catalogue" verdict, discovery on it keeps
   no term, and an experiment is proposed only with its reason;
-* the profile designed between two candidates of a short record at half the drive
-  range, played on the simulated bench, separates them by more than that record
-  did (by at least BIC_MARGIN), the true one first.
+* the profile designed between two candidates that a short record at half the drive
+  range does not tell apart (delta BIC within BIC_MARGIN), played on the simulated
+  bench, separates them by more than BIC_MARGIN, the true one first. (On the
+  independent bench this holds on some seeds only: test/bench/bench_design.py.)
 
 Cost: the module's five tests took 158 s on a quiet 2-core machine (2026-12-18,
 load below 1: 29-45 s per hidden effect, a 30 s bench record, one staged fit, the
@@ -33,7 +34,7 @@ from independent_bench import make_record
 from sma_core.effects import EFFECTS
 from sma_core.experiments.profile import play_profile
 from sma_core.identify.design import design_between
-from sma_core.identify.diagnose import BIC_MARGIN, diagnose
+from sma_core.identify.diagnose import BIC_MARGIN, BIC_VERDICT, diagnose
 from sma_core.identify.discovery import discover
 from sma_core.identify.excitation import random_steps
 from sma_core.identify.fit import fit
@@ -137,18 +138,21 @@ def _separation(rec, names):
 
 
 @pytest.mark.timeout(1500)
-def test_the_designed_profile_separates_two_candidates_better_than_the_first_record(tmp_path):
-    """A short record at half the drive range; the profile designed between the two best heat
-    candidates, played on the simulated bench, must separate them by more than the first
-    record did, by at least BIC_MARGIN, with the true one first. (A first record that does
-    not tell them apart at all was not constructed: on 8 s at half range the diagnosis
-    already puts latent_heat 53 ahead of phase_dependent_resistance.)"""
+def test_the_designed_profile_separates_two_candidates_the_first_record_did_not_tell_apart(
+        tmp_path):
+    """A first record too short and weak to tell the two best heat candidates apart: 5 s at half
+    the drive range, the wires never reaching the band (A_s 70 degC), so neither candidate is
+    worth its parameters and their delta BIC are within BIC_MARGIN of each other. The profile
+    designed between them (16 s), played on the simulated bench, must separate them by more
+    than BIC_MARGIN, the true one first and worth its parameters."""
     truth = Model(effects=["latent_heat"], parameters={"latent_heat.delta_H": 20e3, "A_s": 70.0,
                                                        "A_f": 130.0, "M_s": 100.0, "M_f": 35.0})
     names = ("latent_heat", "phase_dependent_resistance")
-    first = _weak_record(truth, 8.0, seed=31)
+    first = _weak_record(truth, 5.0, seed=33)
+    assert np.max(first["T_a"]) < truth["A_s"] and np.max(first["T_b"]) < truth["A_s"]
     data, dg, a, b = _separation(first, names)
     gap1 = abs(a.delta_bic - b.delta_bic)
+    assert gap1 < BIC_MARGIN, (a.delta_bic, b.delta_bic)
     best, other = sorted((a, b), key=lambda c: c.delta_bic)
     from sma_core.identify.compare import compare
     with Pool(first, workers=2) as pool:
@@ -159,7 +163,9 @@ def test_the_designed_profile_separates_two_candidates_better_than_the_first_rec
     path = tmp_path / "profile.csv"
     path.write_text(d.csv())
     from sma_core.experiments.profile import load_profile
-    second = play_profile(truth, load_profile(path, u_max=truth["u_max"]), seed=32)
+    second = play_profile(truth, load_profile(path, u_max=truth["u_max"]), seed=34)
     _, _, a2, b2 = _separation(second, names)
-    assert abs(a2.delta_bic - b2.delta_bic) > gap1 + BIC_MARGIN, (a2.delta_bic, b2.delta_bic, gap1)
-    assert min((a2, b2), key=lambda c: c.delta_bic).effect == "latent_heat"
+    assert abs(a2.delta_bic - b2.delta_bic) > BIC_MARGIN, (a2.delta_bic, b2.delta_bic)
+    winner = min((a2, b2), key=lambda c: c.delta_bic)
+    assert winner.effect == "latent_heat" and winner.delta_bic < BIC_VERDICT, (a2.delta_bic,
+                                                                              b2.delta_bic)

@@ -37,6 +37,7 @@ spec's ``fit% = 100 (1 - ||y - y_true|| / ||y - mean(y)||)``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from collections.abc import Mapping
 from collections.abc import Sequence
 import dataclasses
@@ -159,8 +160,12 @@ def make_record(out_dir, *, effects: Sequence[str] | Mapping[str, Mapping] = (),
                 rig_error=0.0, seed: int = 0, duration: float = 60.0, rate: float = 500.0,
                 closed_loop: bool = False, currents: str | None = 'commanded',
                 temperatures: bool = True, tolerances: bool | Mapping[str, float] = False,
-                name: str | None = None) -> BenchRecord:
-    """Run the independent bench and write ``<name>.csv`` and ``<name>.yaml`` in ``out_dir``."""
+                name: str | None = None,
+                command: Callable[[np.ndarray], np.ndarray] | None = None) -> BenchRecord:
+    """Run the independent bench and write ``<name>.csv`` and ``<name>.yaml`` in ``out_dir``.
+
+    ``command``: the open-loop drive as a function of the sample times, ``u = command(t)``
+    (t in s from 0; default the bench's own holds and ramps)."""
     t_wall = time.perf_counter()
     if currents not in ('commanded', 'sensed', None):
         raise ValueError(f"currents must be 'commanded', 'sensed' or None, got {currents!r}")
@@ -184,7 +189,9 @@ def make_record(out_dir, *, effects: Sequence[str] | Mapping[str, Mapping] = (),
     if closed_loop:
         ctl = AngleLoop(t, seed + 1, read_theta, u_max=NOMINAL['u_max'])
     else:
-        ctl = OpenLoop(holds_and_ramps(t, seed + 1, NOMINAL['u_max']))
+        ctl = OpenLoop(holds_and_ramps(t, seed + 1, NOMINAL['u_max']) if command is None
+                       else np.clip(np.asarray(command(t), dtype=float), -NOMINAL['u_max'],
+                                    NOMINAL['u_max']))
     traj = run(plant, t, ctl, y0, branches)
     u = traj.u
 
