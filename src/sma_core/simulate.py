@@ -9,8 +9,9 @@ numpy, which the fitter's residuals treat as a bad point, instead of raising),
 and with the per-wire equations, the right-hand side and the effects' hooks
 inlined (``inline="always"``) at one call site each: the RK4 stages loop over
 one call of the right-hand side, so the inlined code is compiled once, not
-four times. This made the kernel about 3x faster at the same compile time,
-with bitwise the same output (docs/speed.md).
+four times. This made the kernel about 3x faster, with bitwise the same output
+and the same compile time for the baseline and a single effect (all twelve
+effects together compile in about twice the time); docs/speed.md.
 
 Integration: classical RK4 with a fixed internal step of at most ``dt_max``
 (default 1 ms, i.e. >= 1 kHz), inputs held constant over each record interval
