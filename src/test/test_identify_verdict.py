@@ -51,3 +51,20 @@ def test_a_named_verdict_needs_both_scores_and_its_level_counts_signature_and_ma
     weak = cand("latent_heat", -40.0, (0.01, 0.02, 0.04), signature=True)   # under 0.05 %
     assert _verdict([weak], loc())["missing_effect"] is None
     assert _verdict([best], loc("heat"))["margin"] is None           # no runner-up
+
+
+def test_a_rival_that_gains_more_held_out_fit_lowers_the_confidence_a_level():
+    """Out of sample (docs/identification.md): sensor_offset seed 10005 was named
+    stress_dependent_transformation at "high" (delta BIC -241.6, runner-up 11.3 behind,
+    signature present) while sensor_offset itself, worth its parameters at -229.4, gained
+    5.68 % of held-out fit against the verdict's 0.31 %. The scores disagree: "medium"."""
+    best = cand("stress_dependent_transformation", -241.6, (0.31, 0.0, 0.0), signature=True)
+    runner = cand("thermal_expansion", -230.3, (0.61, 0.0, 0.0))
+    rival = cand("sensor_offset", -229.4, (5.68, 0.0, 0.0), signature=True)
+    v = _verdict([best, runner, rival], loc("phase", "tension", "mechanics"))
+    assert v["missing_effect"] == "stress_dependent_transformation"
+    assert v["confidence"] == "medium" and "sensor_offset" in v["reason"], v
+    # rivals that gain less, or are not worth their parameters, change nothing
+    smaller = cand("thermal_expansion", -230.3, (0.1, 0.0, 0.0))
+    unpaid = cand("sensor_offset", -5.0, (5.68, 0.0, 0.0))
+    assert _verdict([best, smaller, unpaid], loc("phase"))["confidence"] == "high"

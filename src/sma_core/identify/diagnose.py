@@ -40,7 +40,9 @@ to the noise is given no effect (confidence of a ``null``: high when no
 candidate reaches -2, medium down to -6, low below, and low whenever a link
 fails: the error is then one no candidate explains). Confidence: ``high`` when the signature is
 present and the runner-up is :data:`BIC_MARGIN` or more behind, ``medium``
-when one of the two holds, ``low`` otherwise. Candidates within
+when one of the two holds, ``low`` otherwise; one level lower when another
+candidate worth its parameters gains more mean held-out fit than the verdict
+(the two scores disagree). Candidates within
 :data:`BIC_MARGIN` of the best are named as not told apart by this record.
 """
 
@@ -508,12 +510,21 @@ def _verdict(cands: list[Candidate], loc: Localisation | None = None) -> dict:
              and c.delta_bic - best.delta_bic < BIC_MARGIN]
     sig = best.signature["present"]
     score = int(sig) + int(margin >= BIC_MARGIN)
-    confidence = {2: "high", 1: "medium", 0: "low"}[score]
+    # the two scores must agree: a rival worth its parameters that gains more held-out fit
+    # than the verdict (delta BIC weighs the held-out residual's effective samples, the gain
+    # the error a user sees) lowers the confidence one level
+    rival = max((c for c in cands[1:] if c.delta_bic < BIC_VERDICT), key=lambda c: c.mean_gain,
+                default=None)
+    disagree = rival is not None and rival.mean_gain > best.mean_gain
+    confidence = {2: "high", 1: "medium", 0: "low"}[max(score - int(disagree), 0)]
     reason = (f"{best.effect}: delta BIC {best.delta_bic:+.1f}, mean held-out fit gain "
               f"{best.mean_gain:+.2f} %, signature {'present' if sig else 'absent'}; runner-up "
               + (f"{runner.effect} {margin:.1f} behind" if runner is not None else "none"))
     if close:
         reason += f"; not told apart from {', '.join(close)} by this record"
+    if disagree:
+        reason += (f"; but {rival.effect} (delta BIC {rival.delta_bic:+.1f}) gains more held-out "
+                   f"fit, {rival.mean_gain:+.2f} %: the scores disagree")
     return {"missing_effect": best.effect, "confidence": confidence, "reason": reason,
             "delta_bic": best.delta_bic, "margin": margin if math.isfinite(margin) else None,
             "indistinguishable_from": close}
