@@ -37,7 +37,8 @@ some channel (when the baseline's residual is nearly white, n_eff is nearly n
 and a gain of a few hundredths of a percent is "significant" without
 mattering); ``null`` otherwise: a record the baseline explains
 to the noise is given no effect (confidence of a ``null``: high when no
-candidate reaches -2, medium down to -6, low below, and low whenever a link
+candidate raises the held-out fit by :data:`MIN_GAIN` on any channel, medium
+when the best does without paying for its parameters, and low whenever a link
 fails: the error is then one no candidate explains). Confidence: ``high`` when the signature is
 present and the runner-up is :data:`BIC_MARGIN` or more behind, ``medium``
 when one of the two holds, ``low`` otherwise; one level lower when another
