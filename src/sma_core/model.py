@@ -30,6 +30,9 @@ from .effects.base import parameter_table
 from .phase import check_transformation_temperatures
 from .rig import FITTED_RIG, RIG_CONSTANTS, RIG_KEYS, Rig, RigError
 
+#: Speeds at which :meth:`Model.torque_slope` differences the shaft torque, rad/s (from a
+#: tenth of the smallest creep velocity a catalogue friction allows to 10 rad/s).
+SLOPE_SPEEDS = np.geomspace(2e-4, 10.0, 48)
 #: The paper's identified parameters (values of the source paper, section 5).
 PAPER_PARAMETERS: tuple[Parameter, ...] = (
     Parameter("A_s", 62.23, 0.0, 250.0, "degC", "austenite start, paper"),
@@ -129,6 +132,25 @@ class Model:
                 return slice(start, start + len(e.parameters))
             start += len(e.parameters)
         raise KeyError(f"model has no effect {effect_name!r}; it has {list(self.effect_names)}")
+
+    def torque_slope(self, speeds: np.ndarray = SLOPE_SPEEDS) -> float:
+        """The steepest fall of the effects' shaft torque with speed, max -dtau/domega (N m s).
+
+        The chain of ``shaft_torque`` hooks (eq. 1's right-hand side beyond the baseline's
+        ``-c omega``) evaluated at ``theta = 0`` over ``+-speeds`` (rad/s), differenced
+        between neighbours. A friction law's smoothed sign makes it large near omega = 0:
+        the fast mechanical pole a fixed-step integrator must resolve. 0 without such hooks.
+        """
+        hooks = [(type(e).shaft_torque, self._values[self.effect_slice(e.name)])
+                 for e in self.effects if "shaft_torque" in type(e).hooks()]
+        if not hooks:
+            return 0.0
+        w = np.concatenate([-speeds[::-1], [0.0], speeds])
+        tau = np.zeros_like(w)
+        for k, omega in enumerate(w):
+            for fn, p in hooks:
+                tau[k] = fn(tau[k], 0.0, float(omega), p)
+        return max(0.0, float(np.max(-np.diff(tau) / np.diff(w))))
 
     # ------------------------------------------------------------------
     def with_parameters(self, values: Mapping[str, float] | None = None, **kw: float) -> Model:

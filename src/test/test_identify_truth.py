@@ -71,8 +71,6 @@ SHORT = {
     "stress_dependent_transformation": "verdict null: delta BIC -3.3 for a 0.16 % gain",
     "tablet_dynamics": "named, but theta stays 1.3 points under the floor: the bench's tablet "
                        "is not the catalogue's",
-    "coulomb_friction": "named, but theta stays 3.7 points under the floor: the bench's "
-                        "Stribeck law with its static peak is not the catalogue's tanh",
     # named right (high), at the floor, but the candidate's refit (no uncertainty: judged by
     # the tolerance alone) puts rig constants beyond one tolerance of the rig file
     "convection_temperature_dependence": "R and h more than one tolerance off the file in the "

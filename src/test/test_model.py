@@ -62,7 +62,9 @@ def test_model_parameter_vector_layout():
     m = Model(effects=["latent_heat", "coulomb_friction"])
     assert m.names[:7] == PAPER_NAMES
     assert m.names[7:7 + len(RIG_KEYS)] == RIG_KEYS
-    assert m.names[-2:] == ("latent_heat.delta_H", "coulomb_friction.torque")
+    assert m.names[-5:] == ("latent_heat.delta_H", "coulomb_friction.torque",
+                            "coulomb_friction.stiction", "coulomb_friction.stribeck_velocity",
+                            "coulomb_friction.creep_velocity")
     m2 = m.with_parameters({"A_s": 60.0, "latent_heat.delta_H": 20e3})
     assert m2["A_s"] == 60.0 and m2["latent_heat.delta_H"] == 20e3
     assert m["A_s"] == 62.23

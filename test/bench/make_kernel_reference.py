@@ -33,6 +33,9 @@ def cases():
     u = random_steps(t, seed=5)
     base = Model()
     full = Model(effects=list(EFFECTS))
+    if 'coulomb_friction.stiction' in full.names:
+        # the reference's Coulomb law (7371a82) is the Stribeck law of today without stiction
+        full = full.with_parameters({'coulomb_friction.stiction': 0.0})
     free = simulate(base, t, u)
     T_drive = (free['T_a'] + 0.3 * np.sin(t), free['T_b'] - 0.2 * np.sin(1.3 * t))
     return t, u, {

@@ -226,12 +226,13 @@ class _Runner:
 
 
 def _needs_staged_fit(effect: Effect) -> bool:
-    """An effect on the phase law or the tension is refitted by a whole staged multi-start fit:
-    the baseline's band has bent to mimic it (a stress-dependent band looks like a wider one; a
-    stiff martensite like a wire that never fully transforms), so the baseline's optimum is a
-    poor start for the band."""
+    """An effect on the phase law, the tension or the mechanics is refitted by a whole staged
+    multi-start fit: the baseline has bent to mimic it (a stress-dependent band looks like a
+    wider one; a stiff martensite like a wire that never fully transforms; a dry friction like
+    a heavier, less damped shaft: J 1e4 times its value), so the baseline's optimum is a poor
+    start."""
     return ("phase_temperature" in type(effect).hooks()
-            or type(effect).signature.link in ("phase", "tension"))
+            or type(effect).signature.link in ("phase", "tension", "mechanics"))
 
 
 def _phase_offset(effect: Effect, values: np.ndarray, stress: float, stress_ref: float) -> float:

@@ -38,6 +38,10 @@ OUTPUTS: tuple[str, ...] = tuple(PREDICTS)
 RESIDUAL_RATE = 50.0
 #: Largest internal step of the fit's simulations, s (RK4; 2 ms is within 1e-5 rad of 1 ms).
 FIT_DT_MAX = 2e-3
+#: The fit's step times a friction's mechanical pole (RK4 is stable on the real axis below 2.785).
+FRICTION_STEP = 2.5
+#: The friction pole's step is at least this share of the sample period (16 steps per sample).
+MIN_STEP_FRACTION = 1.0 / 16.0
 #: Cut-off of the zero-phase low-pass applied to measured temperatures that drive link tests, Hz.
 TEMPERATURE_SMOOTHING_HZ = 5.0
 #: A channel whose standard deviation is below this many noise levels carries no signal.
@@ -196,11 +200,24 @@ class Data:
 
     # ------------------------------------------------------------------
     def dt_max(self, model: Model) -> float:
-        """Internal step for the fit: <= 2 ms, the sample period, and the fast mechanical pole."""
+        """Internal step for the fit: <= 2 ms, the sample period, and the fast mechanical poles.
+
+        The damping pole ``c / (J + m l^2)`` (1/s) gets 1.5 over it. A friction's smoothed
+        sign adds the effects' steepest torque slope ``s``
+        (:meth:`~sma_core.model.Model.torque_slope`), pole ``(c + s) / (J + m l^2)``: the
+        step is :data:`FRICTION_STEP` over it (RK4 is stable on the real axis below 2.785),
+        and at least :data:`MIN_STEP_FRACTION` of the sample period; past that bound the
+        saturating sign only chatters within its creep velocity."""
         inertia = model["J"] + model["mass"] * model["beam_length"] ** 2
-        fast = model["c"] / inertia
         period = 1.0 / max(p.rate for p in self.pieces)
-        return min(FIT_DT_MAX, period, 1.5 / fast if fast > 0 else FIT_DT_MAX)
+        step = min(FIT_DT_MAX, period)
+        if model["c"] > 0:
+            step = min(step, 1.5 * inertia / model["c"])
+        slope = model.torque_slope()
+        if slope > 0:
+            step = min(step, max(FRICTION_STEP * inertia / (model["c"] + slope),
+                                 MIN_STEP_FRACTION * period))
+        return step
 
     def simulate(self, model: Model, piece: Piece, *, forced: bool = False, stop: int | None = None,
                  dt_max: float | None = None, every: int = 1) -> Trajectory:
