@@ -84,3 +84,27 @@ def test_a_poor_start_does_not_decide(clean):
     res = fit(data, bad)
     assert res.model["A_s"] == pytest.approx(good.model["A_s"], abs=1.0)
     assert res.model["M_f"] == pytest.approx(good.model["M_f"], abs=1.0)
+
+
+def test_the_fits_step_resolves_a_dry_frictions_pole(clean):
+    """A friction's smoothed sign is a fast pole, (T_c + T_s) / v_c over the inertia: the fit's
+    step shrinks to resolve it, and the angle at that step agrees with a 20 us reference where
+    the 2 ms step of a frictionless model does not."""
+    from sma_core.identify.problem import FIT_DT_MAX
+    rec, data, _ = clean
+    base = Model(rig=rec.rig)
+    assert base.torque_slope() == 0.0 and data.dt_max(base) == pytest.approx(FIT_DT_MAX)
+    sharp = Model(rig=rec.rig, effects=["coulomb_friction"]).with_parameters({
+        "coulomb_friction.torque": 3e-3, "coulomb_friction.stiction": 1e-3,
+        "coulomb_friction.stribeck_velocity": 0.05, "coulomb_friction.creep_velocity": 0.01})
+    assert sharp.torque_slope() == pytest.approx(4e-3 / 0.01, rel=1e-3)   # N m s
+    inertia = sharp["J"] + sharp["mass"] * sharp["beam_length"] ** 2
+    step = data.dt_max(sharp)
+    assert step == pytest.approx(2.5 * inertia / (sharp["c"] + sharp.torque_slope()))
+    assert step < FIT_DT_MAX / 3
+    piece = data.pieces[0]
+    ref = data.simulate(sharp, piece, dt_max=2e-5)["theta"]
+    err = {dt: float(np.max(np.abs(data.simulate(sharp, piece, dt_max=dt)["theta"] - ref)))
+           for dt in (step, FIT_DT_MAX)}
+    scale = float(np.ptp(ref))
+    assert err[step] < 1e-3 * scale < err[FIT_DT_MAX], (err, scale)
