@@ -57,17 +57,13 @@ FLOOR_MARGIN = 0.2
 CASES = {
     "latent_heat": ("heat", ("latent heat",), ("T_a", "T_b")),
     "temperature_sensor_lag": ("heat", ("sensor lag",), ("T_a", "T_b")),
+    "coulomb_friction": ("mechanics", ("Coulomb", "Stribeck"), ("theta",)),
 }
 #: Not yet found (see the report of issue 16): on the independent bench's stress-dependent
 #: transformation (10 MPa/degC) the linearised library ranks tension_quadratic (88 % of the
 #: residual), a xi elongation and a theta gain above the stress shift, and none survives the
 #: refit; test/bench/bench_discovery.py --effect stress_dependent_transformation runs it.
-#: On its Coulomb friction (2026-12-18, 30 s, seed 5) the verdict and the link are right but the
-#: found friction term leaves theta at 97.00 % held-out against the floor's 99.80 % (T_a, T_b at
-#: their floors): the bench's friction law is not the library's tanh/Stribeck form at this
-#: resolution; bench_discovery.py --effect coulomb_friction runs it.
-NOT_YET = {"stress_dependent_transformation": ("phase", ("Clausius-Clapeyron",), ("theta",)),
-           "coulomb_friction": ("phase", ("Coulomb", "Stribeck"), ("theta",))}
+NOT_YET = {"stress_dependent_transformation": ("phase", ("Clausius-Clapeyron",), ("theta",))}
 _RUNS: dict = {}
 
 

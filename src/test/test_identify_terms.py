@@ -8,6 +8,8 @@ parameter can mimic), and a profile must round-trip and refuse bad files
 with file, line and column.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -62,6 +64,32 @@ def test_a_written_effect_loads_as_a_user_effect_and_acts(tmp_path):
     base = simulate(Model(), t, u)
     assert np.allclose(off["T_a_meas"], base["T_a_meas"])
     assert np.max(np.abs(on["T_a_meas"] - base["T_a_meas"])) > 0.5
+
+
+def test_a_friction_term_is_written_as_the_stribeck_curve_with_its_shape_fitted(tmp_path):
+    """The exact form of a friction term holds its shape parameters after its coefficient,
+    named <key>_<name>; at its library velocity and no stiction it is the linearised term."""
+    from sma_core.effects import CoulombFriction
+    t_ = TERMS["friction_tanh_02"]
+    shapes = {"friction_tanh_02_s": 1e-3, "friction_tanh_02_v_s": 0.05,
+              "friction_tanh_02_v_c": 0.01}
+    src = effect_source("Friction", "friction", [t_], [3e-3], exact=True, shapes=shapes)
+    path = tmp_path / "friction.py"
+    path.write_text(src)
+    eff = resolve_effect(f"{path}:Friction")
+    assert [p.name for p in eff.parameters] == ["friction_tanh_02", *shapes]
+    assert [p.default for p in eff.parameters] == [3e-3, *shapes.values()]
+    fn, ref = type(eff).shaft_torque, CoulombFriction.shaft_torque
+    p = np.array([3e-3, *shapes.values()])
+    lib = np.array([3e-3, 0.0, 0.1, 0.02])
+    for omega in (-0.3, -0.02, -1e-3, 0.0, 4e-3, 0.05, 2.0):
+        # the catalogue's Stribeck law with the same four values
+        assert fn(0.0, 0.0, omega, p) == pytest.approx(ref(0.0, 0.0, omega, p), abs=1e-15)
+        assert fn(0.0, 0.0, omega, lib) == pytest.approx(-3e-3 * np.tanh(omega / 0.02), abs=1e-15)
+    with pytest.raises(ValueError, match="shape parameters belong to an exact form"):
+        dataclasses.replace(t_, exact_expr=None)
+    with pytest.raises(ValueError, match=r"\['w'\]"):
+        dataclasses.replace(t_, exact_expr="tau - a * math.tanh(omega / w)")
 
 
 def test_sparse_regression_finds_the_term_that_made_the_residual():

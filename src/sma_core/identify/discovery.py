@@ -228,13 +228,18 @@ class Discovery:
     model: Model | None = None
     fit: FitResult | None = None
     comparison: Comparison | None = None
+    #: the fitted shape parameters of the terms' exact forms (written name -> value)
+    shape: dict[str, float] = dataclasses.field(default_factory=dict)
 
     def to_dict(self, effect_file: str | None) -> dict:
         terms = []
         for t, c, s in zip(self.terms, self.coefficients, self.stds):
             terms.append({"term": t.form, "key": t.key, "hook": t.hook, "expression": t.expr,
+                          "exact_expression": t.expression(exact=True),
                           "coefficient": c, "std": s, "unit": t.unit, "link": t.link,
-                          "known_as": t.known_as})
+                          "known_as": t.known_as,
+                          "shape": {q.name: {"value": self.shape.get(q.name), "unit": q.unit}
+                                    for q in t.shape_parameters(exact=True)}})
         known = [t.known_as for t in self.terms if t.known_as]
         return {"link": self.link, "links_tested": list(self.groups), "test": self.test,
                 "terms": terms, "survived": self.survived, "reason": self.reason,
@@ -373,7 +378,8 @@ def discover(data: Data, best: FitResult, groups: Sequence[str], scorer: Scorer,
             path.write_text(src)
             eff = resolve_effect(f"{path}:{cls_name}")
             start = _start(data, base, eff)
-            names = tuple(best.free) + tuple(f"{eff_name}.{t.key}" for t in sup.terms)
+            names = tuple(best.free) + tuple(f"{eff_name}.{q.name}"
+                                             for q in type(eff).parameters)
             say(f"discovery: confirming {'+'.join(t.key for t in sup.terms)} by a free-run refit")
             try:
                 res = fit(data, start, names, pool=pool, max_nfev=CONFIRM_NFEV)
@@ -390,8 +396,11 @@ def discover(data: Data, best: FitResult, groups: Sequence[str], scorer: Scorer,
             ok = d_bic < BIC_VERDICT and top >= MIN_GAIN and float(np.mean(list(gains.values()))) > 0
             coefs = [res.model[f"{eff_name}.{t.key}"] for t in sup.terms]
             stds = [res.std.get(f"{eff_name}.{t.key}") for t in sup.terms]
+            shapes = {q.name: res.model[f"{eff_name}.{q.name}"] for t in sup.terms
+                      for q in t.shape_parameters(exact=True)}
             result.confirmations.append({"terms": [t.key for t in sup.terms],
-                                         "coefficients": coefs, "fit_percent": fp,
+                                         "coefficients": coefs, "shape": shapes,
+                                         "fit_percent": fp,
                                          "delta_bic": d_bic, "survived": ok,
                                          "seconds": res.seconds})
             say(f"discovery: {'+'.join(t.key for t in sup.terms)}: held-out fit "
@@ -399,7 +408,7 @@ def discover(data: Data, best: FitResult, groups: Sequence[str], scorer: Scorer,
                 + (" (survives)" if ok else " (does not survive)"))
             if best_try is None or (ok and not best_try[0]) or (ok == best_try[0]
                                                                and d_bic < best_try[1]):
-                best_try = (ok, d_bic, sup, res, comp, coefs, stds, cls_name, eff_name)
+                best_try = (ok, d_bic, sup, res, comp, coefs, stds, shapes, cls_name, eff_name)
     finally:
         if tmp is not None:
             tmp.cleanup()
@@ -408,14 +417,17 @@ def discover(data: Data, best: FitResult, groups: Sequence[str], scorer: Scorer,
                          + "; ".join(c.get("error", "") for c in result.confirmations))
         result.seconds = time.perf_counter() - t0
         return result
-    ok, d_bic, sup, res, comp, coefs, stds, cls_name, eff_name = best_try
+    ok, d_bic, sup, res, comp, coefs, stds, shapes, cls_name, eff_name = best_try
     result.terms, result.coefficients, result.stds = list(sup.terms), coefs, stds
+    result.shape = shapes
     result.survived, result.delta_bic = ok, d_bic
     result.fit_percent = comp.fit_percent
     result.link = max((t.link for t in sup.terms), key=[t.link for t in sup.terms].count)
     result.class_name, result.effect_name = cls_name, eff_name
     result.model, result.fit, result.comparison = res.model, res, comp
     result.source = effect_source(cls_name, eff_name, sup.terms, coefs, stds=stds, exact=True,
+                                  shapes=shapes,
+                                  shape_stds={n: res.std.get(f"{eff_name}.{n}") for n in shapes},
                                   header=f"found by term discovery on {record}")
     named = [t.known_as for t in sup.terms if t.known_as]
     if ok:

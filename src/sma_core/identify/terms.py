@@ -24,6 +24,11 @@ martensite fraction, ``omega`` shaft speed rad/s, ``sigma`` wire stress Pa,
 * mechanics (eq. 1): ``tau - a tanh(omega / w)`` for three widths ``w``, Stribeck
   ``tau - a tanh(omega / 0.005) exp(-(omega / 0.05)^2)``,
   ``tau - a omega |omega|``, ``tau - a theta``, ``tau - a sin(theta)``, ``tau - a``;
+  a written effect holds a friction term in its exact form, the Stribeck curve
+  ``tau - (a + s exp(-(omega / v_s)^2)) tanh(omega / v_c)`` with its *shape parameters*
+  (``s``, ``v_s``, ``v_c``) fitted beside ``a`` (a dry friction's sticking is far from
+  linear in its velocities: their values at the library's widths left theta 1.6 points
+  under the noise floor on the independent bench's Stribeck bearings);
 * sensors: temperature reading ``T - a dT/dt`` (first-order lag; ``dT/dt``
   from a fast internal filter of time constant :data:`LAG_FILTER_S`),
   ``T + a``, ``T + a (T - 25)``; angle reading ``theta + a``, ``theta (1 + a)``.
@@ -39,7 +44,7 @@ import dataclasses
 import hashlib
 import re
 import textwrap
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 from ..effects.base import HOOKS, LINKS, Parameter
 
@@ -90,6 +95,10 @@ class Term:
     exact_expr: str | None = None
     exact_state: str | None = None
     exact_lower: float | None = None
+    #: parameters of the exact form beyond ``a`` (its velocity scales, ...), named in
+    #: ``exact_expr`` by their names and fitted with ``a`` in the confirmation refit; the
+    #: linearised library holds each at its default
+    shape: tuple[Parameter, ...] = ()
 
     def __post_init__(self) -> None:
         if self.link not in LINKS:
@@ -103,6 +112,15 @@ class Term:
         if unknown:
             raise ValueError(f"term {self.key}: {sorted(unknown)} are not arguments of the "
                              f"{self.hook} hook {HOOKS[self.hook]}")
+        if self.shape and self.exact_expr is None:
+            raise ValueError(f"term {self.key}: shape parameters belong to an exact form")
+        if self.exact_expr is not None:
+            names = set(re.findall(r"(?<![.\w])([A-Za-z_]\w*)", self.exact_expr)) - {
+                "a", "math", "abs"} - {q.name for q in self.shape}
+            unknown = names - set(HOOKS[self.hook])
+            if unknown:
+                raise ValueError(f"term {self.key}: exact form names {sorted(unknown)}, neither "
+                                 f"arguments of the {self.hook} hook nor shape parameters")
 
     def parameter(self, value: float | None = None, exact: bool = False) -> Parameter:
         lower = self.exact_lower if exact and self.exact_lower is not None else self.lower
@@ -113,6 +131,13 @@ class Term:
 
     def expression(self, exact: bool = False) -> str:
         return self.exact_expr if exact and self.exact_expr is not None else self.expr
+
+    def shape_parameters(self, exact: bool = False) -> tuple[Parameter, ...]:
+        """The shape parameters a written effect holds after ``a``, named ``<key>_<name>``
+        (none in the linearised form)."""
+        if not exact:
+            return ()
+        return tuple(dataclasses.replace(q, name=f"{self.key}_{q.name}") for q in self.shape)
 
     @property
     def group(self) -> tuple[str, ...]:
@@ -126,6 +151,28 @@ class Term:
 
 _T = ("T_a", "T_b")
 _TH = ("theta", "torque")
+
+
+def _creep(velocity: float) -> Parameter:
+    """A friction's creep velocity v_c (rad/s), the smoothed sign's scale tanh(omega / v_c):
+    fitted in the exact form from the library's fixed ``velocity``."""
+    return Parameter("v_c", velocity, 2e-3, 1.0, "rad/s",
+                     "the creep velocity of the smoothed sign tanh(omega / v_c)")
+
+
+#: The exact form of a dry friction term: the Stribeck curve (Armstrong-Helouvry), the Coulomb
+#: torque a, the breakaway excess s over it falling off over v_s, smoothed by v_c; at s = 0 the
+#: library's tanh term with its velocity freed.
+_STRIBECK = "tau - (a + s * math.exp(-(omega / v_s) ** 2)) * math.tanh(omega / v_c)"
+
+
+def _stribeck(velocity: float) -> tuple[Parameter, ...]:
+    """The shape parameters of :data:`_STRIBECK`, the creep velocity starting at ``velocity``."""
+    return (Parameter("s", 0.0, -0.05, 0.05, "N*m",
+                      "the breakaway torque above the Coulomb torque (Stribeck peak)", null=0.0),
+            Parameter("v_s", 0.1, 2e-3, 1.0, "rad/s",
+                      "the Stribeck velocity: the speed over which the excess falls off"),
+            _creep(velocity))
 
 LIBRARY: tuple[Term, ...] = (
     # --- heat balance, eq. 5 ---------------------------------------------------------------
@@ -200,24 +247,37 @@ LIBRARY: tuple[Term, ...] = (
          ("low_temperature",)),
     # --- mechanics, eq. 1 ------------------------------------------------------------------
     Term("friction_tanh_005", "mechanics", "shaft_torque", "tau - a * math.tanh(omega / 0.005)",
-         "a torque a tanh(omega / 0.005 rad/s) against the motion", "N*m", -0.05, 0.05, 1e-4,
-         "Coulomb (dry) friction (the catalogue's coulomb_friction)", ("theta",),
-         ("slow_motion", "reversal")),
+         "a dry friction torque a tanh(omega / 0.005 rad/s) against the motion (written as the "
+         "Stribeck curve, its velocities fitted)", "N*m", -0.05, 0.05, 1e-4,
+         "Coulomb (dry) friction, with its Stribeck peak (the catalogue's coulomb_friction)",
+         ("theta",),
+         ("slow_motion", "reversal"),
+         exact_expr=_STRIBECK, shape=_stribeck(0.005)),
     Term("friction_tanh_02", "mechanics", "shaft_torque", "tau - a * math.tanh(omega / 0.02)",
-         "a torque a tanh(omega / 0.02 rad/s) against the motion", "N*m", -0.05, 0.05, 1e-4,
-         "Coulomb (dry) friction (the catalogue's coulomb_friction)", ("theta",),
-         ("slow_motion", "reversal")),
+         "a dry friction torque a tanh(omega / 0.02 rad/s) against the motion (written as the "
+         "Stribeck curve, its velocities fitted)", "N*m", -0.05, 0.05, 1e-4,
+         "Coulomb (dry) friction, with its Stribeck peak (the catalogue's coulomb_friction)",
+         ("theta",),
+         ("slow_motion", "reversal"),
+         exact_expr=_STRIBECK, shape=_stribeck(0.02)),
     Term("friction_tanh_1", "mechanics", "shaft_torque", "tau - a * math.tanh(omega / 0.1)",
-         "a torque a tanh(omega / 0.1 rad/s) against the motion", "N*m", -0.05, 0.05, 1e-4,
-         "Coulomb (dry) friction, smoothed (the catalogue's coulomb_friction)", ("theta",),
-         ("slow_motion", "reversal")),
+         "a dry friction torque a tanh(omega / 0.1 rad/s) against the motion (written as the "
+         "Stribeck curve, its velocities fitted)", "N*m", -0.05, 0.05, 1e-4,
+         "Coulomb (dry) friction, smoothed, with its Stribeck peak (the catalogue's "
+         "coulomb_friction)", ("theta",),
+         ("slow_motion", "reversal"),
+         exact_expr=_STRIBECK, shape=_stribeck(0.1)),
     Term("friction_stribeck", "mechanics", "shaft_torque",
          "tau - a * math.tanh(omega / 0.005) * math.exp(-(omega / 0.05) ** 2)",
          "a torque a tanh(omega / 0.005 rad/s) exp(-(omega / 0.05 rad/s)^2) against slow "
          "motion: the bearings stick harder than they slide", "N*m", -0.05, 0.05, 1e-4,
          "Stribeck friction (static friction above the Coulomb level at low speed; with a "
          "tanh term: the catalogue's coulomb_friction plus stiction)", ("theta",),
-         ("slow_motion", "reversal")),
+         ("slow_motion", "reversal"),
+         exact_expr="tau - a * math.tanh(omega / v_c) * math.exp(-(omega / v_s) ** 2)",
+         shape=(_creep(0.005), Parameter("v_s", 0.05, 2e-3, 1.0, "rad/s",
+                                         "the Stribeck velocity: the speed over which the "
+                                         "excess falls off"))),
     Term("drag_quadratic", "mechanics", "shaft_torque", "tau - a * omega * abs(omega)",
          "a torque a omega |omega| against the motion: quadratic (air) drag", "N*m*s^2",
          -0.05, 0.05, 1e-4, "quadratic drag", ("theta",), ("fast_motion",)),
@@ -273,11 +333,13 @@ def terms_for(groups: Sequence[str]) -> list[Term]:
 def effect_source(class_name: str, effect_name: str, terms: Sequence[Term],
                   values: Sequence[float] | None = None, *, story: str | None = None,
                   header: str = "", stds: Sequence[float | None] | None = None,
-                  exact: bool = False) -> str:
+                  exact: bool = False, shapes: Mapping[str, float] | None = None,
+                  shape_stds: Mapping[str, float | None] | None = None) -> str:
     """The Python source of one Effect class holding ``terms`` (coefficients ``values``,
     default each term's probe), readable and in the catalogue's contract. ``exact``: each
     term in its exact form (a discovered effect) rather than the first-order expansion the
-    sensitivities use (the library)."""
+    sensitivities use (the library); its shape parameters follow its coefficient, valued by
+    ``shapes`` (written name -> value, default each one's default)."""
     terms = list(terms)
     if not terms:
         raise ValueError("an effect needs at least one term")
@@ -286,6 +348,15 @@ def effect_source(class_name: str, effect_name: str, terms: Sequence[Term],
     if sum(t.stateful for t in terms) > 1:
         raise ValueError("at most one stateful term per effect")
     values = [t.probe for t in terms] if values is None else list(values)
+    shapes, shape_stds = dict(shapes or {}), dict(shape_stds or {})
+    # every parameter in the written order: (term, its Parameter, value, std); index by name
+    written = []
+    for k, (t, v) in enumerate(zip(terms, values)):
+        written.append((t, t.parameter(v, exact), stds[k] if stds is not None else None))
+        for q in t.shape_parameters(exact):
+            v_q = min(max(shapes.get(q.name, q.default), q.lower), q.upper)
+            written.append((t, dataclasses.replace(q, default=float(v_q)), shape_stds.get(q.name)))
+    index = {w[1].name: k for k, w in enumerate(written)}
     links = [t.link for t in terms]
     link = max(set(links), key=links.count)
     channels = tuple(dict.fromkeys(c for t in terms for c in t.channels))
@@ -297,6 +368,9 @@ def effect_source(class_name: str, effect_name: str, terms: Sequence[Term],
     for t, v in zip(terms, values):
         lines.append(f"  {t.key} = {v:.6g} {t.unit}: {t.hook} -> {t.expression(exact)}"
                      + (f", ds/dt = {t.exact_state}" if exact and t.exact_state else ""))
+        for q, q_w in zip(t.shape, t.shape_parameters(exact)):
+            lines.append(f"      {q.name} = {written[index[q_w.name]][1].default:.6g} {q.unit}: "
+                         f"{q.doc}")
         lines.append(f"      {t.form}" + (f" [{t.known_as}]" if t.known_as else ""))
     lines += ['"""', "", "import math", "", "from sma_core.effects import Effect, Parameter, Signature",
               "", "", f"class {class_name}(Effect):", f"    name = {effect_name!r}",
@@ -304,38 +378,47 @@ def effect_source(class_name: str, effect_name: str, terms: Sequence[Term],
     if any(t.stateful for t in terms):
         lines.append("    has_state = True")
     lines.append("    parameters = (")
-    for k, (t, v) in enumerate(zip(terms, values)):
-        p = t.parameter(v, exact)
+    for t, p, std in written:
         doc = p.doc
-        if stds is not None and stds[k] is not None:
-            doc += f"; fitted {p.default:.4g} +- {stds[k]:.2g} {t.unit}"
-        lines.append(f"        Parameter({t.key!r}, {p.default!r}, {p.lower!r}, {p.upper!r}, "
-                     f"{t.unit!r},")
+        if std is not None:
+            doc += f"; fitted {p.default:.4g} +- {std:.2g} {p.unit}"
+        lines.append(f"        Parameter({p.name!r}, {p.default!r}, {p.lower!r}, {p.upper!r}, "
+                     f"{p.unit!r},")
         lines.append(f"                  {doc!r}, null={p.null!r}),")
     lines.append("    )")
     text = f"the error this effect removes is in {', '.join(channels)}: {forms}"
     lines.append(f"    signature = Signature(link={link!r}, channels={channels!r},")
     lines.append(f"                          regimes={regimes!r},")
     lines.append(f"                          text={text!r})")
-    by_hook: dict[str, list[tuple[int, Term]]] = {}
-    for k, t in enumerate(terms):
-        by_hook.setdefault(t.hook, []).append((k, t))
+    by_hook: dict[str, list[Term]] = {}
+    for t in terms:
+        by_hook.setdefault(t.hook, []).append(t)
     for hook, items in by_hook.items():
         args = HOOKS[hook]
         var = HOOK_VAR[hook]
         body = []
-        for k, t in items:
+        for t in items:
+            # every parameter read first, then the expression (sma_core.effects.base: hooks)
+            names = {"a": t.key, **{q.name: q_w.name for q, q_w in
+                                     zip(t.shape, t.shape_parameters(exact))}}
+            local = {n: f"{t.key}_{n}" for n in names}
             body.append(f"# {t.form}")
-            body.append(f"{var} = " + re.sub(r"\ba\b", f"p[{k}]", t.expression(exact)))
+            expr = t.expression(exact)
+            for n, w in names.items():
+                if len(names) > 1:
+                    body.append(f"{local[n]} = p[{index[w]}]")
+                expr = re.sub(rf"\b{n}\b", local[n] if len(names) > 1 else f"p[{index[w]}]",
+                              expr)
+            body.append(f"{var} = " + expr)
         body.append(f"return {var}")
         lines += ["", "    @staticmethod", f"    def {hook}({', '.join(args)}):",
                   textwrap.indent("\n".join(body), " " * 8)]
-    stateful = [(k, t) for k, t in enumerate(terms) if t.stateful]
-    if stateful and exact and stateful[0][1].exact_state:
-        k, t = stateful[0]
+    stateful = [t for t in terms if t.stateful]
+    if stateful and exact and stateful[0].exact_state:
+        t = stateful[0]
         lines += ["", "    @staticmethod", "    def state_rate(s, T, T_tablet, C, p):",
                   f"        # {t.form}",
-                  "        return " + re.sub(r"\ba\b", f"p[{k}]", t.exact_state), "",
+                  "        return " + re.sub(r"\ba\b", f"p[{index[t.key]}]", t.exact_state), "",
                   "    @staticmethod", "    def state_initial(T, T_tablet, p):", "        return T"]
     elif stateful:
         lines += ["", "    @staticmethod", "    def state_rate(s, T, T_tablet, C, p):",
