@@ -19,11 +19,11 @@ hidden effect on a 150 s record). Then:
   bench, separates them by more than BIC_MARGIN, the true one first. (On the
   independent bench this holds on some seeds only: test/bench/bench_design.py.)
 
-Cost: the module's five tests took 158 s on a quiet 2-core machine (2026-12-18,
-load below 1: 29-45 s per hidden effect, a 30 s bench record, one staged fit, the
-library's sensitivities, one or two confirmation refits; the library's kernel
-compiles once per machine); at load 18-24 the Coulomb case and the design test
-passed pytest's 600 s, hence the explicit 1500 s limits.
+Cost: the module's six tests took 57 s on a quiet 2-core machine (2026-12-25: 10-24 s
+per hidden effect, a 30 s bench record, one staged fit, the library's sensitivities,
+one or two confirmation refits; the library's kernel compiles once per machine); at
+load 18-24 (2026-12-18, a slower kernel) the Coulomb case and the design test passed
+pytest's 600 s, hence the explicit 1500 s limits.
 """
 
 
