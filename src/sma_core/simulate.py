@@ -41,6 +41,7 @@ import numpy as np
 
 from . import phase as _phase
 from .drive import currents as drive_currents
+from .effects.base import PHASE_REFERENCE_STRESS
 from .model import Model
 
 #: Output channels of a simulation, in column order.
@@ -64,7 +65,7 @@ DERIVED: tuple[str, ...] = (
     "m_w",         # wire mass per length rho area, kg/m
     "A_surf",      # wire surface per length pi d, m
     "K0",          # E_a area / l0, N/m (eqs. 2-3)
-    "stress_ref",  # E_a eps0, Pa: the stress of a pre-strained austenite wire
+    "stress_0",    # E_a eps0, Pa: the stress of a pre-strained austenite wire (a first guess)
     "e_pre",       # eps0 l0, m: the pre-stretch
     "inertia",     # J + m l^2, kg m^2 (eq. 1)
     "mgl",         # m g l, N m (eq. 1)
@@ -124,7 +125,7 @@ def _generate_source(model: Model) -> tuple[str, dict[str, object]]:
     phase_hooks = _chain("phase_temperature", "Tp", "stress, stress_ref, {s}, ", entries, S)
 
     wire = [
-        "stress_ref = " + Q["stress_ref"],
+        f"stress_ref = {PHASE_REFERENCE_STRESS!r}",
         "Tp = T",
         *phase_hooks,
         f"xi, dxi = branch_fraction_k(Tp, direction, xi_M, xi_A, {Q['k_A']}, {Q['mid_A']}, "
@@ -172,7 +173,7 @@ def _generate_source(model: Model) -> tuple[str, dict[str, object]]:
         # the phase temperature depends on the stress: the branch is decided on it, and the
         # stress the next step's phase law sees is the tension after the update
         prepare_wire = [
-            "stress_ref = " + Q["stress_ref"],
+            f"stress_ref = {PHASE_REFERENCE_STRESS!r}",
             "Tp = T",
             *phase_hooks,
             f"direction, xi_M, xi_A = advance_branch(ph[b + 3], Tp, ph[b], ph[b + 1], ph[b + 2], "
@@ -227,7 +228,7 @@ def constants(p, q):
     {Q["m_w"]} = {P["rho"]} * area
     {Q["A_surf"]} = PI * d
     {Q["K0"]} = {P["E_a"]} * area / {P["wire_length"]}
-    {Q["stress_ref"]} = {P["E_a"]} * {P["prestrain"]}
+    {Q["stress_0"]} = {P["E_a"]} * {P["prestrain"]}
     {Q["e_pre"]} = {P["prestrain"]} * {P["wire_length"]}
     {Q["inertia"]} = {P["J"]} + {P["mass"]} * {P["beam_length"]} * {P["beam_length"]}
     {Q["mgl"]} = {P["mass"]} * {P["g"]} * {P["beam_length"]}
@@ -308,13 +309,13 @@ def init_state(x, ph, p, xi0_a, xi0_b, scratch):
     r = {P["r"]}
     e_pre = {Q["e_pre"]}
     area = {Q["area"]}
-    stress_ref = {Q["stress_ref"]}
+    stress_0 = {Q["stress_0"]}
     for w in range(2):
         b = 5 * w
         s0 = 4 + w
         sign = -1.0 if w == 0 else 1.0
         xi0 = xi0_a if w == 0 else xi0_b
-        ph[b + 4] = stress_ref
+        ph[b + 4] = stress_0
         for _ in range(3):
             _, _, _, Tp = wire(x[2 + w], 0.0, e_pre + sign * r * x[0], 1.0, 1.0, 0.0,
                                ph[b + 4], x, scratch, s0, p, q)

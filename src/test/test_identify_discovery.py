@@ -19,7 +19,7 @@ hidden effect on a 150 s record). Then:
   bench, separates them by more than BIC_MARGIN, the true one first. (On the
   independent bench this holds on some seeds only: test/bench/bench_design.py.)
 
-Cost: the module's six tests took 57 s on a quiet 2-core machine (2026-12-25: 10-24 s
+Cost: the module's seven tests took 57 s on a quiet 2-core machine (2026-12-25: 10-24 s
 per hidden effect, a 30 s bench record, one staged fit, the library's sensitivities,
 one or two confirmation refits; the library's kernel compiles once per machine); at
 load 18-24 (2026-12-18, a slower kernel) the Coulomb case and the design test passed
@@ -58,12 +58,8 @@ CASES = {
     "latent_heat": ("heat", ("latent heat",), ("T_a", "T_b")),
     "temperature_sensor_lag": ("heat", ("sensor lag",), ("T_a", "T_b")),
     "coulomb_friction": ("mechanics", ("Coulomb", "Stribeck"), ("theta",)),
+    "stress_dependent_transformation": ("phase", ("Clausius-Clapeyron",), ("theta",)),
 }
-#: Not yet found (see the report of issue 16): on the independent bench's stress-dependent
-#: transformation (10 MPa/degC) the linearised library ranks tension_quadratic (88 % of the
-#: residual), a xi elongation and a theta gain above the stress shift, and none survives the
-#: refit; test/bench/bench_discovery.py --effect stress_dependent_transformation runs it.
-NOT_YET = {"stress_dependent_transformation": ("phase", ("Clausius-Clapeyron",), ("theta",))}
 _RUNS: dict = {}
 
 

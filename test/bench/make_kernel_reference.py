@@ -32,7 +32,9 @@ def cases():
     t = uniform_time(DURATION, RATE)
     u = random_steps(t, seed=5)
     base = Model()
-    full = Model(effects=list(EFFECTS))
+    # the phase law's stress shift at 0: its reference stress was E_a eps0 at 7371a82, 0 since
+    full = Model(effects=list(EFFECTS)).with_parameters(
+        {'stress_dependent_transformation.shift': 0.0})
     if 'coulomb_friction.stiction' in full.names:
         # the reference's Coulomb law (7371a82) is the Stribeck law of today without stiction
         full = full.with_parameters({'coulomb_friction.stiction': 0.0})

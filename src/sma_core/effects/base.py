@@ -19,6 +19,7 @@ convection           (h, T, T_amb, s, p) -> h [W/m^2/degC]  h A (T - T_amb) of e
 tablet_temperature   (T_tab, s, p) -> T_tab [degC]         C (T - T_tablet) of eq. 5
 heat_capacity        (mc, dxi_dT, m_w, s, p) -> mc [J/m/degC] m_w c_p of eq. 5 (xi = xi(T))
 phase_temperature    (T, stress, stress_ref, s, p) -> T    argument of the phase law, eq. 4
+                     (stress_ref: PHASE_REFERENCE_STRESS, 0 Pa)
 elongation           (e, T, xi, l0, T_ref, s, p) -> e [m]  eps0 l_max -+ r theta of eqs. 2-3
 stiffness            (K, xi, K0, s, p) -> K [N/m]          K0 (1 - xi) of eqs. 2-3
 tension              (F, xi, area, s, p) -> F [N]          T_a, T_b of eqs. 2-3
@@ -62,6 +63,10 @@ HOOKS: Mapping[str, tuple[str, ...]] = {
     "state_rate": ("s", "T", "T_tablet", "C", "p"),
     "state_initial": ("T", "T_tablet", "p"),
 }
+
+#: The ``stress_ref`` every ``phase_temperature`` hook is given, Pa: 0, so the band A_s, A_f,
+#: M_s, M_f is the unloaded wire's (the datasheet's) and a stress effect moves it from there.
+PHASE_REFERENCE_STRESS = 0.0
 
 #: Links of the causal chain current -> heat -> temperature -> phase -> tension -> angle/torque,
 #: plus the sensors. Each effect says which link it changes.

@@ -19,5 +19,6 @@ class StressDependentTransformation(Effect):
 
     @staticmethod
     def phase_temperature(T, stress, stress_ref, s, p):
-        # A_x(stress) = A_x + shift (stress - stress_ref): the law sees T - shift (stress - stress_ref)
+        # Clausius-Clapeyron: A_x(stress) = A_x + shift (stress - stress_ref), A_x the band at
+        # stress_ref (0 Pa: the unloaded wire's band); the law sees T - shift (stress - stress_ref)
         return T - p[0] * (stress - stress_ref) * 1e-6

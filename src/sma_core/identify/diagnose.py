@@ -57,6 +57,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from ..effects import CANDIDATES, Effect, EffectLike, resolve_effect
+from ..effects.base import PHASE_REFERENCE_STRESS
 from ..model import Model
 from .compare import Comparison, compare
 from .fit import PHASE_BASE, FitResult, _Objective, _staged_task, _stages_solver, _transform
@@ -264,7 +265,7 @@ def _starts(effect: Effect, base: Model, stress: float) -> list[tuple[str, dict]
     if fn is None or not params:
         out.append(("default", dict(zip(names, default.tolist()))))
         return out
-    stress_ref = base["E_a"] * base["prestrain"]
+    stress_ref = PHASE_REFERENCE_STRESS
     has_null = all(v is not None for v in null)
     frac = 1.0
     while True:

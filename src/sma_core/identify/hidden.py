@@ -16,10 +16,10 @@ overdamped shaft does not overshoot; its bench (1.2 % pre-strain, slack
 past 0.4 rad) keeps both tensions positive throughout (the smallest is a few
 mN). Its record is a clean record, and the suite must say so (verdict null).
 ``stress_dependent_transformation`` shifts the
-transformation temperatures by ``shift (stress - E_a eps0)``, and with the
-kernel's reference stress ``E_a eps0`` = 1.5 GPa, far above any stress the
-wire reaches, its bench's nominal band is set low so that the band the wire
-sees at its working stress is the usual one. Its shift is 0.01 degC/MPa, a
+transformation temperatures by ``shift stress`` from the unloaded wire's band
+(the kernel's reference stress is 0), and its bench's nominal band is set
+low, so that the band the wire sees at its working stress is the usual one. Its
+shift is 0.01 degC/MPa, a
 tenth of NiTi's (0.10-0.15 degC/MPa): the baseline's tension reaches about
 1 GPa (the K0 of eq. 2 with 2 % pre-strain; shared/spec/model.md), so a
 literature-size shift would move the band by more than 100 degC across the
@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 
+from ..effects.base import PHASE_REFERENCE_STRESS
 from ..model import Model
 from ..record import Record
 from ..rig import Rig
@@ -59,7 +60,7 @@ class HiddenExperiment:
 
 def _band_shifted(shift: float, working_stress: float = 300e6) -> dict:
     """Nominal band that puts the wire's band at BENCH_BASELINE at ``working_stress`` (Pa)."""
-    offset = shift * (Rig().E_a * Rig().prestrain - working_stress) * 1e-6
+    offset = shift * (working_stress - PHASE_REFERENCE_STRESS) * 1e-6
     return {k: BENCH_BASELINE[k] - offset for k in ("A_s", "A_f", "M_s", "M_f")}
 
 

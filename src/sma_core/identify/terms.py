@@ -10,7 +10,8 @@ is an :class:`~sma_core.effects.Effect` in the catalogue's contract, and
 
 The library (:data:`LIBRARY`), by link (``T`` wire temperature degC, ``xi``
 martensite fraction, ``omega`` shaft speed rad/s, ``sigma`` wire stress Pa,
-``sigma_ref`` the kernel's reference stress, ``e`` wire elongation m):
+``sigma_ref`` the kernel's reference stress, 0 Pa: the band is the unloaded wire's, ``e`` wire
+elongation m):
 
 * heat balance (eq. 5): ``h + a |T - T_amb|``, ``h + a |T - T_amb|^(1/4)``,
   radiation ``h + a sigma_SB (T_K^2 + T_amb,K^2)(T_K + T_amb,K)``,

@@ -36,6 +36,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..effects.base import PHASE_REFERENCE_STRESS
 from ..model import Model
 
 #: A positive parameter whose bounds span more than this factor is fitted in log10.
@@ -120,12 +121,12 @@ class Transform:
         """The phase_temperature hooks' change of the phase temperature at the anchor (degC)."""
         if self.anchor is None:
             return 0.0
-        stress_ref = self.model["E_a"] * self.model["prestrain"]
         Tp = 0.0
         for e in self._phase_effects:
             vec = np.array([values.get(f"{e.name}.{p.name}", self.model[f"{e.name}.{p.name}"])
                             for p in type(e).parameters])
-            Tp = float(type(e).phase_temperature(Tp, self.anchor, stress_ref, 0.0, vec))
+            Tp = float(type(e).phase_temperature(Tp, self.anchor, PHASE_REFERENCE_STRESS, 0.0,
+                                                 vec))
         return Tp
 
     def values(self, z: np.ndarray) -> dict[str, float]:

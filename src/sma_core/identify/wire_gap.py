@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from ..effects.base import PHASE_REFERENCE_STRESS
 from ..record import WireExperiment
 from .compare import fit_percent
 
@@ -33,7 +34,8 @@ def _band_offset(model, stress_mpa: float) -> float:
     for e in model.effects:
         fn = type(e).hooks().get("phase_temperature")
         if fn is not None:
-            off -= float(fn(0.0, stress_mpa * 1e6, 0.0, 0.0, model.effect_vector(e)))
+            off -= float(fn(0.0, stress_mpa * 1e6, PHASE_REFERENCE_STRESS, 0.0,
+                            model.effect_vector(e)))
     return off
 
 

@@ -41,6 +41,7 @@ import numba
 import numpy as np
 
 from ..effects import CANDIDATES, Effect, EffectLike, Parameter, resolve_effect, resolve_effects
+from ..effects.base import PHASE_REFERENCE_STRESS
 from ..model import PAPER_PARAMETERS
 from ..phase import (
     COOLING,
@@ -173,7 +174,7 @@ class WireModel:
         for e in self.effects:
             fn = type(e).hooks().get("phase_temperature")
             if fn is not None:
-                Tp = _call_hook(fn, Tp, sigma, 0.0, 0.0, self.effect_vector(e))
+                Tp = _call_hook(fn, Tp, sigma, PHASE_REFERENCE_STRESS, 0.0, self.effect_vector(e))
         xi = deadband_fraction(Tp, v["A_s"], v["A_f"], v["M_s"], v["M_f"])
         out = xi * (v["eps_L"] + sigma * v["compliance"] * 1e-9)
         for e in self.effects:
