@@ -175,6 +175,18 @@ def _stribeck(velocity: float) -> tuple[Parameter, ...]:
                       "the Stribeck velocity: the speed over which the excess falls off"),
             _creep(velocity))
 
+
+def _dry_friction(key: str, width: float, smoothed: str = "") -> Term:
+    """The library's tanh friction term of velocity ``width`` (rad/s), written as the Stribeck
+    curve :data:`_STRIBECK`."""
+    return Term(key, "mechanics", "shaft_torque", f"tau - a * math.tanh(omega / {width})",
+                f"a dry friction torque a tanh(omega / {width} rad/s) against the motion (written "
+                "as the Stribeck curve, its velocities fitted)", "N*m", -0.05, 0.05, 1e-4,
+                f"Coulomb (dry) friction, {smoothed}with its Stribeck peak (the catalogue's "
+                "coulomb_friction)", ("theta",), ("slow_motion", "reversal"),
+                exact_expr=_STRIBECK, shape=_stribeck(width))
+
+
 LIBRARY: tuple[Term, ...] = (
     # --- heat balance, eq. 5 ---------------------------------------------------------------
     Term("convection_linear", "temperature", "convection", "h + a * abs(T - T_amb)",
@@ -247,27 +259,9 @@ LIBRARY: tuple[Term, ...] = (
          "a transformation strain of the unloaded wire (two-way memory)", _TH,
          ("low_temperature",)),
     # --- mechanics, eq. 1 ------------------------------------------------------------------
-    Term("friction_tanh_005", "mechanics", "shaft_torque", "tau - a * math.tanh(omega / 0.005)",
-         "a dry friction torque a tanh(omega / 0.005 rad/s) against the motion (written as the "
-         "Stribeck curve, its velocities fitted)", "N*m", -0.05, 0.05, 1e-4,
-         "Coulomb (dry) friction, with its Stribeck peak (the catalogue's coulomb_friction)",
-         ("theta",),
-         ("slow_motion", "reversal"),
-         exact_expr=_STRIBECK, shape=_stribeck(0.005)),
-    Term("friction_tanh_02", "mechanics", "shaft_torque", "tau - a * math.tanh(omega / 0.02)",
-         "a dry friction torque a tanh(omega / 0.02 rad/s) against the motion (written as the "
-         "Stribeck curve, its velocities fitted)", "N*m", -0.05, 0.05, 1e-4,
-         "Coulomb (dry) friction, with its Stribeck peak (the catalogue's coulomb_friction)",
-         ("theta",),
-         ("slow_motion", "reversal"),
-         exact_expr=_STRIBECK, shape=_stribeck(0.02)),
-    Term("friction_tanh_1", "mechanics", "shaft_torque", "tau - a * math.tanh(omega / 0.1)",
-         "a dry friction torque a tanh(omega / 0.1 rad/s) against the motion (written as the "
-         "Stribeck curve, its velocities fitted)", "N*m", -0.05, 0.05, 1e-4,
-         "Coulomb (dry) friction, smoothed, with its Stribeck peak (the catalogue's "
-         "coulomb_friction)", ("theta",),
-         ("slow_motion", "reversal"),
-         exact_expr=_STRIBECK, shape=_stribeck(0.1)),
+    _dry_friction("friction_tanh_005", 0.005),
+    _dry_friction("friction_tanh_02", 0.02),
+    _dry_friction("friction_tanh_1", 0.1, "smoothed, "),
     Term("friction_stribeck", "mechanics", "shaft_torque",
          "tau - a * math.tanh(omega / 0.005) * math.exp(-(omega / 0.05) ** 2)",
          "a torque a tanh(omega / 0.005 rad/s) exp(-(omega / 0.05 rad/s)^2) against slow "
@@ -313,6 +307,7 @@ LIBRARY: tuple[Term, ...] = (
          ("large_angle",)),
 )
 TERMS: dict[str, Term] = {t.key: t for t in LIBRARY}
+
 
 
 def terms_for(groups: Sequence[str]) -> list[Term]:
