@@ -32,6 +32,19 @@ def test_a_null_whose_best_clears_the_gain_floor_without_paying_is_medium():
     assert 0.47 >= MIN_GAIN > 0.0 and -3.3 > BIC_VERDICT
 
 
+def test_a_null_is_medium_when_any_candidate_clears_the_gain_floor_not_only_the_best():
+    """Independent bench, stress_dependent_transformation seed 3001 (2026-12-25): the effect
+    gained 0.49 % on theta at delta BIC +2.2 and ranked third, behind wire_slack (0.0, no
+    gain); read from the best alone the null was "high"."""
+    cands = [cand("wire_slack", 0.0, (0.0, 0.0, 0.0)),
+             cand("tension_saturation", 0.25, (0.03, 0.0, 0.0)),
+             cand("stress_dependent_transformation", 2.2, (0.49, 0.0, 0.0))]
+    v = _verdict(cands, loc())
+    assert v["missing_effect"] is None and v["confidence"] == "medium", v
+    assert "stress_dependent_transformation gains +0.490 %" in v["reason"], v
+    assert _verdict(cands[:2], loc())["confidence"] == "high"
+
+
 def test_a_null_with_a_failing_link_is_low_and_says_so():
     v = _verdict([cand("wire_slack", 0.0, (0.0, 0.0, 0.0))], loc("phase", "mechanics"))
     assert v["confidence"] == "low" and "phase/mechanics links fail" in v["reason"], v

@@ -494,11 +494,17 @@ def _verdict(cands: list[Candidate], loc: Localisation | None = None) -> dict:
         # on records at the noise floor ΔBIC says little (to -305 on clean records, for
         # gains under 0.005 %), while a best candidate that clears the gain floor without
         # paying for its parameters is what the one missed effect of the kind looked like.
-        conf = "medium" if top_gain >= MIN_GAIN else "high"
+        # Any candidate's gain counts, not only the best-ranked one's: a candidate that gains
+        # without paying may rank below one that gains nothing (delta BIC 0)
+        gainer = max(cands, key=lambda c: c.top_gain)
+        conf = "medium" if gainer.top_gain >= MIN_GAIN else "high"
         reason = (f"no candidate is worth its parameters: the best, {best.effect}, has "
                   f"delta BIC {best.delta_bic:+.1f} (a verdict needs < {BIC_VERDICT:g}) "
                   f"and a held-out fit gain of {top_gain:+.3f} % at most (a verdict "
                   f"needs {MIN_GAIN:g} % on some channel)")
+        if gainer is not best and gainer.top_gain >= MIN_GAIN:
+            reason += (f"; {gainer.effect} gains {gainer.top_gain:+.3f} % without paying for its "
+                       f"parameters (delta BIC {gainer.delta_bic:+.1f})")
         if loc is not None and loc.faulty:
             # the baseline does not explain the record and no candidate does: "nothing is
             # missing" is then not what the record says (see sma_core.identify.unexplained)
