@@ -19,7 +19,7 @@ hidden effect on a 150 s record). Then:
   bench, separates them by more than BIC_MARGIN, the true one first. (On the
   independent bench this holds on some seeds only: test/bench/bench_design.py.)
 
-Cost: the module's seven tests took 57 s on a quiet 2-core machine (2026-12-25: 10-24 s
+Cost: the module's six tests took about 70 s on a quiet 2-core machine (2026-12-25: 10-24 s
 per hidden effect, a 30 s bench record, one staged fit, the library's sensitivities,
 one or two confirmation refits; the library's kernel compiles once per machine); at
 load 18-24 (2026-12-18, a slower kernel) the Coulomb case and the design test passed

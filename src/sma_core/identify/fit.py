@@ -372,7 +372,9 @@ def _costs(data, tf, cands, chans, forced, pool) -> list[float]:
         rs = pool.map(_residual_task, [(spec, tf.free, tf.anchor, chans, forced, z) for z in cands])
     else:
         rs = [data.residuals(tf.to_model(z), chans, forced=forced) for z in cands]
-    return [0.5 * float(r @ r) for r in rs]
+    # a start whose simulation runs away costs inf (its residuals overflow the square sum)
+    with np.errstate(over="ignore"):
+        return [0.5 * float(r @ r) for r in rs]
 
 
 def _multistart(data, tf: Transform, z0, starts, chans, forced, pool):

@@ -167,13 +167,17 @@ def _creep(velocity: float) -> Parameter:
 _STRIBECK = "tau - (a + s * math.exp(-(omega / v_s) ** 2)) * math.tanh(omega / v_c)"
 
 
+def _stribeck_velocity(velocity: float) -> Parameter:
+    """A friction's Stribeck velocity v_s (rad/s), starting at ``velocity``."""
+    return Parameter("v_s", velocity, 2e-3, 1.0, "rad/s",
+                     "the Stribeck velocity: the speed over which the excess falls off")
+
+
 def _stribeck(velocity: float) -> tuple[Parameter, ...]:
     """The shape parameters of :data:`_STRIBECK`, the creep velocity starting at ``velocity``."""
     return (Parameter("s", 0.0, -0.05, 0.05, "N*m",
                       "the breakaway torque above the Coulomb torque (Stribeck peak)", null=0.0),
-            Parameter("v_s", 0.1, 2e-3, 1.0, "rad/s",
-                      "the Stribeck velocity: the speed over which the excess falls off"),
-            _creep(velocity))
+            _stribeck_velocity(0.1), _creep(velocity))
 
 
 def _dry_friction(key: str, width: float, smoothed: str = "") -> Term:
@@ -270,9 +274,7 @@ LIBRARY: tuple[Term, ...] = (
          "tanh term: the catalogue's coulomb_friction plus stiction)", ("theta",),
          ("slow_motion", "reversal"),
          exact_expr="tau - a * math.tanh(omega / v_c) * math.exp(-(omega / v_s) ** 2)",
-         shape=(_creep(0.005), Parameter("v_s", 0.05, 2e-3, 1.0, "rad/s",
-                                         "the Stribeck velocity: the speed over which the "
-                                         "excess falls off"))),
+         shape=(_creep(0.005), _stribeck_velocity(0.05))),
     Term("drag_quadratic", "mechanics", "shaft_torque", "tau - a * omega * abs(omega)",
          "a torque a omega |omega| against the motion: quadratic (air) drag", "N*m*s^2",
          -0.05, 0.05, 1e-4, "quadratic drag", ("theta",), ("fast_motion",)),
@@ -307,7 +309,6 @@ LIBRARY: tuple[Term, ...] = (
          ("large_angle",)),
 )
 TERMS: dict[str, Term] = {t.key: t for t in LIBRARY}
-
 
 
 def terms_for(groups: Sequence[str]) -> list[Term]:
