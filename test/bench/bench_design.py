@@ -48,6 +48,7 @@ def separation(br, names):
 
 
 def one(seed, args, names):
+    from sma_core.experiments.profile import Profile
     from sma_core.identify.compare import compare
     from sma_core.identify.design import design_between
     from sma_core.identify.diagnose import BIC_MARGIN
@@ -64,7 +65,7 @@ def one(seed, args, names):
                            pool=pool)
     br2 = make_record(out / 'second', effects=['latent_heat'], seed=seed + 1,
                       duration=args.duration,
-                      command=lambda t: d.u[np.searchsorted(d.t, t, side='right') - 1])
+                      command=Profile(d.t, d.u).at)
     _, _, _, second = separation(br2, names)
     gap1 = abs(first[0].delta_bic - first[1].delta_bic)
     gap2 = abs(second[0].delta_bic - second[1].delta_bic)

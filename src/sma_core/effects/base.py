@@ -207,3 +207,13 @@ def qualified(effect_name: str, parameter: str) -> str:
 def parameter_table(effects: Sequence[Effect]) -> list[tuple[str, Parameter]]:
     """(qualified name, Parameter) for every parameter of ``effects``, in order."""
     return [(qualified(e.name, p.name), p) for e in effects for p in e.parameters]
+
+
+def phase_offset(effect: Effect, values, stress: float) -> float:
+    """How far the effect's ``phase_temperature`` hook moves the phase temperature at ``stress``
+    (Pa), degC: the hook at T = 0 and :data:`PHASE_REFERENCE_STRESS` (0 without the hook).
+    ``values``: the effect's parameter vector."""
+    fn = type(effect).hooks().get("phase_temperature")
+    if fn is None:
+        return 0.0
+    return float(fn(0.0, stress, PHASE_REFERENCE_STRESS, 0.0, values))

@@ -57,7 +57,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from ..effects import CANDIDATES, Effect, EffectLike, resolve_effect
-from ..effects.base import PHASE_REFERENCE_STRESS
+from ..effects.base import phase_offset
 from ..model import Model
 from .compare import Comparison, compare
 from .fit import PHASE_BASE, FitResult, _Objective, _staged_task, _stages_solver, _transform
@@ -236,14 +236,6 @@ def _needs_staged_fit(effect: Effect) -> bool:
             or type(effect).signature.link in ("phase", "tension", "mechanics"))
 
 
-def _phase_offset(effect: Effect, values: np.ndarray, stress: float, stress_ref: float) -> float:
-    """How far the effect's phase_temperature hook moves the phase temperature at ``stress`` (degC)."""
-    fn = type(effect).hooks().get("phase_temperature")
-    if fn is None:
-        return 0.0
-    return float(fn(0.0, stress, stress_ref, 0.0, values))
-
-
 def _starts(effect: Effect, base: Model, stress: float) -> list[tuple[str, dict]]:
     """Where a candidate's refit may start: its null values when every parameter has one (the
     model then starts exactly at the baseline), and its defaults (a null value can be a local
@@ -265,12 +257,11 @@ def _starts(effect: Effect, base: Model, stress: float) -> list[tuple[str, dict]
     if fn is None or not params:
         out.append(("default", dict(zip(names, default.tolist()))))
         return out
-    stress_ref = PHASE_REFERENCE_STRESS
     has_null = all(v is not None for v in null)
     frac = 1.0
     while True:
         vec = default if frac == 1.0 else np.array(null, float) + frac * (default - np.array(null, float))
-        offset = _phase_offset(effect, vec, stress, stress_ref)
+        offset = phase_offset(effect, vec, stress)
         band = {k: base[k] + offset for k in ("A_s", "A_f", "M_s", "M_f")}
         try:
             base.with_parameters(band)

@@ -346,14 +346,14 @@ def effect_source(class_name: str, effect_name: str, terms: Sequence[Term],
         raise ValueError("at most one stateful term per effect")
     values = [t.probe for t in terms] if values is None else list(values)
     shapes, shape_stds = dict(shapes or {}), dict(shape_stds or {})
-    # every parameter in the written order: (term, its Parameter, value, std); index by name
+    # every parameter in the written order, (Parameter at its value, std); index by name
     written = []
     for k, (t, v) in enumerate(zip(terms, values)):
-        written.append((t, t.parameter(v, exact), stds[k] if stds is not None else None))
+        written.append((t.parameter(v, exact), stds[k] if stds is not None else None))
         for q in t.shape_parameters(exact):
             v_q = min(max(shapes.get(q.name, q.default), q.lower), q.upper)
-            written.append((t, dataclasses.replace(q, default=float(v_q)), shape_stds.get(q.name)))
-    index = {w[1].name: k for k, w in enumerate(written)}
+            written.append((dataclasses.replace(q, default=float(v_q)), shape_stds.get(q.name)))
+    index = {p.name: k for k, (p, _) in enumerate(written)}
     links = [t.link for t in terms]
     link = max(set(links), key=links.count)
     channels = tuple(dict.fromkeys(c for t in terms for c in t.channels))
@@ -366,7 +366,7 @@ def effect_source(class_name: str, effect_name: str, terms: Sequence[Term],
         lines.append(f"  {t.key} = {v:.6g} {t.unit}: {t.hook} -> {t.expression(exact)}"
                      + (f", ds/dt = {t.exact_state}" if exact and t.exact_state else ""))
         for q, q_w in zip(t.shape, t.shape_parameters(exact)):
-            lines.append(f"      {q.name} = {written[index[q_w.name]][1].default:.6g} {q.unit}: "
+            lines.append(f"      {q.name} = {written[index[q_w.name]][0].default:.6g} {q.unit}: "
                          f"{q.doc}")
         lines.append(f"      {t.form}" + (f" [{t.known_as}]" if t.known_as else ""))
     lines += ['"""', "", "import math", "", "from sma_core.effects import Effect, Parameter, Signature",
@@ -375,7 +375,7 @@ def effect_source(class_name: str, effect_name: str, terms: Sequence[Term],
     if any(t.stateful for t in terms):
         lines.append("    has_state = True")
     lines.append("    parameters = (")
-    for t, p, std in written:
+    for p, std in written:
         doc = p.doc
         if std is not None:
             doc += f"; fitted {p.default:.4g} +- {std:.2g} {p.unit}"

@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from ..effects.base import PHASE_REFERENCE_STRESS
+from ..effects.base import phase_offset
 from ..record import WireExperiment
 from .compare import fit_percent
 
@@ -30,13 +30,7 @@ GOOD_FIT = 97.0
 
 
 def _band_offset(model, stress_mpa: float) -> float:
-    off = 0.0
-    for e in model.effects:
-        fn = type(e).hooks().get("phase_temperature")
-        if fn is not None:
-            off -= float(fn(0.0, stress_mpa * 1e6, PHASE_REFERENCE_STRESS, 0.0,
-                            model.effect_vector(e)))
-    return off
+    return -sum(phase_offset(e, model.effect_vector(e), stress_mpa * 1e6) for e in model.effects)
 
 
 def wire_gap(exp: WireExperiment, final, effects) -> dict:
