@@ -103,20 +103,22 @@ def reversal_constants(T_r, xi_r, new_direction, xi_M, xi_A, A_s, A_f, M_s, M_f)
 
 
 @numba.njit(cache=True)
-def advance_branch(T_prev, T, direction, xi_M, xi_A, A_s, A_f, M_s, M_f):
-    """Update the branch state for a move from ``T_prev`` to ``T``.
+def advance_branch(dT, T_r, direction, xi_M, xi_A, A_s, A_f, M_s, M_f):
+    """Update the branch state over a step in which the wire's temperature changed by ``dT``.
 
-    The sign of ``T - T_prev`` is the sign of dT/dt; no change keeps the branch.
-    On a reversal the new constants are set at (T_prev, xi(T_prev)) so that xi
-    is continuous. Returns ``(direction, xi_M, xi_A)``.
+    The sign of ``dT`` is the sign of dT/dt (eq. 4); no change keeps the branch.
+    On a reversal the new constants are set at (T_r, xi(T_r)), ``T_r`` the phase
+    temperature at the step's start, so that xi is continuous. ``T_r`` is the
+    wire's temperature unless an effect moves the band (e.g. Clausius-Clapeyron,
+    ``T - shift sigma``): the band moves, the branch still turns with dT/dt.
+    Returns ``(direction, xi_M, xi_A)``.
     """
-    dT = T - T_prev
     if dT == 0.0:
         return direction, xi_M, xi_A
     new_direction = HEATING if dT > 0.0 else COOLING
     if new_direction != direction:
-        xi_r, _ = branch_fraction(T_prev, direction, xi_M, xi_A, A_s, A_f, M_s, M_f)
-        xi_M, xi_A = reversal_constants(T_prev, xi_r, new_direction, xi_M, xi_A, A_s, A_f, M_s, M_f)
+        xi_r, _ = branch_fraction(T_r, direction, xi_M, xi_A, A_s, A_f, M_s, M_f)
+        xi_M, xi_A = reversal_constants(T_r, xi_r, new_direction, xi_M, xi_A, A_s, A_f, M_s, M_f)
         direction = new_direction
     return direction, xi_M, xi_A
 
@@ -125,8 +127,8 @@ def advance_branch(T_prev, T, direction, xi_M, xi_A, A_s, A_f, M_s, M_f):
 def _fraction_series(T, direction, xi_M, xi_A, A_s, A_f, M_s, M_f, out):
     out[0], _ = branch_fraction(T[0], direction, xi_M, xi_A, A_s, A_f, M_s, M_f)
     for k in range(1, T.shape[0]):
-        direction, xi_M, xi_A = advance_branch(T[k - 1], T[k], direction, xi_M, xi_A,
-                                               A_s, A_f, M_s, M_f)
+        direction, xi_M, xi_A = advance_branch(T[k] - T[k - 1], T[k - 1], direction, xi_M,
+                                               xi_A, A_s, A_f, M_s, M_f)
         out[k], _ = branch_fraction(T[k], direction, xi_M, xi_A, A_s, A_f, M_s, M_f)
     return direction, xi_M, xi_A
 

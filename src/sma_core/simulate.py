@@ -21,7 +21,9 @@ stress seen by the phase law are updated at the start of every internal step
 
 State vector ``x``: ``[theta (rad), omega (rad/s), T_a, T_b (degC), then for each
 stateful effect its wire-a and wire-b state]``. Branch memory ``ph`` per wire:
-``[direction, xi_M, xi_A, previous phase temperature, stress (Pa)]``.
+``[direction, xi_M, xi_A, previous phase temperature, stress (Pa), previous wire
+temperature]``: the band is read at the phase temperature, the branch turns with the
+wire temperature's dT/dt (eq. 4).
 """
 
 from __future__ import annotations
@@ -50,7 +52,7 @@ CHANNELS: tuple[str, ...] = (
     "i_a", "i_b", "theta_meas", "torque_meas", "T_a_meas", "T_b_meas",
 )
 _COL = {c: i for i, c in enumerate(CHANNELS)}
-PH_PER_WIRE = 5
+PH_PER_WIRE = 6
 DEFAULT_DT_MAX = 1e-3
 _KERNEL_VERSION = "2"
 
@@ -170,30 +172,33 @@ def _generate_source(model: Model) -> tuple[str, dict[str, object]]:
                 init.append(f"x[{4 + 2 * sidx + w}] = _h{j}_state_initial(x[{2 + w}], "
                             f"{P['T_tablet']}, p[{o}:{o + n}])")
     if phase_hooks:
-        # the phase temperature depends on the stress: the branch is decided on it, and the
-        # stress the next step's phase law sees is the tension after the update
+        # the phase temperature depends on the stress: the band is read at it, the branch turns
+        # with dT/dt (eq. 4), and the stress the next step's phase law sees is the tension
+        # after the update
         prepare_wire = [
             f"stress_ref = {PHASE_REFERENCE_STRESS!r}",
             "Tp = T",
             *phase_hooks,
-            f"direction, xi_M, xi_A = advance_branch(ph[b + 3], Tp, ph[b], ph[b + 1], ph[b + 2], "
-            f"{P['A_s']}, {P['A_f']}, {P['M_s']}, {P['M_f']})",
+            f"direction, xi_M, xi_A = advance_branch(T - ph[b + 5], ph[b + 3], ph[b], ph[b + 1], "
+            f"ph[b + 2], {P['A_s']}, {P['A_f']}, {P['M_s']}, {P['M_f']})",
             "ph[b] = direction",
             "ph[b + 1] = xi_M",
             "ph[b + 2] = xi_A",
             "ph[b + 3] = Tp",
+            "ph[b + 5] = T",
             "_, F, _, _ = wire(T, 0.0, e0, direction, xi_M, xi_A, stress, x, scratch, s0, p, q)",
             f"ph[b + 4] = F / {Q['area']}",
         ]
     else:
         # no phase_temperature hook: the phase temperature is the wire's, and no stress is needed
         prepare_wire = [
-            f"direction, xi_M, xi_A = advance_branch(ph[b + 3], T, ph[b], ph[b + 1], ph[b + 2], "
-            f"{P['A_s']}, {P['A_f']}, {P['M_s']}, {P['M_f']})",
+            f"direction, xi_M, xi_A = advance_branch(T - ph[b + 5], ph[b + 3], ph[b], ph[b + 1], "
+            f"ph[b + 2], {P['A_s']}, {P['A_f']}, {P['M_s']}, {P['M_f']})",
             "ph[b] = direction",
             "ph[b + 1] = xi_M",
             "ph[b + 2] = xi_A",
             "ph[b + 3] = T",
+            "ph[b + 5] = T",
         ]
 
     def block(lines, indent=4):
@@ -263,7 +268,7 @@ def rhs_q(x, ph, i_a, i_b, p, q, forced, slope_a, slope_b, dx):
     e_pre = {Q["e_pre"]}
     dTa, Fa, xa, ta = wire(x[2], i_a, e_pre - r * theta, ph[0], ph[1], ph[2], ph[4], x, dx, 4,
                            p, q)
-    dTb, Fb, xb, tb = wire(x[3], i_b, e_pre + r * theta, ph[5], ph[6], ph[7], ph[9], x, dx, 5,
+    dTb, Fb, xb, tb = wire(x[3], i_b, e_pre + r * theta, ph[6], ph[7], ph[8], ph[10], x, dx, 5,
                            p, q)
     # eq. 1: (J + m l^2) theta'' = r (T_a - T_b) - c theta' - m g l sin(theta) - k_load theta
     tau = (r * (Fa - Fb) - {P["c"]} * omega - {Q["mgl"]} * math.sin(theta)
@@ -292,7 +297,7 @@ def prepare(x, ph, p, q, scratch):
     """Branch memory and the stress the phase law sees, at the start of an internal step (eq. 4)."""
     r = {P["r"]}
     for w in range(2):
-        b = 5 * w
+        b = 6 * w
         s0 = 4 + w
         T = x[2 + w]
         e0 = {Q["e_pre"]} + (-1.0 if w == 0 else 1.0) * r * x[0]
@@ -311,7 +316,7 @@ def init_state(x, ph, p, xi0_a, xi0_b, scratch):
     area = {Q["area"]}
     stress_0 = {Q["stress_0"]}
     for w in range(2):
-        b = 5 * w
+        b = 6 * w
         s0 = 4 + w
         sign = -1.0 if w == 0 else 1.0
         xi0 = xi0_a if w == 0 else xi0_b
@@ -331,6 +336,7 @@ def init_state(x, ph, p, xi0_a, xi0_b, scratch):
                     ph[b] = -1.0
                     ph[b + 2] = (xi0 - s_m) / (1.0 - s_m) if s_m < 1.0 else 0.0
             ph[b + 3] = Tp
+            ph[b + 5] = x[2 + w]
             _, F, _, _ = wire(x[2 + w], 0.0, e_pre + sign * r * x[0], ph[b], ph[b + 1],
                               ph[b + 2], ph[b + 4], x, scratch, s0, p, q)
             ph[b + 4] = F / area
@@ -365,7 +371,7 @@ def observe_q(x, ph, p, q, i_a, i_b, out, scratch):
     e_pre = {Q["e_pre"]}
     _, Fa, xa, _ = wire(x[2], i_a, e_pre - r * x[0], ph[0], ph[1], ph[2], ph[4], x, scratch, 4,
                         p, q)
-    _, Fb, xb, _ = wire(x[3], i_b, e_pre + r * x[0], ph[5], ph[6], ph[7], ph[9], x, scratch, 5,
+    _, Fb, xb, _ = wire(x[3], i_b, e_pre + r * x[0], ph[6], ph[7], ph[8], ph[10], x, scratch, 5,
                         p, q)
     th = x[0]
 {block(theta_r)}

@@ -68,9 +68,6 @@ STUDY = {name: (dict(seed=case_seed(name, 1), rig_error=1.0, duration=40.0,
 #: Where the suite falls short on these records (measured 2026-12-24/25, bench_confusion.py
 #: --seeds 1): not passed off as passing, and a strict xfail fails once they are fixed.
 SHORT = {
-    "stress_dependent_transformation": "verdict null: delta BIC +2.2 for a 0.49 % gain on theta; "
-                                       "the bench's true values in the suite's kernel give "
-                                       "theta 99.43 % against the floor's 99.89 % at any step",
     "tablet_dynamics": "named, but theta stays 1.3 points under the floor: the bench's tablet "
                        "is not the catalogue's",
     # named right (high), at the floor, but the candidate's refit (no uncertainty: judged by

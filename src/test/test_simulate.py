@@ -9,6 +9,7 @@ from scipy.optimize import brentq
 from sma_core.drive import InvalidCommand
 from sma_core.effects import EFFECTS, resolve_effect
 from sma_core.model import Model
+from sma_core.phase import BAND_SLOPE
 from sma_core.simulate import Stepper, simulate, steady_temperature, uniform_time
 
 
@@ -55,6 +56,31 @@ def test_steady_temperature_formula():
     m = Model()
     assert steady_temperature(m, 0.4) == pytest.approx((0.16 * 30 + 7 * math.pi * 2e-4 * 24 + 3.0)
                                                        / (7 * math.pi * 2e-4 + 0.2))
+
+
+def test_a_band_moved_by_stress_does_not_turn_the_branch():
+    """Eq. 4 turns the branch with dT/dt; Clausius-Clapeyron moves the band, not the branch.
+
+    Wire a is held at a constant temperature inside its band while wire b is heated and
+    cooled through its own (temperatures forced): a's stress rises and falls, its phase
+    temperature T - shift sigma with it, and its fraction must stay on the heating curve read
+    at that phase temperature. A branch turned by the phase temperature leaves that curve
+    (by 0.28 in fraction here, the kernel before 2026-12-25).
+    """
+    shift = 0.02  # degC/MPa
+    m = Model(effects=["stress_dependent_transformation"]).with_parameters(
+        {"stress_dependent_transformation.shift": shift})
+    t = uniform_time(20.0, 500.0)
+    T_a = np.full(t.size, 0.5 * (m["A_s"] + m["A_f"]))
+    T_b = 40.0 + 90.0 * (0.5 - 0.5 * np.cos(2 * np.pi * t / 10.0))
+    tr = simulate(m, t, np.zeros(t.size), temperatures=(T_a, T_b))
+    stress = tr["tension_a"] / (math.pi * m["wire_diameter"] ** 2 / 4) * 1e-6  # MPa
+    assert np.ptp(stress) > 400.0
+    T_phase = T_a - shift * stress
+    heating = 1.0 / (1.0 + np.exp(BAND_SLOPE / (m["A_f"] - m["A_s"])
+                                  * (T_phase - 0.5 * (m["A_s"] + m["A_f"]))))
+    settled = t > 0.5
+    assert np.max(np.abs(tr["xi_a"] - heating)[settled]) < 1e-3
 
 
 def test_phase_continuous_in_closed_simulation():
