@@ -12,10 +12,13 @@ class StressDependentTransformation(Effect):
                   "transformation temperature shift per stress; the literature's 6.5-10 MPa/degC "
                   "is 0.10-0.15 degC/MPa", null=0.0),
     )
+    # a fitted band without the shift sits at the record's usual tension, so the error gathers
+    # at both ends of the tension range, not only at high load
     signature = Signature(
-        link="phase", channels=("theta", "torque"), regimes=("high_load", "inside_band"),
-        text="the phase error grows with wire tension: at high load the wire transforms at a "
-             "higher temperature than the model says")
+        link="phase", channels=("theta", "torque"),
+        regimes=("high_load", "low_load", "inside_band"),
+        text="the phase error follows the wire tension: away from its usual load (high or low) "
+             "the wire transforms at another temperature than the model says")
 
     @staticmethod
     def phase_temperature(T, stress, stress_ref, s, p):

@@ -48,6 +48,7 @@ import textwrap
 from collections.abc import Mapping, Sequence
 
 from ..effects.base import HOOKS, LINKS, Parameter
+from ..effects.stress_dependent_transformation import StressDependentTransformation
 
 #: Time constant of the internal filter whose output gives dT/dt to the sensor-lag term, s.
 LAG_FILTER_S = 0.02
@@ -235,7 +236,8 @@ LIBRARY: tuple[Term, ...] = (
          "the band moves by a (sigma - sigma_ref): transformation temperatures rise with "
          "stress", "degC/MPa", -0.5, 0.5, 2e-3,
          "Clausius-Clapeyron stress dependence of the transformation temperatures (the "
-         "catalogue's stress_dependent_transformation)", _TH, ("high_load", "inside_band")),
+         "catalogue's stress_dependent_transformation)", _TH,
+         StressDependentTransformation.signature.regimes),
     Term("phase_stress_width", "phase", "phase_temperature",
          f"T - a * (stress - stress_ref) * 1e-9 * (T - {T_CENTRE})",
          f"the band's width scales by 1 + a (sigma - sigma_ref) about {T_CENTRE:g} degC",
