@@ -170,7 +170,7 @@ def _generate_source(model: Model) -> tuple[str, dict[str, object]]:
         if sidx is not None:
             for w in (0, 1):
                 init.append(f"x[{4 + 2 * sidx + w}] = _h{j}_state_initial(x[{2 + w}], "
-                            f"{P['T_tablet']}, p[{o}:{o + n}])")
+                            f"{P['T_tablet']}, {P['C']}, p[{o}:{o + n}])")
     if phase_hooks:
         # the phase temperature depends on the stress: the band is read at it, the branch turns
         # with dT/dt (eq. 4), and the stress the next step's phase law sees is the tension

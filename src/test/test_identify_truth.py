@@ -68,8 +68,6 @@ STUDY = {name: (dict(seed=case_seed(name, 1), rig_error=1.0, duration=40.0,
 #: Where the suite falls short on these records (measured 2026-12-24/25, bench_confusion.py
 #: --seeds 1): not passed off as passing, and a strict xfail fails once they are fixed.
 SHORT = {
-    "tablet_dynamics": "named, but theta stays 1.3 points under the floor: the bench's tablet "
-                       "is not the catalogue's",
     # named right (high), at the floor, but the candidate's refit (no uncertainty: judged by
     # the tolerance alone) puts rig constants beyond one tolerance of the rig file
     "convection_temperature_dependence": "R and h more than one tolerance off the file in the "

@@ -38,13 +38,16 @@ def cases():
     if 'coulomb_friction.stiction' in full.names:
         # the reference's Coulomb law (7371a82) is the Stribeck law of today without stiction
         full = full.with_parameters({'coulomb_friction.stiction': 0.0})
+    # the wires start at the cold plate: there the tablet's steady start (since 2026-12-25) is
+    # 7371a82's start at the cold plate
+    cold = (full['T_tablet'], full['T_tablet'])
     free = simulate(base, t, u)
     T_drive = (free['T_a'] + 0.3 * np.sin(t), free['T_b'] - 0.2 * np.sin(1.3 * t))
     return t, u, {
         'baseline': simulate(base, t, u).data,
         'baseline_2ms': simulate(base, t, u, dt_max=2e-3).data,
-        'all_effects': simulate(full, t, u).data,
-        'all_effects_2ms': simulate(full, t, u, dt_max=2e-3).data,
+        'all_effects': simulate(full, t, u, T0=cold).data,
+        'all_effects_2ms': simulate(full, t, u, T0=cold, dt_max=2e-3).data,
         'baseline_forced': simulate(base, t, u, temperatures=T_drive).data,
         'baseline_xi0': simulate(base, t, u, theta0=0.1, T0=(80.0, 40.0), xi0=(0.3, 0.8)).data,
     }

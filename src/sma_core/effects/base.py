@@ -28,7 +28,8 @@ theta_reading        (theta, p) -> theta [rad]             potentiometer reading
 torque_reading       (torque, p) -> torque [N*m]           load-cell reading
 temperature_reading  (T, s, p) -> T [degC]                 wire temperature reading
 state_rate           (s, T, T_tablet, C, p) -> ds/dt       the effect's own per-wire state
-state_initial        (T, T_tablet, p) -> s                 its value at the start
+state_initial        (T, T_tablet, C, p) -> s              its value at the start: the record
+                     starts at rest, so its steady value
 ==================== ===================================== ===============================
 
 A hook must be numba-compilable (scalars, ``math``, ``p[i]``); it is inlined into the
@@ -61,7 +62,7 @@ HOOKS: Mapping[str, tuple[str, ...]] = {
     "torque_reading": ("torque", "p"),
     "temperature_reading": ("T", "s", "p"),
     "state_rate": ("s", "T", "T_tablet", "C", "p"),
-    "state_initial": ("T", "T_tablet", "p"),
+    "state_initial": ("T", "T_tablet", "C", "p"),
 }
 
 #: The ``stress_ref`` every ``phase_temperature`` hook is given, Pa: 0, so the band A_s, A_f,

@@ -25,8 +25,10 @@ class TabletDynamics(Effect):
         return (C * (T - s) - p[1] * (s - T_tablet)) / p[0]
 
     @staticmethod
-    def state_initial(T, T_tablet, p):
-        return T_tablet
+    def state_initial(T, T_tablet, C, p):
+        # a record starts at rest, the tablet in steady state: C (T - T_tab) = G (T_tab - T_tablet),
+        # degC
+        return (C * T + p[1] * T_tablet) / (C + p[1])
 
     @staticmethod
     def tablet_temperature(T_tab, s, p):

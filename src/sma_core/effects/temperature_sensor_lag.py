@@ -22,7 +22,7 @@ class TemperatureSensorLag(Effect):
         return (T - s) / p[0]
 
     @staticmethod
-    def state_initial(T, T_tablet, p):
+    def state_initial(T, T_tablet, C, p):
         return T
 
     @staticmethod

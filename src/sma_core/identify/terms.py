@@ -418,13 +418,13 @@ def effect_source(class_name: str, effect_name: str, terms: Sequence[Term],
         lines += ["", "    @staticmethod", "    def state_rate(s, T, T_tablet, C, p):",
                   f"        # {t.form}",
                   "        return " + re.sub(r"\ba\b", f"p[{index[t.key]}]", t.exact_state), "",
-                  "    @staticmethod", "    def state_initial(T, T_tablet, p):", "        return T"]
+                  "    @staticmethod", "    def state_initial(T, T_tablet, C, p):", "        return T"]
     elif stateful:
         lines += ["", "    @staticmethod", "    def state_rate(s, T, T_tablet, C, p):",
                   f"        # a fast first-order filter of the wire temperature: (T - s) / tau_f "
                   f"= dT/dt, tau_f = {LAG_FILTER_S} s",
                   f"        return (T - s) / {LAG_FILTER_S}", "", "    @staticmethod",
-                  "    def state_initial(T, T_tablet, p):", "        return T"]
+                  "    def state_initial(T, T_tablet, C, p):", "        return T"]
     return "\n".join(lines) + "\n"
 
 
