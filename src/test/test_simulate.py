@@ -58,6 +58,22 @@ def test_steady_temperature_formula():
                                                        / (7 * math.pi * 2e-4 + 0.2))
 
 
+def test_a_tablet_starts_in_steady_state_with_its_wire():
+    """tablet_dynamics starts at rest, C (T - T_tab) = G (T_tab - T_tablet): a wire started at
+    the steady temperature of eq. 5 with the tablet in series (C G / (C + G) to the cold plate)
+    stays there. A tablet started at the cold plate pulls it down (the kernel before
+    2026-12-25)."""
+    m = Model(effects=["tablet_dynamics"])
+    C, G = m["C"], m["tablet_dynamics.conductance"]
+    C_series = C * G / (C + G)  # W/(m degC)
+    hA = m["h"] * math.pi * m["wire_diameter"]
+    i = 0.4  # A
+    T_ss = (i ** 2 * m["R"] + hA * m["T_amb"] + C_series * m["T_tablet"]) / (hA + C_series)
+    t = uniform_time(5.0, 500.0)
+    tr = simulate(m, t, currents=(np.full(t.size, i), np.full(t.size, i)), T0=(T_ss, T_ss))
+    assert np.max(np.abs(tr["T_a"] - T_ss)) < 1e-6
+
+
 def test_a_band_moved_by_stress_does_not_turn_the_branch():
     """Eq. 4 turns the branch with dT/dt; Clausius-Clapeyron moves the band, not the branch.
 
