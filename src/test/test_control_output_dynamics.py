@@ -10,7 +10,7 @@ from sma_core.control.output_dynamics import OutputDynamics
 from sma_core.model import Model
 from sma_core.phase import branch_fraction
 from sma_core.rig import Rig
-from sma_core.simulate import Stepper, kernel
+from sma_core.simulate import PH_PER_WIRE, Stepper, kernel
 
 
 def _state_after(model, commands):
@@ -28,8 +28,10 @@ def _rhs(k, x, ph, i_a, i_b, p):
 
 
 def _phase(x, ph, p):
+    """Each wire's xi and dxi/dT on its branch (wire b's memory starts at PH_PER_WIRE)."""
+    b = PH_PER_WIRE
     xa, da = branch_fraction(x[2], ph[0], ph[1], ph[2], p[0], p[1], p[2], p[3])
-    xb, db = branch_fraction(x[3], ph[5], ph[6], ph[7], p[0], p[1], p[2], p[3])
+    xb, db = branch_fraction(x[3], ph[b], ph[b + 1], ph[b + 2], p[0], p[1], p[2], p[3])
     return xa, da, xb, db
 
 
