@@ -38,6 +38,10 @@ def cases():
     if 'coulomb_friction.stiction' in full.names:
         # the reference's Coulomb law (7371a82) is the Stribeck law of today without stiction
         full = full.with_parameters({'coulomb_friction.stiction': 0.0})
+    if 'convection_temperature_dependence.exponent' in full.names:
+        # 7371a82's law, h + b |T - T_amb|^(1/4) at b = 10, in today's form (the rise at 50 degC)
+        full = full.with_parameters({'convection_temperature_dependence.coefficient':
+                                     10.0 * 50.0 ** 0.25})
     # the wires start at the cold plate: there the tablet's steady start (since 2026-12-25) is
     # 7371a82's start at the cold plate
     cold = (full['T_tablet'], full['T_tablet'])

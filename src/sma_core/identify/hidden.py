@@ -78,7 +78,7 @@ EXPERIMENTS: dict[str, HiddenExperiment] = {e.name: e for e in (
     HiddenExperiment("tablet_dynamics", {"tablet_dynamics": {"capacity": 1.0, "conductance": 1.0}},
                      seed=16),
     HiddenExperiment("convection_temperature_dependence",
-                     {"convection_temperature_dependence": {"coefficient": 40.0}}, seed=17),
+                     {"convection_temperature_dependence": {"coefficient": 106.4}}, seed=17),
     HiddenExperiment("coulomb_friction", {"coulomb_friction": {"torque": 3e-3}}, seed=18),
     HiddenExperiment("temperature_sensor_lag", {"temperature_sensor_lag": {"time_constant": 0.2}},
                      seed=19),
