@@ -70,8 +70,9 @@ STUDY = {name: (dict(seed=case_seed(name, 1), rig_error=1.0, duration=40.0,
 SHORT = {
     # named right (high), at the floor, but the candidate's refit (no uncertainty: judged by
     # the tolerance alone) puts rig constants beyond one tolerance of the rig file
-    "convection_temperature_dependence": "R and h more than one tolerance off the file in the "
-                                         "refit: the effect's h(T) trades with h",
+    "convection_temperature_dependence": "R called off in the refit, 1.03 tolerances from the "
+                                         "file, where the truth is 0.98 (30.93 against 30.89 "
+                                         "ohm/m): a truth at the tolerance's edge",
     "temperature_sensor_lag": "h more than one tolerance off the file in the refit",
     "sensor_offset": "prestrain more than one tolerance off the file in the refit: an angle "
                      "offset trades with the pre-strain",
