@@ -77,6 +77,8 @@ EXPERIMENTS: dict[str, HiddenExperiment] = {e.name: e for e in (
                      {"phase_dependent_resistance": {"martensite_change": -0.12}}, seed=15),
     HiddenExperiment("tablet_dynamics", {"tablet_dynamics": {"capacity": 1.0, "conductance": 1.0}},
                      seed=16),
+    # b = 106.4 W/(m^2 degC) at n = 1/4: the 40 W/(m^2 degC^1.25) of the law before the
+    # exponent was fitted, 40 * 50^(1/4)
     HiddenExperiment("convection_temperature_dependence",
                      {"convection_temperature_dependence": {"coefficient": 106.4}}, seed=17),
     HiddenExperiment("coulomb_friction", {"coulomb_friction": {"torque": 3e-3}}, seed=18),
