@@ -51,9 +51,11 @@ class Probe:
         self.lock = threading.Lock()
         self.samples, self.commands, self.states = [], [], []
         self.node.create_subscription(Sample, '/sma/sample', self._keep(self.samples), QOS)
-        self.node.create_subscription(DriveCommand, '/sma/command', self._keep(self.commands), QOS)
-        self.node.create_subscription(ControllerState, '/sma/controller/state',
-                                      self._keep(self.states), QOS)
+        self.readers = [
+            self.node.create_subscription(DriveCommand, '/sma/command', self._keep(self.commands),
+                                          QOS),
+            self.node.create_subscription(ControllerState, '/sma/controller/state',
+                                          self._keep(self.states), QOS)]
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
@@ -64,6 +66,13 @@ class Probe:
             with self.lock:
                 store.append((time.monotonic(), msg))
         return callback
+
+    def wait_matched(self, timeout):
+        """Until the controller's command and state writers are matched to this probe: the
+        topics are volatile, so what is published before the match never arrives (a CI run
+        of 2026-12-25 got no command of the first two seconds of samples)."""
+        self.wait_for(lambda: all(r.get_publisher_count() > 0 for r in self.readers), timeout,
+                      "the controller's /sma/command and /sma/controller/state matched")
 
     def snapshot(self, store):
         with self.lock:
@@ -235,6 +244,7 @@ def test_stale_and_invalid_samples_put_the_output_in_the_safe_state(start_execut
                             '-p', 'rig:=default', '-p', 'reference.kind:=sine',
                             '-p', f'reference.amplitude:={AMPLITUDE}')
     ctrl.wait_for_log(r'control at 500 Hz', timeout=60)
+    probe.wait_matched(30)
     first1, last1, sent1 = _run_publisher(ros_env, 1000)  # 2 s of samples, then they stop
     time.sleep(0.5)
     first2, last2, _ = _run_publisher(ros_env, 1000)      # and come back (seconds later)
@@ -242,7 +252,9 @@ def test_stale_and_invalid_samples_put_the_output_in_the_safe_state(start_execut
     limit = 25 * 0.002                                  # stale_periods (default) x period
     states = [m for _, m in probe.snapshot(probe.states)]
     commands = [m for _, m in probe.snapshot(probe.commands)]
-    assert [c for c in commands if first1 <= _stamp(c) <= last1], 'commands while samples came'
+    assert [c for c in commands if first1 <= _stamp(c) <= last1], (
+        'commands while samples came', first1, last1, len(commands),
+        [_stamp(c) for c in commands[:1] + commands[-1:]], len(states))
     gap = [s for s in states if sent1 + limit + 0.1 < _stamp(s) < first2]
     assert gap, 'states published during the gap'
     assert all(s.safe_state and 'stale' in s.reason and math.isnan(s.u) for s in gap), \
