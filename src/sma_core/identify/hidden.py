@@ -77,10 +77,11 @@ EXPERIMENTS: dict[str, HiddenExperiment] = {e.name: e for e in (
                      {"phase_dependent_resistance": {"martensite_change": -0.12}}, seed=15),
     HiddenExperiment("tablet_dynamics", {"tablet_dynamics": {"capacity": 1.0, "conductance": 1.0}},
                      seed=16),
-    # b = 106.4 W/(m^2 degC) at n = 1/4: the 40 W/(m^2 degC^1.25) of the law before the
-    # exponent was fitted, 40 * 50^(1/4)
+    # b at n = 1/4 (W/(m^2 degC)): the 40 W/(m^2 degC^1.25) of the law before the exponent was
+    # fitted, in its form b (|T - T_amb| / 50 degC)^n
     HiddenExperiment("convection_temperature_dependence",
-                     {"convection_temperature_dependence": {"coefficient": 106.4}}, seed=17),
+                     {"convection_temperature_dependence": {"coefficient": 40.0 * 50.0 ** 0.25}},
+                     seed=17),
     HiddenExperiment("coulomb_friction", {"coulomb_friction": {"torque": 3e-3}}, seed=18),
     HiddenExperiment("temperature_sensor_lag", {"temperature_sensor_lag": {"time_constant": 0.2}},
                      seed=19),
