@@ -19,9 +19,11 @@ Each case asserts, against what the truth allows:
   or the baseline on a clean record) within :data:`FLOOR_MARGIN` points of the
   bench's noise floor on every channel (the fit % of the true model's noiseless
   readings against the same record, which the bench computes);
-* the rig constants: none is "off" in that model (each truth is within one
-  tolerance of the file), and each the record measures comes back within
-  :data:`RIG_CLOSE` tolerances of its truth.
+* the rig constants, with the uncertainty of that model's fit
+  (:meth:`~sma_core.identify.diagnose.Diagnosis.rig_findings`): none is "off"
+  (each truth is within one tolerance of the file; a fit just outside it, by less
+  than twice its standard deviation, is "at the edge"), and each the record
+  measures comes back within :data:`RIG_CLOSE` tolerances of its truth.
 
 Cost: a 30 s record and one diagnosis (12 candidates refitted on 2 workers) per
 case: 57 and 71 s (2026-12-24, beside a benchmark on the same 2 cores). The two
@@ -40,7 +42,6 @@ from sma_core.identify.diagnose import BIC_VERDICT, MIN_GAIN
 from sma_core.identify.ladder import climb
 from sma_core.identify.parallel import Pool
 from sma_core.identify.problem import Data
-from sma_core.identify.rig_prior import findings
 from sma_core.model import Model
 from sma_core.record import load_record
 from sma_core.rig import load_rig
@@ -67,16 +68,7 @@ STUDY = {name: (dict(seed=case_seed(name, 1), rig_error=1.0, duration=40.0,
          for name in BENCH_CASES}
 #: Where the suite falls short on these records (measured 2026-12-24/25, bench_confusion.py
 #: --seeds 1): not passed off as passing, and a strict xfail fails once they are fixed.
-SHORT = {
-    # named right (high), at the floor, but the candidate's refit (no uncertainty: judged by
-    # the tolerance alone) puts rig constants beyond one tolerance of the rig file
-    "convection_temperature_dependence": "R called off in the refit, 1.03 tolerances from the "
-                                         "file, where the truth is 0.98 (30.93 against 30.89 "
-                                         "ohm/m): a truth at the tolerance's edge",
-    "temperature_sensor_lag": "h more than one tolerance off the file in the refit",
-    "sensor_offset": "prestrain more than one tolerance off the file in the refit: an angle "
-                     "offset trades with the pre-strain",
-}
+SHORT: dict[str, str] = {}
 _RUNS: dict = {}
 
 
@@ -86,22 +78,23 @@ def run_case(name, tmp_path_factory):
         br = make_record(tmp_path_factory.mktemp("truth"), **{"duration": DURATION, **kw})
         rig = load_rig(br.rig)
         rec = load_record([str(br.csv)], rig=rig)
+        data = Data(rec)
         with Pool(rec, workers=2) as pool:
-            ladder = climb(Data(rec), Model(rig), max_steps=0, pool=pool)
-        _RUNS[name] = (br, ladder.rungs[-1].diagnosis, expect)
+            dg = climb(data, Model(rig), max_steps=0, pool=pool).rungs[-1].diagnosis
+            said = dg.rig_findings(data, pool)
+        _RUNS[name] = (br, dg, expect, said)
     return _RUNS[name]
 
 
 def check(name, tmp_path_factory):
-    br, dg, expect = run_case(name, tmp_path_factory)
+    br, dg, expect, said = run_case(name, tmp_path_factory)
     v, loc = dg.verdict, dg.localisation
     assert v["missing_effect"] == expect, v
     if expect is None:
         assert loc.faulty == [], loc.summary
         assert all(c.delta_bic > BIC_VERDICT or max(c.fit_gain.values()) < MIN_GAIN
                    for c in dg.candidates)
-        model, fits, free = dg.baseline, dg.comparison.fit_percent, dg.baseline_fit.free
-        std = dg.baseline_fit.std
+        fits = dg.comparison.fit_percent
     else:
         cand = dg.candidate(expect)
         link = EFFECTS[expect].signature.link
@@ -110,11 +103,9 @@ def check(name, tmp_path_factory):
             assert link in loc.faulty, (link, loc.faulty, loc.summary)
         assert cand.signature["present"], cand.signature
         assert v["confidence"] == "high", v
-        model, fits = cand.model, cand.fit_percent
-        free, std = [n for n in model.default_free() if n in dg.baseline_fit.free], {}
+        fits = cand.fit_percent
     for c, floor in br.noise_floor.items():
         assert fits[c] >= floor - FLOOR_MARGIN, (c, fits, br.noise_floor)
-    said = findings(model, free, std)
     assert [f["name"] for f in said if f["off"]] == [], said
     truth = br.truth["constants"]
     for f in said:

@@ -11,7 +11,14 @@ from hypothesis import strategies as st
 from sma_core.identify.compare import fit_percent
 from sma_core.identify.problem import noise_level
 from sma_core.identify.report import clean, write_report
-from sma_core.identify.statistics import bic, cross_correlation, effective_samples, integrated_time, whiteness
+from sma_core.identify.statistics import (
+    bic,
+    cross_correlation,
+    effective_samples,
+    integrated_time,
+    least_squares_covariance,
+    whiteness,
+)
 from sma_core.identify.transform import MIN_BAND, Transform
 from sma_core.model import DEFAULT_FREE, Model
 from sma_core.phase import PhaseTracker
@@ -101,6 +108,46 @@ def test_whiteness_and_cross_correlation_tests():
     x = cross_correlation(leaky, u, 20)
     assert not x["independent"]
     assert x["lags"][np.argmax(np.abs(x["r"]))] == 3
+
+
+def test_the_covariance_keeps_a_trade_between_columns_of_different_units():
+    """Two nearly dependent columns, one 400 times the other's size (an angle gain against a
+    pre-strain): their trade is a real direction with a large variance, not a null one.
+    Without the columns scaled, its singular value is 2e-5 of the largest and a relative
+    cut-off of 1e-4 drops it, giving both a standard deviation 100 times too small."""
+    rng = np.random.default_rng(3)
+    a = rng.standard_normal(2000)
+    J = np.column_stack([400.0 * a, a + 0.003 * rng.standard_normal(2000)])
+    exact = np.linalg.inv(J.T @ J)
+    cov, null = least_squares_covariance(J, 1.0, 1e-4)
+    assert null.shape == (0, 2)
+    assert np.allclose(cov, exact, rtol=1e-8)
+    _, S, _ = np.linalg.svd(J)
+    assert S[1] / S[0] < 1e-4
+    # a column of zeros (a parameter no channel sees) is a null direction; the rest is kept
+    cov, null = least_squares_covariance(np.column_stack([J, np.zeros(2000)]), 1.0, 1e-4)
+    assert np.allclose(np.abs(null), [[0.0, 0.0, 1.0]])
+    assert np.allclose(cov[:2, :2], exact, rtol=1e-8) and cov[2, 2] == 0.0
+
+
+def test_a_rig_constant_just_outside_its_tolerance_is_at_the_edge_not_off():
+    """Off means outside the tolerance by more than twice the record's standard deviation."""
+    from sma_core.identify.rig_prior import findings
+    from sma_core.rig import Rig
+    rig = Rig()
+    s = rig.tolerance("R")
+
+    def said(dev, sd):
+        m = Model(rig=rig).with_parameters({"R": rig.R + dev * s})
+        (f,) = findings(m, ["R"], {"R": sd * s})
+        return f["off"], f["edge"]
+
+    assert said(0.5, 0.01) == (False, False)
+    assert said(1.05, 0.1) == (False, True)       # outside by 0.05, its sd 0.1
+    assert said(-1.5, 0.2) == (True, False)       # outside by 0.5, beyond 2 sd
+    assert said(1.5, 0.3) == (False, True)
+    (f,) = findings(Model(rig=rig).with_parameters({"R": rig.R + 1.05 * s}), ["R"], {})
+    assert f["off"] and not f["edge"]             # no uncertainty: the tolerance alone
 
 
 def test_bic_prefers_the_smaller_model_at_equal_error():

@@ -11,7 +11,10 @@ diagnosis: ``climb(max_steps=0)``). Prints:
 * per confidence level, how many verdicts it was given to and the share of them
   that were right (the confidence a user reads, as a measured frequency);
 * the share of named verdicts whose effect's link failed and whose signature was
-  present, and the mean seconds per diagnosis.
+  present;
+* the rig constants called off by the model the verdict leads to (the bench's
+  truths are all within their tolerances) and those at the edge, and the mean
+  seconds per diagnosis.
 
 Each record's result is one JSON line appended to ``--out`` as soon as it is
 done, so a run cut off goes on where it stopped; ``--report`` prints the tables
@@ -56,11 +59,12 @@ def run_one(case: str, seed: int, duration: float, rig_error: float, workers: in
     rig = load_rig(br.rig)
     rec = load_record([str(br.csv)], rig=rig)
     t0 = time.perf_counter()
+    data = Data(rec)
     with Pool(rec, workers=workers) as pool:
-        ladder = climb(Data(rec), Model(rig), max_steps=0, pool=pool)
-    seconds = time.perf_counter() - t0
-    rung = ladder.rungs[-1]
-    dg = rung.diagnosis
+        ladder = climb(data, Model(rig), max_steps=0, pool=pool)
+        seconds = time.perf_counter() - t0
+        dg = ladder.rungs[-1].diagnosis
+        said = dg.rig_findings(data, pool)
     v = dg.verdict
     named = v.get('missing_effect')
     out = {'case': case, 'seed': s, 'duration': duration, 'rig_error': rig_error,
@@ -69,7 +73,13 @@ def run_one(case: str, seed: int, duration: float, rig_error: float, workers: in
            'baseline_fit': dict(dg.comparison.fit_percent), 'seconds': seconds,
            'top': [{'effect': c.effect, 'delta_bic': c.delta_bic, 'mean_gain': c.mean_gain,
                     'top_gain': c.top_gain,
-                    'signature': bool(c.signature['present'])} for c in dg.candidates[:3]]}
+                    'signature': bool(c.signature['present'])} for c in dg.candidates[:3]],
+           # the rig constants as the verdict's model fits them; every truth is within its
+           # tolerance, so any "off" is false
+           'rig': {f['name']: {'deviation': f['deviation_in_tolerances'],
+                               'truth': (br.truth['constants'][f['name']] - f['rig_file'])
+                               / f['tolerance'], 'std': f['std'] / f['tolerance'],
+                               'off': f['off'], 'edge': f['edge']} for f in said}}
     if named:
         cand = dg.candidate(named)
         link = EFFECTS[named].signature.link
@@ -112,6 +122,14 @@ def report(rows: list[dict]) -> str:
         lines.append(f'named verdicts with their link failing: {sum(links)} of {len(links)}; '
                      f'with the signature present: {sum(r["signature"] for r in named)} of '
                      f'{len(named)}')
+    rig = [r for r in rows if 'rig' in r]
+    if rig:
+        off = [(r['case'], r['seed'], n) for r in rig for n, f in r['rig'].items() if f['off']]
+        edge = sum(f['edge'] for r in rig for f in r['rig'].values())
+        lines.append(f'rig constants called off (every truth is within its tolerance): '
+                     f'{len(off)} of {sum(len(r["rig"]) for r in rig)} in {len(rig)} records'
+                     + (f' ({", ".join(f"{c} {s} {n}" for c, s, n in off)})' if off else '')
+                     + f'; at the edge: {edge}')
     secs = [r['seconds'] for r in rows]
     lines.append(f'diagnosis: {sum(secs) / len(secs):.0f} s per record on average, '
                  f'{sum(secs) / 60:.1f} min in all')

@@ -238,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"missing effect: {v.get('missing_effect') or 'none'}"
               + (f" ({v.get('confidence')} confidence)" if v.get("missing_effect") else ""))
     for finding in report.get("rig_constants", []):
-        if finding["off"]:
+        if finding["off"] or finding.get("edge"):
             print("rig constant " + finding["text"])
     ladder = report.get("ladder", [])
     if len(ladder) > 1:

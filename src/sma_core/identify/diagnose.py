@@ -60,13 +60,14 @@ from ..effects import CANDIDATES, Effect, EffectLike, resolve_effect
 from ..effects.base import phase_offset
 from ..model import Model
 from .compare import Comparison, compare
-from .fit import PHASE_BASE, FitResult, _Objective, _staged_task, _stages_solver, _transform
+from .fit import PHASE_BASE, FitResult, _Objective, _staged_task, _stages_solver, _transform, uncertainty
 from .fit import fit as staged_fit
 from .localise import Localisation, where_it_fails
 from .parallel import Pool, model_spec, worker_data
 from .problem import Data
 from .progress import Batch
 from .progress import Progress as Line
+from .rig_prior import findings
 from .scoring import Scorer
 from .transform import Transform
 
@@ -114,6 +115,9 @@ class Candidate:
     refit: str = ""
     #: the refit's solver outcome (status, converged, message; least_squares.Solution.summary)
     solver: dict = dataclasses.field(default_factory=dict)
+    #: the names ``model`` was fitted over (its own parameters, and the baseline's when jointly
+    #: refitted); :func:`sma_core.identify.fit.uncertainty` gives their uncertainty
+    free: tuple[str, ...] = ()
 
     @property
     def mean_gain(self) -> float:
@@ -146,6 +150,17 @@ class Diagnosis:
             if c.effect == name:
                 return c
         raise KeyError(f"no candidate {name!r}; candidates: {[c.effect for c in self.candidates]}")
+
+    def rig_findings(self, data: Data, pool: Pool | None = None) -> list[dict]:
+        """The rig constants (:func:`sma_core.identify.rig_prior.findings`) as the model the
+        verdict leads to fits them: the named candidate's refit, with its uncertainty at that
+        refit (one Jacobian on ``data``, the record this diagnosis was made on), or on a null
+        verdict the baseline's fit."""
+        named = self.verdict.get("missing_effect")
+        if named is None:
+            return findings(self.baseline, self.baseline_fit.free, self.baseline_fit.std)
+        c = self.candidate(named)
+        return findings(c.model, c.free, uncertainty(data, c.model, c.free, pool=pool).std)
 
 
 def _refit_task(spec, free, anchor, channels, z0, max_nfev):
@@ -418,7 +433,7 @@ def diagnose(data: Data, baseline: FitResult, *, candidates: Sequence[EffectLike
         cand = Candidate(effect=name, model=m, start=label, fit_percent=fp,
                          fit_gain={c: fp[c] - control_fit[c] for c in fp}, bic=b,
                          delta_bic=b - ref["bic0"], k=k, cost=cost, signature=sig, evidence="",
-                         seconds=secs, refit=how, solver=solver)
+                         seconds=secs, refit=how, solver=solver, free=tuple(free))
         cand.evidence = _evidence(name, cand, control_fit)
         scored[name] = cand
         return cand
@@ -429,7 +444,8 @@ def diagnose(data: Data, baseline: FitResult, *, candidates: Sequence[EffectLike
         if cost <= cost0:
             how = ("staged multi-start: thermal, phase (temperature-driven), mechanics, joint"
                    if _needs_staged_fit(e) else "joint: baseline and own parameters")
-            results[name] = (e, label, m_fit, free0 + own, cost, secs0 + secs, how, solver)
+            results[name] = (e, label, m_fit, jobs[1 + order.index(name)][1], cost, secs0 + secs,
+                             how, solver)
         cand = score(name)
         refits.step(f"  {name}: delta BIC {cand.delta_bic:+.1f}, mean fit gain "
                     f"{cand.mean_gain:+.2f} %", name)

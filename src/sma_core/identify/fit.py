@@ -56,11 +56,13 @@ from .parallel import Pool, model_spec, worker_data, worker_model
 from .problem import Data
 from .progress import Batch
 from .rig_prior import RigPrior, residual_weight, rig_prior
+from .statistics import least_squares_covariance
 from .transform import Transform
 
 #: A parameter whose standard deviation exceeds this share of its value is not identifiable.
 UNIDENTIFIABLE_REL_STD = 0.5
-#: Singular values below this share of the largest mark near-null directions of the Jacobian.
+#: Singular values below this share of the largest mark near-null directions of the Jacobian
+#: (its columns scaled to unit norm: :func:`~sma_core.identify.statistics.least_squares_covariance`).
 NULL_DIRECTION = 1e-4
 #: The rig prior's weight (R1) is renewed from the solution's residual while it falls under
 #: this fraction of the one solved with ...
@@ -313,11 +315,7 @@ def _uncertainty(tf: Transform, z: np.ndarray, J: np.ndarray, r: np.ndarray, dat
     D = tf.jacobian(z)
     values = tf.values(z)
     p = np.array([values[nm] for nm in tf.free])
-    U, S, Vt = np.linalg.svd(J, full_matrices=False)
-    S_max = S[0] if S.size else 0.0
-    inv = np.where(S > NULL_DIRECTION * S_max, 1.0 / np.maximum(S, 1e-300) ** 2, 0.0)
-    cov_z = (Vt.T * inv) @ Vt * s2 * tau
-    null = S <= NULL_DIRECTION * S_max
+    cov_z, null = least_squares_covariance(J, s2 * tau, NULL_DIRECTION)
     cov_p = D @ cov_z @ D.T
     std = np.sqrt(np.maximum(np.diag(cov_p), 0.0))
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -325,11 +323,8 @@ def _uncertainty(tf: Transform, z: np.ndarray, J: np.ndarray, r: np.ndarray, dat
     corr = np.where(np.isfinite(corr), corr, 0.0)
     np.fill_diagonal(corr, 1.0)
     in_null = set()
-    for k in np.flatnonzero(null):
-        v = D @ Vt[k]
-        weights = np.abs(v) / (np.abs(p) + 1e-300)
-        weights = np.abs(Vt[k])
-        for j in np.flatnonzero(weights > 0.3):
+    for v in null:
+        for j in np.flatnonzero(np.abs(v) > 0.3):
             in_null.add(tf.free[j])
     identifiable, notes = {}, []
     for j, name in enumerate(tf.free):
@@ -350,6 +345,53 @@ def _uncertainty(tf: Transform, z: np.ndarray, J: np.ndarray, r: np.ndarray, dat
                 notes.append(f"{tf.free[i]} and {tf.free[j]} are correlated ({corr[i, j]:+.3f}): "
                              "the record determines a combination of them better than each")
     return dict(zip(tf.free, std.tolist())), corr, identifiable, notes, tau
+
+
+@dataclasses.dataclass
+class Uncertainty:
+    """What the record says about the free parameters at one model: ``std`` (same units),
+    ``correlation``, ``identifiable`` (name -> bool), ``warnings`` (a sentence per parameter the
+    record does not determine), ``tau`` (the residual's integrated autocorrelation time,
+    samples), ``cost`` (1/2 the sum of squared scaled fit-segment residuals), ``n_residuals`` and
+    ``nfev`` (simulations spent)."""
+
+    std: dict[str, float]
+    correlation: np.ndarray
+    identifiable: dict[str, bool]
+    warnings: list[str]
+    tau: float
+    cost: float
+    n_residuals: int
+    nfev: int
+
+
+def _at(data: Data, model: Model, free: Sequence[str], anchor: float | None, pool: Pool | None,
+        jacobian: bool = True) -> Uncertainty:
+    tf = Transform(model, tuple(free), anchor)
+    obj = _Objective(data, tf, data.channels, False, pool)
+    z = tf.coordinates()
+    r = obj.fun(z)
+    if jacobian and tf.free:
+        std, corr, ident, notes, tau = _uncertainty(tf, z, obj.jac(z), r, data, data.channels)
+    else:
+        std, corr, ident, notes, tau = ({}, np.eye(len(tf.free)), {n: True for n in tf.free}, [],
+                                        1.0)
+    return Uncertainty(std=std, correlation=corr, identifiable=ident, warnings=notes, tau=tau,
+                       cost=0.5 * float(r @ r), n_residuals=int(r.size), nfev=int(obj.nfev))
+
+
+def uncertainty(data: Data, model: Model, free: Sequence[str], *,
+                pool: Pool | None = None) -> Uncertainty:
+    """The uncertainty of ``free`` at ``model`` (taken as the optimum), as :func:`fit` reports
+    it for its result: ``cov(z) = s^2 tau (J^T J)^-1`` on the fit segment of ``data``, the rig
+    constants' prior rows (R1) joining ``J``, mapped to the parameters. One Jacobian: one
+    simulation per free parameter and one at ``model`` (in parallel on ``pool``).
+
+    For a model fitted elsewhere, e.g. a diagnosis candidate's refit
+    (:attr:`sma_core.identify.diagnose.Candidate.free`), which is scored without it."""
+    for name in free:
+        model.index(name)
+    return _at(data, model, tuple(dict.fromkeys(free)), phase_anchor(data, model), pool)
 
 
 def _local_fits(data, tf, cands, chans, forced, pool, nfev=8):
@@ -505,23 +547,17 @@ def fit(data: Data, model: Model, free: Sequence[str] | None = None, *, staged: 
     for name, names, chans, forced, starts in plan:
         run_stage(name, names, chans, forced, starts, batch)
     # final Jacobian for the uncertainty
-    tf = Transform(current, free, anchor)
-    obj = _Objective(data, tf, channels, False, pool)
-    z = tf.coordinates()
-    r = obj.fun(z)
-    if uncertainty:
-        J = obj.jac(z)
-        std, corr, ident, notes, tau = _uncertainty(tf, z, J, r, data, channels)
-    else:
-        std, corr, ident, notes, tau = {}, np.eye(len(free)), {n: True for n in free}, [], 1.0
-    nfev += obj.nfev
+    u = _at(data, current, free, anchor, pool, jacobian=uncertainty)
+    std, corr, ident, notes, tau = u.std, u.correlation, u.identifiable, list(u.warnings), u.tau
+    nfev += u.nfev
+    r_cost, r_size = u.cost, u.n_residuals
     for st in stages:
         if not st["converged"]:
             notes.append(f"the {st['stage']} stage stopped at its budget of {max_nfev} residual "
                          f"evaluations before converging (scipy status {st['status']}: "
                          f"{st['message']}); its parameters are where the budget ended")
     return FitResult(model=current, free=free, std=std, correlation=corr, identifiable=ident,
-                     warnings=notes, stages=stages, cost=0.5 * float(r @ r), n_residuals=r.size,
+                     warnings=notes, stages=stages, cost=r_cost, n_residuals=r_size,
                      seconds=time.perf_counter() - t_start, nfev=nfev, tau=tau)
 
 
@@ -561,5 +597,5 @@ def temperature_driven_fit(data: Data, model: Model, *, pool: Pool | None = None
     return tf.to_model(res.x) if res.cost + res.prior_cost <= cost0 else model
 
 
-__all__ = ["FitResult", "PHASE_STARTS", "default_names", "fit", "phase_anchor", "stage_of",
-           "temperature_driven_fit"]
+__all__ = ["FitResult", "PHASE_STARTS", "Uncertainty", "default_names", "fit", "phase_anchor",
+           "stage_of", "temperature_driven_fit", "uncertainty"]

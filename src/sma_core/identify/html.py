@@ -73,7 +73,9 @@ def _rig_constants(rows: list[dict]) -> list[str]:
            "<th>std</th><th class=l>unit</th><th class=l>finding</th></tr>"]
     for r in rows:
         finding = ("<span class=warn>off: outside its tolerance; measure it again</span>"
-                   if r.get("off") else "<span class=good>within its tolerance</span>")
+                   if r.get("off") else
+                   "at the edge: outside its tolerance by less than its uncertainty"
+                   if r.get("edge") else "<span class=good>within its tolerance</span>")
         out.append(f"<tr><td class=l>{_e(r['name'])}</td><td>{_num(r.get('rig_file'), '{:.5g}')}</td>"
                    f"<td>{_num(r.get('tolerance'), '{:.2g}')}</td>"
                    f"<td>{_num(r.get('fitted'), '{:.5g}')}</td><td>{_num(r.get('std'), '{:.2g}')}</td>"

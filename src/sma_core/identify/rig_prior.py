@@ -19,10 +19,19 @@ where the rig file puts it. Its Jacobian is ``w (dp/dz) / s``.
 A constant whose tolerance is 0 (exact) gets no prior; it is fitted only if
 the user frees it by name.
 
-:func:`findings` says, per fitted rig constant, what the record made of it:
-within its tolerance, or off (``|p - p_0| > s`` with the record's standard
-deviation under ``|p - p_0| / 2``): a finding that names the constant and its
-fitted value, for the user to measure again.
+:func:`findings` says, per fitted rig constant ``p`` with its standard deviation
+``sd``, what the record made of it:
+
+* off: ``|p - p_0| - 2 sd > s``, outside its tolerance by more than twice the
+  record's uncertainty; a finding that names the constant and its fitted value,
+  for the user to measure again;
+* at the edge: ``|p - p_0| > s`` but not off, outside its tolerance by less than
+  the record can tell (a truth just inside the tolerance is fitted just outside
+  it about as often as just inside); said, not called off;
+* within its tolerance otherwise.
+
+Without a standard deviation (a fit without its uncertainty) ``|p - p_0| > s``
+is off.
 """
 
 from __future__ import annotations
@@ -38,7 +47,7 @@ from .transform import Transform
 
 #: A rig constant is "off" when its fit is more than this many tolerances from the rig file ...
 OFF_TOLERANCES = 1.0
-#: ... and the record puts it there with at least this many of its standard deviations.
+#: ... beyond this many of its standard deviations.
 OFF_STDS = 2.0
 
 
@@ -102,16 +111,24 @@ def findings(model, free: Sequence[str], std: dict[str, float]) -> list[dict]:
         p0, s, p = float(getattr(rig, name)), float(rig.tolerance(name)), float(model[name])
         sd = float(std.get(name, math.nan))
         dev = p - p0
-        off = abs(dev) > OFF_TOLERANCES * s and (not math.isfinite(sd) or abs(dev) > OFF_STDS * sd)
+        outside = abs(dev) > OFF_TOLERANCES * s
+        off = outside and abs(dev) - (OFF_STDS * sd if math.isfinite(sd) else 0.0) > OFF_TOLERANCES * s
         unit = model.spec(name).unit
         said = (f"{name}: the rig file says {p0:.4g} +- {s:.2g} {unit}, the record {p:.4g}"
-                + (f" +- {sd:.2g}" if math.isfinite(sd) else "") + f" ({dev / s:+.1f} tolerances)")
-        said += (": off, outside its tolerance; measure it again, or write the fitted value in "
-                 "the rig file" if off else ": within its tolerance")
+                + (f" +- {sd:.2g}" if math.isfinite(sd) else "") + f" ({dev / s:+.2f} tolerances)")
+        if off:
+            said += (": off, outside its tolerance; measure it again, or write the fitted value "
+                     "in the rig file")
+        elif outside:
+            said += (f": at the edge of its tolerance, outside it by less than {OFF_STDS:g} of "
+                     "the record's standard deviations; not called off")
+        else:
+            said += ": within its tolerance"
         narrowed = math.isfinite(sd) and sd < 0.5 * s
         out.append({"name": name, "unit": unit, "rig_file": p0, "tolerance": s, "fitted": p,
                     "std": sd, "deviation_in_tolerances": dev / s, "off": bool(off),
-                    "measured_by_record": bool(narrowed), "text": said})
+                    "edge": bool(outside and not off), "measured_by_record": bool(narrowed),
+                    "text": said})
     return out
 
 

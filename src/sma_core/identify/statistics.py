@@ -72,6 +72,27 @@ def bic(rss: float, n: int, k: int, n_eff: float) -> float:
     return n_eff * math.log(max(rss, 1e-300) / n) + k * math.log(n_eff)
 
 
+def least_squares_covariance(J: np.ndarray, s2_tau: float, null: float = 1e-4):
+    """The least-squares covariance ``cov(z) = s2_tau (J^T J)^-1`` of the coordinates, and the
+    near-null directions of ``J``.
+
+    ``J`` (m x n) is scaled to unit columns first, ``J = K diag(d)``, so that a direction is
+    near-null when the columns are nearly **dependent** (a combination the record does not
+    determine), whatever their units: singular values of ``K`` under ``null`` times the largest.
+    ``cov = s2_tau diag(d)^-1 V diag(1 / S^2) V^T diag(d)^-1`` with the near-null ones left out
+    (their variance is unbounded). Returns ``(cov, directions)``: ``directions`` the near-null
+    right singular vectors of ``K`` (rows, in the scaled coordinates; a zero column is one)."""
+    J = np.asarray(J, dtype=float)
+    d = np.linalg.norm(J, axis=0)
+    d = np.where(d > 0.0, d, 1.0)
+    _, S, Vt = np.linalg.svd(J / d, full_matrices=False)
+    S_max = S[0] if S.size else 0.0
+    kept = S > null * S_max
+    inv = np.where(kept, 1.0 / np.maximum(S, 1e-300) ** 2, 0.0)
+    cov = (Vt.T * inv) @ Vt / np.outer(d, d) * float(s2_tau)
+    return cov, Vt[~kept]
+
+
 def whiteness(e: np.ndarray, max_lag: int, confidence: float = 0.99) -> dict:
     """Residual autocorrelation test, as MATLAB's ``resid``.
 
@@ -114,4 +135,5 @@ def cross_correlation(e: np.ndarray, u: np.ndarray, max_lag: int, confidence: fl
 
 
 __all__ = ["autocorrelation", "bic", "cross_correlation", "effective_samples",
+           "least_squares_covariance",
            "integrated_time", "whiteness"]

@@ -56,7 +56,7 @@ from ..rig import Rig
 from .compare import fit_percent
 from .diagnose import BIC_MARGIN, BIC_VERDICT
 from .least_squares import forward_difference, solve
-from .statistics import integrated_time
+from .statistics import integrated_time, least_squares_covariance
 from .transform import Transform
 
 #: Hooks the wire-test model uses.
@@ -271,7 +271,7 @@ def fit_wire(exp: WireExperiment, effects: Sequence[EffectLike] = (), *, rig: Ri
     r = res.fun
     tau = integrated_time(r)
     s2 = float(r @ r) / max(r.size - J.shape[1], 1)
-    cov = np.linalg.pinv(J.T @ J) * s2 * tau
+    cov, _ = least_squares_covariance(J, s2 * tau)
     D = tf.jacobian(res.x)
     std = dict(zip(tf.free, np.sqrt(np.maximum(np.diag(D @ cov @ D.T), 0.0)).tolist()))
     inside = [fitted.strain(w.T, w.stress) for w in tests]
