@@ -66,8 +66,9 @@ CASES = {
 STUDY = {name: (dict(seed=case_seed(name, 1), rig_error=1.0, duration=40.0,
                      effects=[] if name == "clean" else [name]), None if name == "clean" else name)
          for name in BENCH_CASES}
-#: Where the suite falls short on these records (measured 2026-12-24/25, bench_confusion.py
-#: --seeds 1): not passed off as passing, and a strict xfail fails once they are fixed.
+#: Where the suite falls short on these records (case -> reason): not passed off as passing,
+#: and a strict xfail fails once it is fixed. None since 2026-12-25 (the last three were rig
+#: constants judged without their uncertainty).
 SHORT: dict[str, str] = {}
 _RUNS: dict = {}
 

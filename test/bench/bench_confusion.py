@@ -12,9 +12,9 @@ diagnosis: ``climb(max_steps=0)``). Prints:
   that were right (the confidence a user reads, as a measured frequency);
 * the share of named verdicts whose effect's link failed and whose signature was
   present;
-* the rig constants called off by the model the verdict leads to (the bench's
-  truths are all within their tolerances) and those at the edge, and the mean
-  seconds per diagnosis.
+* the rig constants called off and at the edge by the model the verdict leads to,
+  for truths within their tolerance (``--rig-error`` 1 or under: every one) and
+  outside it, and the mean seconds per diagnosis.
 
 Each record's result is one JSON line appended to ``--out`` as soon as it is
 done, so a run cut off goes on where it stopped; ``--report`` prints the tables
@@ -74,8 +74,7 @@ def run_one(case: str, seed: int, duration: float, rig_error: float, workers: in
            'top': [{'effect': c.effect, 'delta_bic': c.delta_bic, 'mean_gain': c.mean_gain,
                     'top_gain': c.top_gain,
                     'signature': bool(c.signature['present'])} for c in dg.candidates[:3]],
-           # the rig constants as the verdict's model fits them; every truth is within its
-           # tolerance, so any "off" is false
+           # the rig constants as the verdict's model fits them, in tolerances from the file
            'rig': {f['name']: {'deviation': f['deviation_in_tolerances'],
                                'truth': (br.truth['constants'][f['name']] - f['rig_file'])
                                / f['tolerance'], 'std': f['std'] / f['tolerance'],
@@ -122,14 +121,15 @@ def report(rows: list[dict]) -> str:
         lines.append(f'named verdicts with their link failing: {sum(links)} of {len(links)}; '
                      f'with the signature present: {sum(r["signature"] for r in named)} of '
                      f'{len(named)}')
-    rig = [r for r in rows if 'rig' in r]
-    if rig:
-        off = [(r['case'], r['seed'], n) for r in rig for n, f in r['rig'].items() if f['off']]
-        edge = sum(f['edge'] for r in rig for f in r['rig'].values())
-        lines.append(f'rig constants called off (every truth is within its tolerance): '
-                     f'{len(off)} of {sum(len(r["rig"]) for r in rig)} in {len(rig)} records'
-                     + (f' ({", ".join(f"{c} {s} {n}" for c, s, n in off)})' if off else '')
-                     + f'; at the edge: {edge}')
+    rig = [(r, n, f) for r in rows for n, f in r.get('rig', {}).items()]
+    for where, pick in (('within', lambda f: abs(f['truth']) <= 1.0),
+                        ('outside', lambda f: abs(f['truth']) > 1.0)):
+        got = [(r, n, f) for r, n, f in rig if pick(f)]
+        if got:
+            off = [f"{r['case']} {r['seed']} {n}" for r, n, f in got if f['off']]
+            lines.append(f'rig constants whose truth is {where} its tolerance: {len(got)}; called '
+                         f'off {len(off)}, at the edge {sum(f["edge"] for _, _, f in got)}'
+                         + (f' (off: {", ".join(off)})' if off and where == 'within' else ''))
     secs = [r['seconds'] for r in rows]
     lines.append(f'diagnosis: {sum(secs) / len(secs):.0f} s per record on average, '
                  f'{sum(secs) / 60:.1f} min in all')
