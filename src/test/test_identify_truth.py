@@ -42,6 +42,7 @@ from sma_core.identify.diagnose import BIC_VERDICT, MIN_GAIN
 from sma_core.identify.ladder import climb
 from sma_core.identify.parallel import Pool
 from sma_core.identify.problem import Data
+from sma_core.identify.rig_prior import findings
 from sma_core.model import Model
 from sma_core.record import load_record
 from sma_core.rig import load_rig
@@ -127,3 +128,33 @@ def test_the_diagnosis_finds_what_the_bench_holds(name, tmp_path_factory):
     for n in STUDY])
 def test_the_diagnosis_finds_what_the_bench_holds_across_the_catalogue(name, tmp_path_factory):
     check(name, tmp_path_factory)
+
+
+#: Two effects at once (the study): the bench's value -> the suite's parameter that carries it.
+TWO = {"latent_heat": ("delta_H", "latent_heat.delta_H"),
+       "coulomb_friction": ("kinetic", "coulomb_friction.torque")}
+
+
+@pytest.mark.study
+@pytest.mark.timeout(1800)
+def test_two_effects_at_once_are_found_one_after_the_other(tmp_path):
+    """Latent heat and Coulomb friction on one record (seed 33, 40 s, rig off): the ladder adds
+    both, in either order, each rung lowering the BIC, and stops at a null; the last rung is
+    at the noise floor, no rig constant off, each effect's size within 2 % of the bench's."""
+    br = make_record(tmp_path, effects=list(TWO), seed=33, rig_error=1.0, duration=40.0)
+    rig = load_rig(br.rig)
+    rec = load_record([str(br.csv)], rig=rig)
+    data = Data(rec)
+    with Pool(rec, workers=2) as pool:
+        ladder = climb(data, Model(rig), max_steps=2, pool=pool)
+    rungs = ladder.rungs
+    assert sorted(r.added for r in rungs[1:]) == sorted(TWO), [r.added for r in rungs]
+    assert all(b.bic < a.bic for a, b in zip(rungs, rungs[1:])), [r.bic for r in rungs]
+    last = rungs[-1]
+    assert last.diagnosis.verdict["missing_effect"] is None, last.diagnosis.verdict
+    for c, floor in br.noise_floor.items():
+        assert last.fit_percent[c] >= floor - FLOOR_MARGIN, (c, last.fit_percent, br.noise_floor)
+    said = findings(last.fit.model, last.fit.free, last.fit.std)
+    assert [f["name"] for f in said if f["off"]] == [], said
+    for effect, (truth, name) in TWO.items():
+        assert last.fit.model[name] == pytest.approx(br.truth["effects"][effect][truth], rel=0.02)
