@@ -59,6 +59,7 @@ import numpy as np
 from ..effects import CANDIDATES, Effect, EffectLike, resolve_effect
 from ..effects.base import phase_offset
 from ..model import Model
+from ..rig import RIG_KEYS
 from .compare import Comparison, compare
 from .fit import PHASE_BASE, FitResult, _Objective, _staged_task, _stages_solver, _transform, uncertainty
 from .fit import fit as staged_fit
@@ -160,7 +161,11 @@ class Diagnosis:
         if named is None:
             return findings(self.baseline, self.baseline_fit.free, self.baseline_fit.std)
         c = self.candidate(named)
-        return findings(c.model, c.free, uncertainty(data, c.model, c.free, pool=pool).std)
+        # a candidate kept from its screening was fitted over its own parameters only; its rig
+        # constants are the baseline's, judged at its model all the same
+        free = tuple(dict.fromkeys(c.free + tuple(n for n in self.baseline_fit.free
+                                                   if n in RIG_KEYS)))
+        return findings(c.model, free, uncertainty(data, c.model, free, pool=pool).std)
 
 
 def _refit_task(spec, free, anchor, channels, z0, max_nfev):

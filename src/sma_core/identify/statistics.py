@@ -135,5 +135,4 @@ def cross_correlation(e: np.ndarray, u: np.ndarray, max_lag: int, confidence: fl
 
 
 __all__ = ["autocorrelation", "bic", "cross_correlation", "effective_samples",
-           "least_squares_covariance",
-           "integrated_time", "whiteness"]
+           "integrated_time", "least_squares_covariance", "whiteness"]
