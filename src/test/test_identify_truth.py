@@ -28,8 +28,9 @@ Each case asserts, against what the truth allows:
 Cost: a 30 s record and one diagnosis (12 candidates refitted on 2 workers) per
 case: 16 and 15 s in the fresh-clone CI of 2026-12-25 (57 and 71 s on 2026-12-24,
 beside a benchmark on the same 2 cores). The two cases are the situation of every
-user (a nominal rig, clean or with the effect the paper left out); every catalogue effect on the benchmark's first seed is a
-study (``./sma test -m study``), and over several seeds the benchmark
+user (a nominal rig, clean or with the effect the paper left out); every
+catalogue effect on the benchmark's first seed is a study (``./sma test -m
+study``), and over several seeds the benchmark
 test/bench/bench_confusion.py (its numbers in docs/identification.md).
 """
 
