@@ -43,7 +43,6 @@ from sma_core.identify.diagnose import BIC_VERDICT, MIN_GAIN
 from sma_core.identify.ladder import climb
 from sma_core.identify.parallel import Pool
 from sma_core.identify.problem import Data
-from sma_core.identify.rig_prior import findings
 from sma_core.model import Model
 from sma_core.record import load_record
 from sma_core.rig import load_rig
@@ -75,17 +74,24 @@ SHORT: dict[str, str] = {}
 _RUNS: dict = {}
 
 
+def diagnose_record(br, max_steps=0):
+    """The bench's files loaded as a user's, the ladder climbed on them from the rig file's
+    model; the ladder and the rig findings of its last diagnosis's verdict."""
+    rig = load_rig(br.rig)
+    rec = load_record([str(br.csv)], rig=rig)
+    data = Data(rec)
+    with Pool(rec, workers=2) as pool:
+        ladder = climb(data, Model(rig), max_steps=max_steps, pool=pool)
+        said = ladder.rungs[-1].diagnosis.rig_findings(data, pool)
+    return ladder, said
+
+
 def run_case(name, tmp_path_factory):
     if name not in _RUNS:
         kw, expect = {**CASES, **STUDY}[name]
         br = make_record(tmp_path_factory.mktemp("truth"), **{"duration": DURATION, **kw})
-        rig = load_rig(br.rig)
-        rec = load_record([str(br.csv)], rig=rig)
-        data = Data(rec)
-        with Pool(rec, workers=2) as pool:
-            dg = climb(data, Model(rig), max_steps=0, pool=pool).rungs[-1].diagnosis
-            said = dg.rig_findings(data, pool)
-        _RUNS[name] = (br, dg, expect, said)
+        ladder, said = diagnose_record(br)
+        _RUNS[name] = (br, ladder.rungs[-1].diagnosis, expect, said)
     return _RUNS[name]
 
 
@@ -143,11 +149,7 @@ def test_two_effects_at_once_are_found_one_after_the_other(tmp_path):
     both, in either order, each rung lowering the BIC, and stops at a null; the last rung is
     at the noise floor, no rig constant off, each effect's size within 2 % of the bench's."""
     br = make_record(tmp_path, effects=list(TWO), seed=33, rig_error=1.0, duration=40.0)
-    rig = load_rig(br.rig)
-    rec = load_record([str(br.csv)], rig=rig)
-    data = Data(rec)
-    with Pool(rec, workers=2) as pool:
-        ladder = climb(data, Model(rig), max_steps=2, pool=pool)
+    ladder, said = diagnose_record(br, max_steps=2)
     rungs = ladder.rungs
     assert sorted(r.added for r in rungs[1:]) == sorted(TWO), [r.added for r in rungs]
     assert all(b.bic < a.bic for a, b in zip(rungs, rungs[1:])), [r.bic for r in rungs]
@@ -155,7 +157,6 @@ def test_two_effects_at_once_are_found_one_after_the_other(tmp_path):
     assert last.diagnosis.verdict["missing_effect"] is None, last.diagnosis.verdict
     for c, floor in br.noise_floor.items():
         assert last.fit_percent[c] >= floor - FLOOR_MARGIN, (c, last.fit_percent, br.noise_floor)
-    said = findings(last.fit.model, last.fit.free, last.fit.std)
     assert [f["name"] for f in said if f["off"]] == [], said
     for effect, (truth, name) in TWO.items():
         assert last.fit.model[name] == pytest.approx(br.truth["effects"][effect][truth], rel=0.02)

@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from sma_core.identify.compare import fit_percent
 from sma_core.identify.problem import noise_level
 from sma_core.identify.report import clean, write_report
+from sma_core.identify.rig_prior import findings
 from sma_core.identify.statistics import (
     bic,
     cross_correlation,
@@ -22,6 +23,7 @@ from sma_core.identify.statistics import (
 from sma_core.identify.transform import MIN_BAND, Transform
 from sma_core.model import DEFAULT_FREE, Model
 from sma_core.phase import PhaseTracker
+from sma_core.rig import Rig
 
 
 @settings(max_examples=200, deadline=None)
@@ -132,8 +134,6 @@ def test_the_covariance_keeps_a_trade_between_columns_of_different_units():
 
 def test_a_rig_constant_just_outside_its_tolerance_is_at_the_edge_not_off():
     """Off means outside the tolerance by more than twice the record's standard deviation."""
-    from sma_core.identify.rig_prior import findings
-    from sma_core.rig import Rig
     rig = Rig()
     s = rig.tolerance("R")
 
