@@ -81,3 +81,45 @@ def test_a_rival_that_gains_more_held_out_fit_lowers_the_confidence_a_level():
     smaller = cand("thermal_expansion", -230.3, (0.1, 0.0, 0.0))
     unpaid = cand("sensor_offset", -5.0, (5.68, 0.0, 0.0))
     assert _verdict([best, smaller, unpaid], loc("phase"))["confidence"] == "high"
+
+
+def test_the_signature_shape_is_the_share_of_the_error_beyond_the_noise_taken_away():
+    """A constant angle offset is an error everywhere: no regime concentrates it (the
+    regime part of the signature cannot see it), and yet the candidate that reads it takes
+    away all of the error beyond the noise; one that reads a fifth of it takes away
+    1 - 0.8^2 = 36 %, under SHAPE_SHARE: its correction does not have the error's shape, and
+    the regimes do not decide for it (its channel has an error beyond the noise)."""
+    import numpy as np
+
+    from sma_core.effects import resolve_effect
+    from sma_core.identify.compare import compare
+    from sma_core.identify.diagnose import SHAPE_SHARE, signature_check
+    from sma_core.identify.localise import EXCESS_OK, excess_by_channel, where_it_fails
+    from sma_core.identify.problem import Data
+    from sma_core.identify.synthetic import simulated_record
+    from sma_core.model import Model
+    from sma_core.rig import Rig
+
+    offset = 0.01  # rad, ten times the potentiometer's noise
+    effect = resolve_effect("sensor_offset")
+    true = Model(Rig()).with_effects([effect]).with_parameters({"sensor_offset.theta_offset": offset})
+    data = Data(simulated_record(true, duration=10.0, seed=4))
+    base = Model(Rig())
+    control = compare(data, base)
+    loc = where_it_fails(data, base, control)
+    ex = excess_by_channel(control)
+    assert ex["theta"] > 10 * EXCESS_OK and ex["T_a"] < EXCESS_OK / 2, ex
+    conc = [loc.concentration("theta", r) for r in effect.signature.regimes]
+    assert max(c for c in conc if np.isfinite(c)) <= 1.0, conc
+
+    def check(fraction):
+        m = base.with_effects([effect]).with_parameters(
+            {"sensor_offset.theta_offset": fraction * offset})
+        return signature_check(effect, loc, control, compare(data, m))
+
+    whole, fifth = check(1.0), check(0.2)
+    assert whole["excess_explained"]["theta"] > 0.99 and whole["present"], whole
+    assert whole["gain_concentration"] <= 1.0, whole  # present by its shape alone
+    assert abs(fifth["excess_explained"]["theta"] - 0.36) < 0.02, fifth
+    assert fifth["shape"] < SHAPE_SHARE and not fifth["present"], fifth
+    assert "T_a" not in whole["excess_explained"]  # not an error of its channels to take away

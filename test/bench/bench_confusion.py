@@ -73,7 +73,11 @@ def run_one(case: str, seed: int, duration: float, rig_error: float, workers: in
            'baseline_fit': dict(dg.comparison.fit_percent), 'seconds': seconds,
            'top': [{'effect': c.effect, 'delta_bic': c.delta_bic, 'mean_gain': c.mean_gain,
                     'top_gain': c.top_gain,
-                    'signature': bool(c.signature['present'])} for c in dg.candidates[:3]],
+                    'signature': bool(c.signature['present']),
+                    'checks': {k: c.signature[k] for k in (
+                        'link_fails', 'channels_match', 'regimes_tested', 'error_concentration',
+                        'gain_concentration', 'excess_explained', 'shape')}}
+                   for c in dg.candidates[:3]],
            # the rig constants as the verdict's model fits them, in tolerances from the file
            'rig': {f['name']: {'deviation': f['deviation_in_tolerances'],
                                'truth': (br.truth['constants'][f['name']] - f['rig_file'])
@@ -121,6 +125,11 @@ def report(rows: list[dict]) -> str:
         lines.append(f'named verdicts with their link failing: {sum(links)} of {len(links)}; '
                      f'with the signature present: {sum(r["signature"] for r in named)} of '
                      f'{len(named)}')
+    # the signature of the record's own effect and of the others, among the three best
+    mine = [c['signature'] for r in rows for c in r['top'] if c['effect'] == r['case']]
+    other = [c['signature'] for r in rows for c in r['top'] if c['effect'] != r['case']]
+    lines.append(f'signature present among the three best candidates: the true effect {sum(mine)} '
+                 f'of {len(mine)}, any other {sum(other)} of {len(other)}')
     rig = [(r, n, f) for r in rows for n, f in r.get('rig', {}).items()]
     for where, pick in (('within', lambda f: abs(f['truth']) <= 1.0),
                         ('outside', lambda f: abs(f['truth']) > 1.0)):

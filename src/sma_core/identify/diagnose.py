@@ -24,11 +24,15 @@ Each candidate is scored on the held-out segment:
 * its **signature**: whether the control's error has the shape the effect
   says it explains (``Effect.signature``): its link of the causal chain fails
   in the link tests (:mod:`sma_core.identify.localise`; not held against it when
-  the link tests name no link, every link being within their resolution), and
-  the error of its channels gathers in one of its regimes (concentration > 1) or
-  falls most there when it is added (a regime covering more than
-  :data:`INFORMATIVE_REGIME` of the time is not tested: it cannot show a
-  concentration).
+  the link tests name no link, every link being within their resolution), its
+  channels are those whose error falls most, and its correction has the
+  error's shape: it takes away at least :data:`SHAPE_SHARE` of the error beyond
+  the noise (:func:`sma_core.identify.localise.excess`) of one of its channels.
+  Only where none of its channels has an error beyond the noise to take away
+  (an excess under half the link tests' resolution) do its regimes decide: the
+  error gathers in one of them (concentration > 1) or falls most there when it
+  is added (a regime covering more than :data:`INFORMATIVE_REGIME` of the time
+  is not tested: it cannot show a concentration).
 
 Rank: by ``delta_bic``. Verdict: the best candidate when its ``delta_bic`` is
 below :data:`BIC_VERDICT` (very strong evidence on Kass & Raftery's scale) and
@@ -63,7 +67,7 @@ from ..rig import RIG_KEYS
 from .compare import Comparison, compare
 from .fit import PHASE_BASE, FitResult, _Objective, _staged_task, _stages_solver, _transform, uncertainty
 from .fit import fit as staged_fit
-from .localise import Localisation, where_it_fails
+from .localise import EXCESS_OK, Localisation, excess_by_channel, where_it_fails
 from .parallel import Pool, model_spec, worker_data
 from .problem import Data
 from .progress import Batch
@@ -84,6 +88,10 @@ BIC_MARGIN = 10.0
 #: 95 % of the time on the independent bench) holds most of any error, and its concentration
 #: stays near 1 whatever the effect.
 INFORMATIVE_REGIME = 0.75
+#: Share of the baseline's error beyond the noise (in one of the effect's channels) that the
+#: candidate must remove for its correction to have the error's shape (the signature's shape part):
+#: most of it. On the independent bench the true effect removes 0.94-1.00 (seeds 10-11).
+SHAPE_SHARE = 0.8
 #: Residual evaluations of a joint candidate refit (each also costs a Jacobian).
 CANDIDATE_NFEV = 15
 #: Residual evaluations per stage of a candidate's staged multi-start refit.
@@ -330,12 +338,22 @@ def signature_check(effect: Effect, loc: Localisation, control: Comparison,
             if m.mean() > 0:
                 shares.append((float(np.sum(drop[m])) / total) / float(m.mean()))
     gain_conc = float(np.max(shares)) if shares else math.nan
+    # the shape part: the share of the control's error beyond the noise that the candidate's
+    # correction removes, 1 - e_k^2 / e_c^2 (localise.excess), in the effect's channels whose
+    # excess is above half the link tests' resolution; it decides, and the regimes only where
+    # no such channel has an error to take away
+    before, after = excess_by_channel(control), excess_by_channel(cand)
+    explained = {c: 1.0 - (after[c] / before[c]) ** 2 for c in chans
+                 if math.isfinite(before[c]) and math.isfinite(after[c]) and before[c] > EXCESS_OK / 2}
+    shape = max(explained.values(), default=math.nan)
+    where = (not regimes or (math.isfinite(conc) and conc > 1.0)
+             or (math.isfinite(gain_conc) and gain_conc > 1.0))
     present = (link_ok is not False) and chan_ok and (
-        not regimes or (math.isfinite(conc) and conc > 1.0)
-        or (math.isfinite(gain_conc) and gain_conc > 1.0))
+        shape >= SHAPE_SHARE if math.isfinite(shape) else where)
     return {"link": sig.link, "link_fails": link_ok, "channels": chans, "regimes": list(sig.regimes),
             "regimes_tested": regimes,
             "error_concentration": conc, "gain_concentration": gain_conc,
+            "excess_explained": explained, "shape": shape,
             "relative_error_drop": rel, "channels_match": chan_ok, "present": bool(present),
             "text": sig.text}
 
@@ -349,6 +367,10 @@ def _evidence(name: str, cand: Candidate, control_fit: dict[str, float]) -> str:
         parts.append(f"the baseline's {'/'.join(s['channels']) or 'output'} error is "
                      f"{s['error_concentration']:.2f}x concentrated in "
                      f"{'/'.join(s['regimes'])} (signature: {s['link']} link)")
+    if s.get("excess_explained"):
+        ch = max(s["excess_explained"], key=s["excess_explained"].get)
+        parts.append(f"it takes away {s['excess_explained'][ch]:.0%} of the baseline's {ch} "
+                     "error beyond the noise")
     parts.append("signature present" if s["present"] else "signature not present")
     return "; ".join(parts) + "."
 

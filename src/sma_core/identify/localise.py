@@ -81,6 +81,15 @@ def excess(fit_pct: float, noise: float, scale: float) -> float:
     return math.sqrt(max(u * u - n * n, 0.0))
 
 
+def excess_by_channel(comp: Comparison) -> dict[str, float]:
+    """:func:`excess` of each channel of a comparison on its held-out segment."""
+    out = {}
+    for c in comp.channels:
+        y, _ = comp.series(c)
+        out[c] = excess(comp.fit_percent[c], comp.data.noise[c], float(y.std()))
+    return out
+
+
 @dataclasses.dataclass
 class Localisation:
     """Result of :func:`where_it_fails` (see the module docstring).
@@ -210,7 +219,7 @@ def where_it_fails(data: Data, model: Model, comparison: Comparison | None = Non
     comp = comparison if comparison is not None else compare(data, model)
     fits = comp.fit_percent
     scale_held = {c: float(np.std(comp.series(c)[0])) for c in comp.channels}
-    ex = {c: excess(fits[c], data.noise[c], scale_held[c]) for c in comp.channels}
+    ex = excess_by_channel(comp)
     mech = [c for c in comp.channels if c in ("theta", "torque")]
     temps = [c for c in comp.channels if c in ("T_a", "T_b")]
     links: list[dict] = []

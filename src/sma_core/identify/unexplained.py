@@ -33,7 +33,7 @@ from collections.abc import Callable
 
 from ..effects import resolve_effect
 from .ladder import Ladder
-from .localise import EXCESS_OK
+from .localise import EXCESS_OK, excess_by_channel
 from .problem import Data
 from .terms import DOWNSTREAM_LINKS, THERMAL_LINKS
 
@@ -41,17 +41,6 @@ from .terms import DOWNSTREAM_LINKS, THERMAL_LINKS
 NOT_WHITE = 0.2
 
 Progress = Callable[[str], None]
-
-
-def _excess_by_channel(dg) -> dict[str, float]:
-    from .localise import excess
-    comp = dg.comparison
-    data = comp.data
-    out = {}
-    for c in comp.channels:
-        y, _ = comp.series(c)
-        out[c] = excess(comp.fit_percent[c], data.noise[c], float(y.std()))
-    return out
 
 
 def assess(ladder: Ladder) -> dict:
@@ -67,7 +56,7 @@ def assess(ladder: Ladder) -> dict:
                            "limit, not at the end of the catalogue")}
     loc = dg.localisation
     fits = dg.comparison.fit_percent
-    ex = _excess_by_channel(dg)
+    ex = excess_by_channel(dg.comparison)
     faulty = list(loc.faulty)
     groups: list[str] = []
     if set(faulty) & set(THERMAL_LINKS):
