@@ -11,7 +11,9 @@ diagnosis: ``climb(max_steps=0)``). Prints:
 * per confidence level, how many verdicts it was given to and the share of them
   that were right (the confidence a user reads, as a measured frequency);
 * the share of named verdicts whose effect's link failed and whose signature was
-  present;
+  present, and how often the signature is present among each record's three best
+  candidates for the record's true effect and for any other (each candidate's signature
+  checks are stored, so another rule can be recounted from the file);
 * the rig constants called off and at the edge by the model the verdict leads to,
   for truths within their tolerance (``--rig-error`` 1 or under: every one) and
   outside it, and the mean seconds per diagnosis.
