@@ -428,13 +428,16 @@ def test_the_loop_is_timed_from_outside_with_no_instrumentation_in_the_node(tmp_
     assert 0.0 < r['cpu_share'] < 2.0
     assert (tmp_path / 'states_events' / 'metadata.yaml').is_file()
     # Computed on arrival (trigger:=sample): a period reuses a sample only when the watchdog
-    # computed, 2.5 periods or more after the previous one; a free timer repeats at ~1 period.
+    # computed, 2.5 periods or more after the previous one by the node's steady clock; a free
+    # timer repeats at ~1 period. The stamps are read beside that clock, not at it (two reads),
+    # so a preemption between them shifts a stamp: at load 3-4 one repeat came 2.2 periods
+    # after its predecessor (2026-12-25). Halfway between the two, 1.75, tells them apart.
     with np.load(tmp_path / 'timing_events.npz') as z:
         t, q = z['times_s'], z['sample_sequence']
     repeat = np.flatnonzero(np.diff(q) == 0) + 1
     print(f"samples: {r['samples']}; latency: {r['command_latency']}")
     assert r['samples']['periods'] == t.size and r['samples']['backwards'] == 0
-    assert np.all(t[repeat] - t[repeat - 1] > 2.4 * 0.002), np.diff(t)[repeat - 1]
+    assert np.all(t[repeat] - t[repeat - 1] > 1.75 * 0.002), np.diff(t)[repeat - 1]
     # The plant measured every command's latency: each named the sample it answered.
     lat = r['command_latency']
     assert lat['naming_no_sample'] == 0 and lat['commands'] > 0.9 * t.size
