@@ -30,8 +30,9 @@ Fixtures:
   It returns a ``subprocess.Popen`` (a ``LoggedPopen``) in a process group of
   its own, its stdout and stderr going to a log file (``proc.log_path``,
   ``proc.read_log()``, ``proc.wait_for_log(pattern, timeout)``). At teardown the
-  whole group gets SIGINT, then SIGTERM, then SIGKILL; when the test failed, the
-  tail of each log is printed so it shows in pytest's report.
+  whole group gets SIGINT, then SIGTERM, then SIGKILL (every process the test started at
+  once, ``stop_all``, so their shutdowns overlap); when the test failed, the tail of each
+  log is printed so it shows in pytest's report.
 - ``workspace_root``: the repository root as a ``pathlib.Path``.
 - ``favour``: ``favour(proc)`` raises a just-started process's scheduling priority
   (nice -10, its threads inherit it; left as it is where the OS refuses). For the
@@ -171,23 +172,40 @@ class LoggedPopen(subprocess.Popen):
 
     def stop(self, timeout=5.0):
         """Stop the process group: SIGINT, then SIGTERM, then SIGKILL. Returns the exit code."""
-        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
-            if self.poll() is not None:
-                break
+        stop_all([self], timeout)
+        return self.returncode
+
+
+#: The escalation of ``stop_all``: each signal, then how long to wait for the exit.
+_STOP_STEPS = ((signal.SIGINT, None), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0))
+
+
+def stop_all(procs, timeout=5.0):
+    """Stop several process groups together, each as ``LoggedPopen.stop`` does one (SIGINT,
+    ``timeout`` s for it to exit, then SIGTERM, 3 s, then SIGKILL): every live group gets
+    each signal at once, so they shut down side by side, not one after the other."""
+    procs = list(procs)
+    for sig, wait in _STOP_STEPS:
+        alive = [p for p in procs if p.poll() is None]
+        for proc in list(alive):
             try:
-                os.killpg(self.pid, sig)
+                os.killpg(proc.pid, sig)
             except ProcessLookupError:
-                break
+                alive.remove(proc)
+        deadline = time.monotonic() + (timeout if wait is None else wait)
+        for proc in alive:
             try:
-                self.wait(wait)
+                proc.wait(max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
-                continue
-        # Children left behind in the group (e.g. a node's helpers) go too.
+                pass
+    # Children left behind in a group (e.g. a node's helpers) go too.
+    for proc in procs:
         try:
-            os.killpg(self.pid, signal.SIGKILL)
+            os.killpg(proc.pid, signal.SIGKILL)
         except (ProcessLookupError, PermissionError):
             pass
-        return self.wait()
+    for proc in procs:
+        proc.wait()
 
 
 #: Nice value of a favoured process (see ``favour``).
@@ -268,8 +286,7 @@ def start_executable(request, ros_env, tmp_path):
 
     yield start
 
-    for proc in started:
-        proc.stop()
+    stop_all(started)   # side by side: the nodes' shutdowns overlap
     failed = any(getattr(getattr(request.node, f'rep_{when}', None), 'failed', False)
                  for when in ('setup', 'call'))
     if failed:
