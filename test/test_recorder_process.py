@@ -21,6 +21,9 @@ pytestmark = pytest.mark.ros
 
 HERE = Path(__file__).resolve().parent
 RATE = 500.0
+#: Seconds of the sine the command source plays in the closed-loop test (it was 8 s; 4 s is
+#: 2000 samples, four 1 s chunks of the bag, two periods of the 0.5 Hz sine).
+LOOP_SECONDS = 4.0
 
 
 def _publish(ros_env, count, cwd, *extra):
@@ -71,8 +74,9 @@ def _check_finalised(bag, published):
 def test_records_every_sample_and_sigint_finalises(start_executable, ros_env, tmp_path):
     bag = tmp_path / 'bag_sigint'
     rec_proc = _start_recorder(start_executable, bag)
-    published, first_ns, last_ns = _publish(ros_env, 5000, tmp_path)   # ~10 s at 500 Hz
-    assert published == 5000
+    # 5 s at 500 Hz: five of the recorder's 1 s chunks (it was 10 s)
+    published, first_ns, last_ns = _publish(ros_env, 2500, tmp_path)
+    assert published == 2500
     assert _signal_and_wait(rec_proc, signal.SIGINT) == 0
     rec = _check_finalised(bag, published)
     assert rec.meta['t0_ns'] == first_ns
@@ -270,13 +274,13 @@ def test_records_the_simulated_plant_in_closed_loop(start_executable, tmp_path):
     try:
         # ... and once this reader hears the plant too: its discovery can also take seconds
         # (a fresh-clone CI run, 2026-12-24: the reader's first sample came 6.7 s into the
-        # plant's run, so it heard 1 287 samples of the 8 s profile)
+        # plant's run, so it heard 1 287 samples of the then 8 s profile)
         deadline = time.monotonic() + 60
         while not got:
             assert time.monotonic() < deadline, 'the reader never heard the plant'
             time.sleep(0.05)
         source = start_executable('sma_control', 'command_source', '--ros-args',
-                                  '-p', 'profile:=sine', '-p', 'duration:=8.0',
+                                  '-p', 'profile:=sine', '-p', f'duration:={LOOP_SECONDS}',
                                   '-p', 'amplitude:=3.0', '-p', 'frequency:=0.5')
         assert source.wait(120) == 0, source.read_log()
     finally:
@@ -291,7 +295,7 @@ def test_records_the_simulated_plant_in_closed_loop(start_executable, tmp_path):
     assert len(rec.segments) == 1, 'plant stamps are exactly periodic: no gap'
     assert rec.sample_period == pytest.approx(1 / RATE, rel=1e-6)
     copy = np.array(got)
-    assert len(copy) >= 0.5 * 8.0 * RATE
+    assert len(copy) >= 0.5 * LOOP_SECONDS * RATE
     k = np.searchsorted(seq, copy[:, 0].astype(np.int64))
     assert np.array_equal(seq[k], copy[:, 0].astype(np.int64))
     assert np.array_equal(rec['theta'][k], copy[:, 1])

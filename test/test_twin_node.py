@@ -25,6 +25,9 @@ from test_recorder_process import _start_recorder
 
 pytestmark = pytest.mark.ros
 
+#: Seconds of random steps the plant is driven with: 2000 samples at 500 Hz, twice the 1000
+#: predictions and four times the 500-sample free run the checks below need (it was 8 s).
+PROFILE_SECONDS = 4.0
 TOPICS = ('[sma/sample,sma/command,sma/rig,sma/twin/state,sma/twin/joint_states,'
           'sma/twin/fit_percent,/diagnostics]')
 
@@ -49,7 +52,7 @@ def test_twin_predicts_every_sample_as_simulate_does(start_executable, tmp_path)
     twin.wait_for_log(r'twin of baseline', timeout=120)
     rec_proc.wait_for_log(r'first message on /sma/twin/state', timeout=120)
     source = start_executable('sma_control', 'command_source', '--ros-args',
-                              '-p', 'profile:=random_steps', '-p', 'duration:=8.0')
+                              '-p', 'profile:=random_steps', '-p', f'duration:={PROFILE_SECONDS}')
     assert source.wait(180) == 0, source.read_log()
     twin.send_signal(signal.SIGINT)
     assert twin.wait(30) == 0
