@@ -11,6 +11,10 @@ jitter; a late tick delays publication, never a stamp), prints
 at which the last sample was actually published, later than its stamp when the
 machine is loaded), keeps spinning ``--linger`` s so
 reliable delivery can finish, then exits 0.
+
+``--go-on-stdin``: once its subscribers are matched, wait for a line on stdin before
+publishing, so a test can start this process (its seconds of start-up) while it starts
+the node it publishes to, and let it publish once that node is ready.
 """
 
 import argparse
@@ -37,6 +41,8 @@ def main() -> int:
     ap.add_argument('--wait', type=float, default=30.0)
     ap.add_argument('--subscribers', type=int, default=1,
                     help='wait until this many subscriptions are matched')
+    ap.add_argument('--go-on-stdin', action='store_true',
+                    help='then wait for a line on stdin before publishing')
     args = ap.parse_args()
     rclpy.init()
     node = rclpy.create_node('sample_publisher')
@@ -52,6 +58,8 @@ def main() -> int:
             return 2
         rclpy.spin_once(node, timeout_sec=0.05)
     time.sleep(0.5)  # let the match settle on both sides
+    if args.go_on_stdin:
+        sys.stdin.readline()
     state = {'k': 0, 'first': None, 'last': None, 'sent': None}
 
     def tick():

@@ -220,34 +220,57 @@ def _stamp(msg):
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
-def _run_publisher(ros_env, count):
-    """test/sample_publisher.py in its own process: ``count`` samples at 500 Hz; (first stamp,
-    last stamp, system time the last was sent) s: on a loaded machine the last is sent
-    after its stamp, and only then do the samples stop.
+@pytest.fixture
+def publishers(ros_env):
+    """``publishers(count)``: test/sample_publisher.py started now in its own process, gated
+    (``--go-on-stdin``), so its seconds of start-up overlap the controller's; ``_run_publisher``
+    lets it publish. Killed at teardown if still running."""
+    started = []
 
-    It starts once both readers of /sma/sample, this test's probe and the controller, are
-    matched: the samples are volatile, so a reader matched late misses the first of them
-    (in a CI run the controller matched after the probe's match and the 0.5 s settle, and
-    saw none of the first run)."""
-    out = subprocess.run([sys.executable, str(HERE / 'sample_publisher.py'), '--count', str(count),
-                          '--linger', '0.2', '--subscribers', '2'], env=ros_env,
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stdout + out.stderr
-    _, n, first, last, sent = out.stdout.split()[-5:]
-    assert int(n) == count
+    def start(count):
+        proc = subprocess.Popen([sys.executable, str(HERE / 'sample_publisher.py'), '--count',
+                                 str(count), '--linger', '0.2', '--subscribers', '2',
+                                 '--go-on-stdin'], env=ros_env, stdin=subprocess.PIPE,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        proc.count = count
+        started.append(proc)
+        return proc
+
+    yield start
+    for proc in started:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def _run_publisher(pub):
+    """Let a gated publisher (fixture ``publishers``) publish its ``count`` samples at 500 Hz;
+    (first stamp, last stamp, system time the last was sent) s: on a loaded machine the last
+    is sent after its stamp, and only then do the samples stop.
+
+    It publishes once both readers of /sma/sample, this test's probe and the controller, are
+    matched, and once it is let: the samples are volatile, so a reader matched late misses
+    the first of them (in a CI run the controller matched after the probe's match and the
+    0.5 s settle, and saw none of the first run)."""
+    out, err = pub.communicate('go\n', timeout=120)
+    assert pub.returncode == 0, out + err
+    _, n, first, last, sent = out.split()[-5:]
+    assert int(n) == pub.count
     return int(first) * 1e-9, int(last) * 1e-9, int(sent) * 1e-9
 
 
 def test_stale_and_invalid_samples_put_the_output_in_the_safe_state(start_executable, probe,
-                                                                      ros_env):
+                                                                      publishers):
+    # both sample runs' publishers start up beside the controller, each gated until its turn
+    runs = [publishers(1000), publishers(1000)]   # 2 s of samples each
     ctrl = start_executable('sma_control', 'controller', '--ros-args', '-p', 'law:=smc',
                             '-p', 'rig:=default', '-p', 'reference.kind:=sine',
                             '-p', f'reference.amplitude:={AMPLITUDE}')
     ctrl.wait_for_log(r'control at 500 Hz', timeout=60)
     probe.wait_matched(30)
-    first1, last1, sent1 = _run_publisher(ros_env, 1000)  # 2 s of samples, then they stop
+    first1, last1, sent1 = _run_publisher(runs[0])  # 2 s of samples, then they stop
     time.sleep(0.5)
-    first2, last2, _ = _run_publisher(ros_env, 1000)      # and come back (seconds later)
+    first2, last2, _ = _run_publisher(runs[1])      # and come back (0.5 s later)
     time.sleep(0.5)
     limit = 25 * 0.002                                  # stale_periods (default) x period
     states = [m for _, m in probe.snapshot(probe.states)]

@@ -26,14 +26,36 @@ RATE = 500.0
 LOOP_SECONDS = 4.0
 
 
-def _publish(ros_env, count, cwd, *extra):
-    """Run the test publisher to the end; returns how many it published."""
-    out = subprocess.run([sys.executable, str(HERE / 'sample_publisher.py'), '--count', str(count),
-                          '--rate', str(RATE), *extra], env=ros_env, cwd=cwd,
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stdout + out.stderr
-    m = re.search(r'published (\d+) (\d+) (\d+)', out.stdout)
-    assert m, out.stdout
+@pytest.fixture
+def publisher(ros_env, tmp_path):
+    """``publisher(count, *extra)``: the test publisher started now, gated (``--go-on-stdin``):
+    it starts up and waits for the recorder while the test starts the recorder, and
+    publishes only once ``_publish`` lets it (after the recorder says it is recording).
+    Killed at teardown if still running."""
+    started = []
+
+    def start(count, *extra, stdout=subprocess.PIPE, stderr=subprocess.PIPE):
+        proc = subprocess.Popen([sys.executable, str(HERE / 'sample_publisher.py'), '--count',
+                                 str(count), '--rate', str(RATE), '--go-on-stdin', *extra],
+                                env=ros_env, cwd=tmp_path, stdin=subprocess.PIPE,
+                                stdout=stdout, stderr=stderr, text=True)
+        started.append(proc)
+        return proc
+
+    yield start
+    for proc in started:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def _publish(pub):
+    """Let a gated publisher (fixture ``publisher``) publish and run to the end; returns how
+    many it published and its first and last stamps."""
+    out, err = pub.communicate('go\n', timeout=120)
+    assert pub.returncode == 0, out + err
+    m = re.search(r'published (\d+) (\d+) (\d+)', out)
+    assert m, out
     return int(m.group(1)), int(m.group(2)), int(m.group(3))
 
 
@@ -71,11 +93,11 @@ def _check_finalised(bag, published):
     return rec
 
 
-def test_records_every_sample_and_sigint_finalises(start_executable, ros_env, tmp_path):
+def test_records_every_sample_and_sigint_finalises(start_executable, publisher, tmp_path):
     bag = tmp_path / 'bag_sigint'
+    pub = publisher(2500)   # 5 s at 500 Hz: five of the recorder's 1 s chunks (it was 10 s)
     rec_proc = _start_recorder(start_executable, bag)
-    # 5 s at 500 Hz: five of the recorder's 1 s chunks (it was 10 s)
-    published, first_ns, last_ns = _publish(ros_env, 2500, tmp_path)
+    published, first_ns, last_ns = _publish(pub)
     assert published == 2500
     assert _signal_and_wait(rec_proc, signal.SIGINT) == 0
     rec = _check_finalised(bag, published)
@@ -84,15 +106,16 @@ def test_records_every_sample_and_sigint_finalises(start_executable, ros_env, tm
     assert 'dropped 0' in rec_proc.read_log()
 
 
-def test_sigterm_finalises(start_executable, ros_env, tmp_path):
+def test_sigterm_finalises(start_executable, publisher, tmp_path):
     bag = tmp_path / 'bag_sigterm'
+    pub = publisher(1000, '--linger', '0.5')
     rec_proc = _start_recorder(start_executable, bag)
-    published, _, _ = _publish(ros_env, 1000, tmp_path, '--linger', '0.5')
+    published, _, _ = _publish(pub)
     assert _signal_and_wait(rec_proc, signal.SIGTERM) == 0
     _check_finalised(bag, published)
 
 
-def test_sigkill_keeps_completed_chunks(start_executable, ros_env, tmp_path, favour):
+def test_sigkill_keeps_completed_chunks(start_executable, publisher, tmp_path, favour):
     """Kill the recorder mid-stream: what survives is an exact prefix and ends
     no more than one chunk (1 s) plus delivery slack before the kill. The recorder and the
     publisher run favoured (conftest ``favour``): at load 11 and nice 0 the writer fell
@@ -100,20 +123,16 @@ def test_sigkill_keeps_completed_chunks(start_executable, ros_env, tmp_path, fav
     from sma_core.bag import bag_message_counts
     from sma_core.bag import read_bag
     bag = tmp_path / 'bag_sigkill'
+    pub = favour(publisher(4000, '--linger', '0.5', stderr=subprocess.STDOUT))
     rec_proc = favour(_start_recorder(start_executable, bag, 'chunk_seconds:=1.0'))
-    pub = favour(subprocess.Popen([sys.executable, str(HERE / 'sample_publisher.py'), '--count', '4000',
-                            '--rate', str(RATE), '--linger', '0.5'], env=ros_env, cwd=tmp_path,
-                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
-    try:
-        rec_proc.wait_for_log(r'/sma/sample [1-9]\d{3}', timeout=60)   # >= 1000 written
-        time.sleep(1.5)
-        kill_ns = time.time_ns()
-        rec_proc.send_signal(signal.SIGKILL)
-        rec_proc.wait(10)
-        out, _ = pub.communicate(timeout=60)
-    finally:
-        if pub.poll() is None:
-            pub.kill()
+    pub.stdin.write('go\n')
+    pub.stdin.flush()
+    rec_proc.wait_for_log(r'/sma/sample [1-9]\d{3}', timeout=60)   # >= 1000 written
+    time.sleep(1.5)
+    kill_ns = time.time_ns()
+    rec_proc.send_signal(signal.SIGKILL)
+    rec_proc.wait(10)
+    out, _ = pub.communicate(timeout=60)
     assert 'published 4000' in out, out
     assert not (bag / 'metadata.yaml').exists()
     with pytest.warns(Warning):
@@ -128,13 +147,14 @@ def test_sigkill_keeps_completed_chunks(start_executable, ros_env, tmp_path, fav
     assert bag_message_counts(bag)['/sma/sample'] == n
 
 
-def test_sigkill_after_idle_loses_nothing(start_executable, ros_env, tmp_path):
+def test_sigkill_after_idle_loses_nothing(start_executable, publisher, tmp_path):
     """With no message for a chunk's time the writer puts the pending chunk on
     disk, so a recorder killed after the stream stopped loses nothing."""
     from sma_core.bag import read_bag
     bag = tmp_path / 'bag_idle'
+    pub = publisher(1500, '--linger', '2.5')
     rec_proc = _start_recorder(start_executable, bag, 'chunk_seconds:=1.0')
-    published, _, _ = _publish(ros_env, 1500, tmp_path, '--linger', '2.5')
+    published, _, _ = _publish(pub)
     rec_proc.send_signal(signal.SIGKILL)
     rec_proc.wait(10)
     with pytest.warns(Warning):
@@ -206,14 +226,17 @@ def call(srv, name, req, timeout=120):
 SERVICE_CLIENT = CLIENT_PRELUDE + r"""
 import subprocess, sys, time
 from sma_msgs.srv import StartRecording, StopRecording
+# the publisher starts up beside the service calls; it publishes once the recording started
+pub = subprocess.Popen([sys.executable, sys.argv[1], '--count', '800', '--rate', '500',
+                        '--linger', '0.5', '--go-on-stdin'], stdin=subprocess.PIPE,
+                       stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 r = call(StartRecording, '/recorder/start', StartRecording.Request())
 assert r.success, r.message
 r2 = call(StartRecording, '/recorder/start', StartRecording.Request())
 print(f'start_again={r2.success} {r2.message}')
-pub = subprocess.run([sys.executable, sys.argv[1], '--count', '800', '--rate', '500', '--linger', '0.5'],
-                     capture_output=True, text=True, timeout=60)
-print(pub.stdout.strip())
-samples = int(pub.stdout.split()[1])
+pub_out, _ = pub.communicate('go\n', timeout=60)
+print(pub_out.strip())
+samples = int(pub_out.split()[1])
 s = call(StopRecording, '/recorder/stop', StopRecording.Request())
 print(f'stop_success={s.success}'); print(f'path={s.path}'); print(f'csv_path={s.csv_path}')
 print(f'messages={s.messages}'); print(f'dropped={s.dropped}'); print(f'samples={samples}')
