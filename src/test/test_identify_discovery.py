@@ -23,7 +23,9 @@ Cost: the module's six tests took about 70 s on a quiet 2-core machine (2026-12-
 per hidden effect, a 30 s bench record, one staged fit, the library's sensitivities,
 one or two confirmation refits; the library's kernel compiles once per machine); at
 load 18-24 (2026-12-18, a slower kernel) the Coulomb case and the design test passed
-pytest's 600 s, hence the explicit 1500 s limits.
+pytest's 600 s, hence the explicit 1500 s limits. The latent heat case is a study
+(``./sma test -m study``): test_identify_discovery_cli's end-to-end run is that case on
+another record of the bench, with the same checks (``COVERED``).
 """
 
 
@@ -81,8 +83,16 @@ def run_case(name, tmp_path_factory):
     return _RUNS[name]
 
 
+#: Cases whose claim a default test already makes on another record: latent heat is
+#: test_identify_discovery_cli's end-to-end run (latent heat on, the whole catalogue withheld,
+#: seed 6, 24 s), held there to the same verdict, form, floor and delta-BIC checks.
+COVERED = {"latent_heat": "test_identify_discovery_cli::"
+                          "test_diagnose_writes_discovery_and_experiment_that_the_suite_can_use"}
+
+
 @pytest.mark.timeout(1500)
-@pytest.mark.parametrize("name", list(CASES))
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.study) if n in COVERED else n
+                                  for n in CASES])
 def test_a_withheld_effect_is_not_in_the_catalogue_and_discovery_finds_its_form(
         name, tmp_path_factory):
     br, data, ladder, beyond, _ = run_case(name, tmp_path_factory)

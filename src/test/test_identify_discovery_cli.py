@@ -5,7 +5,11 @@ run on a record of the independent bench (latent heat on, the whole catalogue
 withheld) writes report.json with the spec's ``discovery`` and ``experiment``
 sections, the effect file it names loads as ``--effects file.py:Class``, the
 profile it names is a ``t,u`` CSV that ``sma-experiment profile`` plays, and
-the HTML page shows both sections.
+the HTML page shows both sections. The discovery itself is held to what
+test_identify_discovery holds its cases to (the heat link named, the term of latent
+heat's form found, the held-out fit within FLOOR_MARGIN of the bench's noise floor on
+T_a and T_b, delta BIC below -10): this run is that test's latent heat case, through
+the command line (which is why that case is a study).
 """
 
 import json
@@ -18,6 +22,9 @@ from sma_core.cli import identify as identify_cli
 from sma_core.effects import EFFECTS, resolve_effect
 from sma_core.experiments.profile import load_profile
 from sma_core.record import load_record
+
+#: Held-out fit within this many points of the noise floor (test_identify_discovery's bar).
+FLOOR_MARGIN = 0.2
 
 
 @pytest.fixture(scope="module")
@@ -60,10 +67,17 @@ def test_diagnose_writes_discovery_and_experiment_that_the_suite_can_use(bench, 
     rep = json.loads((out / "report.json").read_text())
     v = rep["verdict"]
     assert v["missing_effect"] is None and v["not_in_catalogue"] is True and v["link"]
+    assert "heat" in v["links"], v
     d = rep["discovery"]
     for key in ("link", "terms", "fit_percent", "delta_bic", "effect_file"):
         assert key in d
     assert d["survived"] and d["terms"][0]["unit"] and d["terms"][0]["coefficient"] is not None
+    forms = " ".join(t["known_as"] or "" for t in d["terms"])
+    assert "latent heat" in forms, (forms, [t["key"] for t in d["terms"]])
+    for c in ("T_a", "T_b"):
+        assert d["fit_percent"][c] >= bench.noise_floor[c] - FLOOR_MARGIN, (c, d["fit_percent"],
+                                                                          bench.noise_floor)
+    assert d["delta_bic"] < -10
     eff = resolve_effect(str(out / d["effect_spec"]))
     assert eff.name == d["effect_name"]
     x = rep["experiment"]
