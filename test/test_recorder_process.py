@@ -30,7 +30,7 @@ LOOP_SECONDS = 4.0
 def publisher(ros_env, tmp_path):
     """``publisher(count, *extra)``: the test publisher started now, gated (``--go-on-stdin``):
     it starts up and waits for the recorder while the test starts the recorder, and
-    publishes only once ``_publish`` lets it (after the recorder says it is recording).
+    publishes only once ``_go`` lets it (after the recorder says it is recording).
     Killed at teardown if still running."""
     started = []
 
@@ -49,14 +49,28 @@ def publisher(ros_env, tmp_path):
             proc.wait()
 
 
-def _publish(pub):
+def _published(out):
+    m = re.search(r'published (\d+) (\d+) (\d+)', out)
+    assert m, out
+    return int(m.group(1)), int(m.group(2)), int(m.group(3))
+
+
+def _go(pub):
     """Let a gated publisher (fixture ``publisher``) publish and run to the end; returns how
     many it published and its first and last stamps."""
     out, err = pub.communicate('go\n', timeout=120)
     assert pub.returncode == 0, out + err
-    m = re.search(r'published (\d+) (\d+) (\d+)', out)
-    assert m, out
-    return int(m.group(1)), int(m.group(2)), int(m.group(3))
+    return _published(out)
+
+
+def _publish(ros_env, count, cwd, *extra):
+    """Start the test publisher now and run it to the end (ungated: for a test whose recorder
+    must start with no publisher, test_recorder_bag_format); as ``_go``."""
+    out = subprocess.run([sys.executable, str(HERE / 'sample_publisher.py'), '--count', str(count),
+                          '--rate', str(RATE), *extra], env=ros_env, cwd=cwd,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
+    return _published(out.stdout)
 
 
 def _start_recorder(start_executable, bag, *params):
@@ -97,7 +111,7 @@ def test_records_every_sample_and_sigint_finalises(start_executable, publisher, 
     bag = tmp_path / 'bag_sigint'
     pub = publisher(2500)   # 5 s at 500 Hz: five of the recorder's 1 s chunks (it was 10 s)
     rec_proc = _start_recorder(start_executable, bag)
-    published, first_ns, last_ns = _publish(pub)
+    published, first_ns, last_ns = _go(pub)
     assert published == 2500
     assert _signal_and_wait(rec_proc, signal.SIGINT) == 0
     rec = _check_finalised(bag, published)
@@ -110,7 +124,7 @@ def test_sigterm_finalises(start_executable, publisher, tmp_path):
     bag = tmp_path / 'bag_sigterm'
     pub = publisher(1000, '--linger', '0.5')
     rec_proc = _start_recorder(start_executable, bag)
-    published, _, _ = _publish(pub)
+    published, _, _ = _go(pub)
     assert _signal_and_wait(rec_proc, signal.SIGTERM) == 0
     _check_finalised(bag, published)
 
@@ -154,7 +168,7 @@ def test_sigkill_after_idle_loses_nothing(start_executable, publisher, tmp_path)
     bag = tmp_path / 'bag_idle'
     pub = publisher(1500, '--linger', '2.5')
     rec_proc = _start_recorder(start_executable, bag, 'chunk_seconds:=1.0')
-    published, _, _ = _publish(pub)
+    published, _, _ = _go(pub)
     rec_proc.send_signal(signal.SIGKILL)
     rec_proc.wait(10)
     with pytest.warns(Warning):
