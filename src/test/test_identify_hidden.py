@@ -41,8 +41,11 @@ SHORT = {
                                        "the band, where stress-driven reversals of T - shift "
                                        "sigma used to flip the branch; the same at 0.03",
     "thermal_expansion": "null at 'medium': thermal_expansion gains +0.339 % without paying "
-                         "for its parameters (delta BIC +2.2); the same at 05f09bc and cac6dbd "
-                         "(an export of each, 2026-12-25), not bisected further",
+                         "for its parameters (delta BIC +2.2) since the rig constants are fitted "
+                         "within their tolerances (acd4729, bisected 2026-12-25): the baseline "
+                         "takes the mean elongation into the pre-strain (0.0200 -> 0.0193) and "
+                         "the wire length (+0.44 %); with the rig file exact (tolerances 0) it "
+                         "is named at 'high', delta BIC -46.8, theta +1.10 %",
 }
 #: The two-effect ladder's shortfall (measured 2026-12-25, also at cac6dbd): both effects are
 #: added, then the third diagnosis names stress_dependent_transformation instead of a null.
