@@ -83,3 +83,17 @@ def test_the_cli_writes_the_wire_report(tmp_path):
         assert key in rep
     assert (out / "wire_compare.png").stat().st_size > 10_000
     assert "stress_dependent_transformation" in (out / "report.html").read_text()
+
+
+def test_the_cli_gives_a_wire_test_the_steps_and_candidates_it_is_asked_for(tmp_path):
+    """--max-steps and --exclude reach the wire-test diagnosis as they reach a record's (they
+    were dropped: two steps over the whole catalogue whatever was asked)."""
+    from sma_core.cli.identify import main
+    out = tmp_path / "wire"
+    assert main(["diagnose", *map(str, FILES), "--out", str(out), "--quiet", "--max-steps", "0",
+                 "--exclude", "thermal_expansion"]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    assert len(rep["ladder"]) == 1, rep["ladder"]
+    assert rep["verdict"]["missing_effect"] == "stress_dependent_transformation"
+    offered = {c["effect"] for c in rep["candidates"]}
+    assert offered == {"stress_dependent_transformation"}, offered  # thermal_expansion withheld

@@ -33,12 +33,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import record_checks
-from ..effects import EffectLike, resolve_effects
+from ..effects import EffectLike, resolve_effect, resolve_effects
 from ..files import replaceable_output
 from ..model import Model
 from ..record import Record, WireExperiment, load_record
 from ..rig import Rig, load_rig
-from .ladder import climb
+from .ladder import candidates_for, climb
 from .parallel import Pool
 from .problem import Data
 from .progress import Progress as Line
@@ -173,7 +173,13 @@ def run(record, out_dir, rig=None, progress: Progress | None = None, *,
         say(line)
     if isinstance(rec, WireExperiment):
         from .wire_test import wire_report
-        return wire_report(rec, out, effects=effects, progress=say, fraction=fraction)
+        # the same candidates and steps as a record's ladder; a wire test's fits take seconds,
+        # so "fit only" (max_steps < 0) still ranks the candidates once
+        gone = {resolve_effect(x).name for x in exclude}
+        offered = candidates_for(Model(rig_obj, list(effects)), exclude) + [
+            x for x in extra_candidates if resolve_effect(x).name not in gone]
+        return wire_report(rec, out, effects=effects, progress=say, fraction=fraction,
+                           candidates=offered, max_steps=max(max_steps, 0))
     model = Model(rig_obj, list(effects))
     data = Data(rec, fraction)
     say(Line(f"record {_name(rec)}: {len(rec)} samples, {len(data.pieces)} segment(s), "

@@ -86,7 +86,7 @@ def free_for(model: Model, free: Sequence[str] | None = None) -> list[str]:
     return base + [n for n in model.names if "." in n and n not in base]
 
 
-def _candidates(model: Model, exclude: Sequence[str]):
+def candidates_for(model: Model, exclude: Sequence[str]):
     """The catalogue's candidates not in ``model`` and not withheld."""
     return [c for c in CANDIDATES if c.name not in model.effect_names and c.name not in exclude]
 
@@ -112,7 +112,7 @@ def climb(data: Data, model: Model, *, free: Sequence[str] | None = None, max_st
         rung = ladder.add(result, comp, added)
         say(f"rung {step}: effects {rung.effects or '(baseline)'}, held-out fit % "
             + ", ".join(f"{c} {v:.2f}" for c, v in rung.fit_percent.items()))
-        rung.diagnosis = diagnose(data, result, candidates=_candidates(result.model, exclude),
+        rung.diagnosis = diagnose(data, result, candidates=candidates_for(result.model, exclude),
                                   extra=[x for x in extra_left
                                          if resolve_effect(x).name not in set(exclude)],
                                   pool=pool, progress=say)

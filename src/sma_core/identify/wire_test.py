@@ -488,10 +488,13 @@ def plot_wire(directory: Path, exp: WireExperiment, fits: list[WireFit], ladder:
 
 
 def wire_report(exp: WireExperiment, out_dir, *, effects: Sequence[EffectLike] = (),
-                progress: Progress | None = None, fraction: float | None = None) -> dict:
-    """Diagnose a wire experiment and write the report directory (atomically); the report dict."""
+                progress: Progress | None = None, fraction: float | None = None,
+                candidates: Sequence[EffectLike] | None = None, max_steps: int = 2) -> dict:
+    """Diagnose a wire experiment (:func:`diagnose_wire`: ``candidates``, ``max_steps``) and
+    write the report directory (atomically); the report dict."""
     from .report import clean, write_report
-    rep = diagnose_wire(exp, effects=effects, progress=progress)
+    rep = diagnose_wire(exp, effects=effects, candidates=candidates, progress=progress,
+                        max_steps=max_steps)
     fits = rep.pop("_fits")
     from .wire_gap import wire_gap
     gap = wire_gap(exp, fits[-1], list(fits[-1].model.effects))
