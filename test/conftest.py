@@ -33,6 +33,8 @@ Fixtures:
   whole group gets SIGINT, then SIGTERM, then SIGKILL (every process the test started at
   once, ``stop_all``, so their shutdowns overlap); when the test failed, the tail of each
   log is printed so it shows in pytest's report.
+- ``gated_publisher``: ``gated_publisher(count, *args)`` starts test/sample_publisher.py
+  now, gated: it publishes once a line comes on its stdin (its start-up overlaps the node's).
 - ``workspace_root``: the repository root as a ``pathlib.Path``.
 - ``favour``: ``favour(proc)`` raises a just-started process's scheduling priority
   (nice -10, its threads inherit it; left as it is where the OS refuses). For the
@@ -238,6 +240,32 @@ def _favour(proc, nice=FAVOURED_NICE, realtime=0):
 def favour():
     """``favour(proc)``: raise a just-started process's priority (see the module docstring)."""
     return _favour
+
+
+@pytest.fixture
+def gated_publisher(ros_env, tmp_path):
+    """``gated_publisher(count, *args, stdout=PIPE, stderr=PIPE)``: test/sample_publisher.py
+    started now with ``--go-on-stdin`` and ``args``, so its seconds of start-up overlap those
+    of the node it feeds; once its subscribers are matched it publishes ``count`` samples when
+    a line comes on its stdin (``proc.communicate('go\\n')``). ``proc.count`` is ``count``.
+    Killed at teardown if still running."""
+    started = []
+
+    def start(count, *args, stdout=subprocess.PIPE, stderr=subprocess.PIPE):
+        script = pathlib.Path(__file__).with_name('sample_publisher.py')
+        proc = subprocess.Popen([sys.executable, str(script), '--count', str(count),
+                                 '--go-on-stdin', *map(str, args)],
+                                env=ros_env, cwd=tmp_path, stdin=subprocess.PIPE,
+                                stdout=stdout, stderr=stderr, text=True)
+        proc.count = count
+        started.append(proc)
+        return proc
+
+    yield start
+    for proc in started:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
 
 
 @pytest.hookimpl(hookwrapper=True, tryfirst=True)

@@ -220,31 +220,8 @@ def _stamp(msg):
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
-@pytest.fixture
-def publishers(ros_env):
-    """``publishers(count)``: test/sample_publisher.py started now in its own process, gated
-    (``--go-on-stdin``), so its seconds of start-up overlap the controller's; ``_run_publisher``
-    lets it publish. Killed at teardown if still running."""
-    started = []
-
-    def start(count):
-        proc = subprocess.Popen([sys.executable, str(HERE / 'sample_publisher.py'), '--count',
-                                 str(count), '--linger', '0.2', '--subscribers', '2',
-                                 '--go-on-stdin'], env=ros_env, stdin=subprocess.PIPE,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        proc.count = count
-        started.append(proc)
-        return proc
-
-    yield start
-    for proc in started:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-
-
 def _run_publisher(pub):
-    """Let a gated publisher (fixture ``publishers``) publish its ``count`` samples at 500 Hz;
+    """Let a gated publisher (conftest ``gated_publisher``) publish its ``count`` samples at 500 Hz;
     (first stamp, last stamp, system time the last was sent) s: on a loaded machine the last
     is sent after its stamp, and only then do the samples stop.
 
@@ -260,9 +237,10 @@ def _run_publisher(pub):
 
 
 def test_stale_and_invalid_samples_put_the_output_in_the_safe_state(start_executable, probe,
-                                                                      publishers):
+                                                                      gated_publisher):
     # both sample runs' publishers start up beside the controller, each gated until its turn
-    runs = [publishers(1000), publishers(1000)]   # 2 s of samples each
+    runs = [gated_publisher(1000, '--linger', '0.2', '--subscribers', '2')
+            for _ in range(2)]   # 2 s of samples each
     ctrl = start_executable('sma_control', 'controller', '--ros-args', '-p', 'law:=smc',
                             '-p', 'rig:=default', '-p', 'reference.kind:=sine',
                             '-p', f'reference.amplitude:={AMPLITUDE}')

@@ -27,26 +27,11 @@ LOOP_SECONDS = 4.0
 
 
 @pytest.fixture
-def publisher(ros_env, tmp_path):
-    """``publisher(count, *extra)``: the test publisher started now, gated (``--go-on-stdin``):
-    it starts up and waits for the recorder while the test starts the recorder, and
-    publishes only once ``_go`` lets it (after the recorder says it is recording).
-    Killed at teardown if still running."""
-    started = []
-
-    def start(count, *extra, stdout=subprocess.PIPE, stderr=subprocess.PIPE):
-        proc = subprocess.Popen([sys.executable, str(HERE / 'sample_publisher.py'), '--count',
-                                 str(count), '--rate', str(RATE), '--go-on-stdin', *extra],
-                                env=ros_env, cwd=tmp_path, stdin=subprocess.PIPE,
-                                stdout=stdout, stderr=stderr, text=True)
-        started.append(proc)
-        return proc
-
-    yield start
-    for proc in started:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+def publisher(gated_publisher):
+    """``publisher(count, *extra)``: conftest's ``gated_publisher`` at this file's rate: it
+    starts up and waits for the recorder while the test starts the recorder, and publishes
+    only once ``_go`` lets it (after the recorder says it is recording)."""
+    return lambda count, *extra, **kw: gated_publisher(count, '--rate', RATE, *extra, **kw)
 
 
 def _published(out):
