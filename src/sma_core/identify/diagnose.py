@@ -25,8 +25,8 @@ Each candidate is scored on the held-out segment:
   says it explains (``Effect.signature``): its link of the causal chain fails
   in the link tests (:mod:`sma_core.identify.localise`; not held against it when
   the link tests name no link, every link being within their resolution), its
-  channels are those whose error falls most, and its correction has the
-  error's shape: it takes away at least :data:`SHAPE_SHARE` of the error beyond
+  own channels' error falls by at least half the share of the channel whose
+  error falls most, and its correction has the error's shape: it takes away at least :data:`SHAPE_SHARE` of the error beyond
   the noise (:func:`sma_core.identify.localise.excess`) of one of its channels.
   Only where none of its channels has an error beyond the noise to take away
   (an excess under half the link tests' resolution) do its regimes decide: the
