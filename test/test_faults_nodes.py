@@ -258,27 +258,12 @@ ORDERS = {
 }
 
 
-#: A controller's first line once it runs: its loop, or its wait for the driver's rig.
-CONTROLLER_UP = r"control at 500 Hz|waiting for the driver's rig"
-#: After a step's process is up, s (it was 1.5 s of fixed sleep, most of it the start-up the
-#: readiness line now waits for).
-STEP_SETTLE = 0.3
-#: A run killed during the recording is killed no sooner than this after recording_from, s
-#: (the fixed sleeps gave at least 1.5 s).
-RECORDED_RUN = 1.5
-#: After a kill, s: past the plant's watchdog (TIMEOUT) and the controller's stale limit, so
-#: the survivors have seen the loss before the next step.
-KILL_SETTLE = 0.5
-
-
 @pytest.mark.parametrize('order', list(ORDERS))
 def test_any_start_order_comes_up_and_the_bag_keeps_every_run(start_executable, probe,
                                                               tmp_path, order):
-    """Each step waits until its process is up (processes start in any order, not all at
-    once: a plant publishing, a controller running or waiting for the driver's rig, a
-    recorder recording) and a moment more (STEP_SETTLE; after a kill, past every watchdog);
-    after the last the loop must come up by itself, and the bag must hold, for every plant
-    run it saw, a contiguous run of samples (none lost by sequence number inside a run), and
+    """Each step waits a moment (processes start in any order, not all at once); after the
+    last the loop must come up by itself, and the bag must hold, for every plant run
+    it saw, a contiguous run of samples (none lost by sequence number inside a run), and
     every run the plant started during the recording from its first sample."""
     from sma_core.bag import read_bag
     from sma_core.record import RecordError
@@ -287,17 +272,11 @@ def test_any_start_order_comes_up_and_the_bag_keeps_every_run(start_executable, 
     recording_from = None
     for step in ORDERS[order]:
         if step.startswith('kill:'):
-            if recording_from is not None:
-                # the run being killed was recorded, and seen by this probe, for RECORDED_RUN
-                # s (a run counts from recording_from + 1 s, below)
-                time.sleep(max(0.0, recording_from * 1e-9 + RECORDED_RUN - time.time()))
             kill(running.pop(step[5:]))
         elif step == 'plant':
             running['plant'] = start_plant(start_executable)
-            running['plant'].wait_for_log(r'publishing /sma/sample', timeout=90)
         elif step == 'controller':
             running['controller'] = start_controller(start_executable)
-            running['controller'].wait_for_log(CONTROLLER_UP, timeout=90)
         else:
             running['recorder'] = start_recorder(start_executable, bag)
             running['recorder'].wait_for_log(r'recording to', timeout=60)
@@ -308,7 +287,7 @@ def test_any_start_order_comes_up_and_the_bag_keeps_every_run(start_executable, 
                 # it, so the bag rightly held only the second run of the two seen)
                 running['recorder'].wait_for_log(r'first message on /sma/sample', timeout=60)
             recording_from = time.time_ns()
-        time.sleep(KILL_SETTLE if step.startswith('kill:') else STEP_SETTLE)
+        time.sleep(1.5)
     began = time.time_ns()
     wait_running(probe, None, seconds=2.0)
     took = (time.time_ns() - began) * 1e-9
