@@ -26,8 +26,9 @@ Each candidate is scored on the held-out segment:
   in the link tests (:mod:`sma_core.identify.localise`; not held against it when
   the link tests name no link, every link being within their resolution), its
   own channels' error falls by at least half the share of the channel whose
-  error falls most, and its correction has the error's shape: it takes away at least :data:`SHAPE_SHARE` of the error beyond
-  the noise (:func:`sma_core.identify.localise.excess`) of one of its channels.
+  error falls most, and its correction has the error's shape: it takes away at
+  least :data:`SHAPE_SHARE` of the error beyond the noise
+  (:func:`sma_core.identify.localise.excess`) of one of its channels.
   Only where none of its channels has an error beyond the noise to take away
   (an excess under half the link tests' resolution) do its regimes decide: the
   error gathers in one of them (concentration > 1) or falls most there when it

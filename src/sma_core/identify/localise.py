@@ -83,10 +83,11 @@ def excess(fit_pct: float, noise: float, scale: float) -> float:
 
 def excess_by_channel(comp: Comparison) -> dict[str, float]:
     """:func:`excess` of each channel of a comparison on its held-out segment."""
+    fits = comp.fit_percent
     out = {}
     for c in comp.channels:
         y, _ = comp.series(c)
-        out[c] = excess(comp.fit_percent[c], comp.data.noise[c], float(y.std()))
+        out[c] = excess(fits[c], comp.data.noise[c], float(y.std()))
     return out
 
 
